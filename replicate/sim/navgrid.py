@@ -149,6 +149,13 @@ class NavGrid:
         out[ok] = self.navigable[row[ok], col[ok]]
         return out
 
+    def navigable_at(self, x: float, z: float) -> bool:
+        """Scalar fast path of `is_navigable` for the step filter's inner loop."""
+        c = math.floor((x - self.origin[0]) / self.cell)
+        r = math.floor((z - self.origin[1]) / self.cell)
+        rows, cols = self.navigable.shape
+        return 0 <= r < rows and 0 <= c < cols and bool(self.navigable[r, c])
+
     def island_of(self, points) -> np.ndarray:
         row, col = self.to_cell(points)
         ok = self._inside(row, col)
@@ -234,6 +241,8 @@ class DistanceField:
         g = self.grid
         if self.island == 0:
             return np.full(p.shape[:-1], np.inf) if p.ndim > 1 else np.inf
+        if p.ndim == 1:
+            return self._distance_scalar(float(p[0]), float(p[2]))
         u = (p[..., 0] - g.origin[0]) / self.cell - 0.5  # continuous index of fine cell centres
         v = (p[..., 2] - g.origin[1]) / self.cell - 0.5
         c0, r0 = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
@@ -251,6 +260,26 @@ class DistanceField:
         eu = np.sqrt(np.sum((p[..., [0, 2]] - self.goal[[0, 2]]) ** 2, -1))
         out = np.maximum(out, eu)  # the Euclidean distance is a lower bound
         return out if np.ndim(out) else float(out)
+
+    def _distance_scalar(self, x: float, z: float) -> float:
+        """`distance` for one point in plain Python (the env calls it every step)."""
+        g = self.grid
+        if not g.navigable_at(x, z) or g.islands[math.floor((z - g.origin[1]) / g.cell),
+                                                 math.floor((x - g.origin[0]) / g.cell)] != self.island:
+            return math.inf
+        u = (x - g.origin[0]) / self.cell - 0.5
+        v = (z - g.origin[1]) / self.cell - 0.5
+        c0, r0 = math.floor(u), math.floor(v)
+        fu, fv = u - c0, v - r0
+        rows, cols = self.field.shape
+        total = weight = 0.0
+        for dr, dc, w in ((0, 0, (1 - fv) * (1 - fu)), (0, 1, (1 - fv) * fu), (1, 0, fv * (1 - fu)), (1, 1, fv * fu)):
+            val = self.field[min(max(r0 + dr, 0), rows - 1), min(max(c0 + dc, 0), cols - 1)]
+            if val != math.inf:
+                total += w * val
+                weight += w
+        out = total / weight if weight > 1e-12 else math.inf
+        return max(out, math.hypot(x - self.goal[0], z - self.goal[2]))
 
     def path(self, start, max_steps=5000) -> np.ndarray:
         """Taut shortest path start -> goal: descend the field, then string-pull with line-of-sight checks."""

@@ -385,7 +385,8 @@ def load_scene_mesh(path, up_axis: str = "y") -> trimesh.Trimesh:
     if up_axis not in ("y", "z"):
         raise KitError(f"unknown up_axis {up_axis!r} for scene {path}; use 'y' (habitat .glb) or 'z'")
     if not path.is_file():
-        raise KitError(f"scene file {path} does not exist; check the path or generate scenes first")
+        what = "is not a file" if path.exists() else "does not exist"
+        raise KitError(f"scene file {path} {what}; check the path or generate scenes first")
     try:
         scene = trimesh.load_scene(str(path), process=False)
     except Exception as e:  # trimesh raises many types for bad files
@@ -468,9 +469,8 @@ def write_scene_set(out_dir, preset: str = "mini", count: int = 12, seed: int = 
     scenes = []
     for index, split in enumerate(split_of):
         s = int(seed) * 1000 + index
-        mesh = generate_apartment(s, spec)
-        meta = dict(mesh.metadata["apartment"], preset=preset)
-        mesh.metadata["apartment"] = meta
+        mesh = generate_apartment(s, preset)
+        meta = mesh.metadata["apartment"]
         rel = f"{split}/{preset}_{index:03d}.{fmt}"
         export_scene(mesh, out_dir / rel)
         atomic_write_json(out_dir / f"{split}/{preset}_{index:03d}.json", meta)

@@ -93,3 +93,15 @@ def pointgoal_with_gps(start_pos, start_yaw: float, goal, pos) -> np.ndarray:
 def pointgoal_with_gps_compass(pos, yaw: float, goal, coords: str = "cartesian") -> np.ndarray:
     """PointGoalWithGPSCompass: the goal relative to the CURRENT pose (habitat.md §4.4)."""
     return _cartesian_or_polar(to_start_frame(pos, yaw, goal), coords)
+
+
+def start_frame_batch(start_pos: np.ndarray, start_yaw: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """`to_start_frame` for N poses at once: (N, 3), (N,), (N, 3) -> (N, 2) [forward0, right0]."""
+    v = np.asarray(points, np.float64) - np.asarray(start_pos, np.float64)
+    s, c = np.sin(start_yaw), np.cos(start_yaw)
+    return np.stack([-s * v[:, 0] - c * v[:, 2], c * v[:, 0] - s * v[:, 2]], 1)
+
+
+def compass_batch(start_yaw: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """`compass` for N poses: heading relative to the start, wrapped to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - (np.asarray(yaw) - np.asarray(start_yaw)), 2.0 * np.pi)

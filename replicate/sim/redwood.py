@@ -1,0 +1,240 @@
+"""Redwood depth noise (habitat.md §2) on raw planar depth in metres, batched over envs: (N, H, W).
+
+Modes (habitat.md §2.3 "Modes the kit should offer"):
+  off        depth unchanged.
+  fixed      habitat-sim >= 0.2.2 (§2.2): correct (80, 80, 5) table view, fresh i.i.d. noise.
+  v017_cpu   v0.1.7 numba path: misindexed view flat[cy·400 + 4·cx + k], fresh i.i.d. noise.
+  v017_cuda  v0.1.7 CUDA kernel (likely the paper's setting): misindexed view, correct ×8
+             quantization, frozen row-striped noise (§2.3 "GPU random numbers before v0.2.2").
+
+Noise layout. fixed / v017_cpu draw `rng.standard_normal((3, N, H, W), float32)` each call
+(n0 = row shuffle, n1 = column shuffle, n2 = disparity noise); habitat uses float32 randn too.
+
+Assumptions made for v017_cuda (read from RedwoodNoiseModel.cu at v0.1.7; not run on a CUDA build):
+  * Each block's curand stream is modelled as one stream of standard normals (numpy float32, from
+    default_rng(seed + env) ), not curand's XORWOW/Box-Muller numbers. Structure is reproduced,
+    values are not.
+  * A pixel draws n0 (row), then n1 (column), then n2 (disparity), in that order. It skips n2 when
+    it returns early: d >= 10 m, f < 1e-5, or d == 0 (the kernel tests undistorted_d == 0, and a
+    0 m input, e.g. a miss, also gives 0 there).
+  * The streams are made on the first call for a frame size (H, W) and cached. They depend only on
+    (seed, env, H, W), so this is the same as making them at construction; every later frame
+    replays them unchanged (frozen in time). The `rng` argument is unused in this mode.
+  * Each env gets its own stream set (seed + env index), as if each were its own simulator.
+    Note: habitat seeds with C rand(); unseeded, every fresh process gets the same first value,
+    so in habitat the envs may well have shared one pattern. Pass the same seed per env and
+    num_envs=1 objects if you want that.
+  * All maths in float64 with round-half-to-even (np.rint); the kernel uses float32 for the
+    shuffle / grid mapping and rounds half away from zero. Only exact ties can differ.
+"""
+
+import math
+import os
+import pathlib
+import warnings
+
+import numpy as np
+
+from replicate.errors import KitError
+
+MODES = ("off", "fixed", "v017_cpu", "v017_cuda")
+REDWOOD_ENV_VAR = "REPLICATE_REDWOOD_TABLE"
+TABLE_SHAPE = (80, 400)  # habitat.md §2.1: float32, C order, (80, 400) = T[80, 80, 5]
+N_BINS = 5  # habitat.md §2.1: bins centred at 1, 3, 5, 7, 9 m
+GRID_XMAX, GRID_YMAX = 639.0, 479.0  # habitat.md §2.2 step 4: the table's 640×480 frame
+CELL_W, CELL_H = 8, 6  # habitat.md §2.1: one cell = 6 rows × 8 columns
+SHUFFLE_STD = 0.25  # habitat.md §2.2 step 1: pixel shift std 0.25·m
+MAX_RANGE = 10.0  # habitat.md §2.2 step 3: d >= 10 m -> 0
+DISPARITY = 35.130  # habitat.md §2.2 step 5: disparity = 35.130 / depth
+DISPARITY_STD = 0.027778  # habitat.md §2.2 step 5: disparity noise std 0.027778·m
+QUANT = 8.0  # habitat.md §2.2 step 5: disparity steps of 1/8
+F_MIN = 1e-5  # habitat.md §2.2 step 4: f < 1e-5 -> 0
+
+_warned_no_table = False
+
+
+def resolve_table_path(configured: str | None) -> pathlib.Path | None:
+    """The table path: config value (sim.redwood_table) first, else $REPLICATE_REDWOOD_TABLE, else None."""
+    if configured:
+        return pathlib.Path(configured).expanduser()
+    env = os.environ.get(REDWOOD_ENV_VAR)
+    return pathlib.Path(env).expanduser() if env else None
+
+
+def _check_table(table, where: str) -> np.ndarray:
+    if not isinstance(table, np.ndarray) or table.shape != TABLE_SHAPE or table.dtype != np.float32:
+        got = f"{table.dtype} {table.shape}" if isinstance(table, np.ndarray) else type(table).__name__
+        raise KitError(f"Redwood table {where}: expected float32 {TABLE_SHAPE}, got {got}; "
+                       f"use habitat-sim's redwood-depth-dist-model.npy")
+    if not np.all(np.isfinite(table)) or np.any(table < 0):
+        raise KitError(f"Redwood table {where}: has negative or non-finite values; "
+                       f"use habitat-sim's redwood-depth-dist-model.npy")
+    return table
+
+
+def load_redwood_table(path) -> np.ndarray:
+    """Load the (80, 400) float32 distortion table (habitat.md §2.1), or KitError naming the file."""
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise KitError(f"Redwood table {p}: file not found; set sim.redwood_table or ${REDWOOD_ENV_VAR} "
+                       f"to habitat-sim's redwood-depth-dist-model.npy")
+    try:
+        table = np.load(p, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as e:
+        raise KitError(f"Redwood table {p}: cannot read it as a .npy file ({e}); "
+                       f"use habitat-sim's redwood-depth-dist-model.npy") from None
+    return np.ascontiguousarray(_check_table(table, str(p)))
+
+
+def _warn_no_table():
+    global _warned_no_table
+    if not _warned_no_table:
+        _warned_no_table = True
+        warnings.warn(
+            "Redwood depth noise: no distortion table given, so f = 1 everywhere (shuffle, 2×2 downsample, "
+            "10 m cut, disparity noise and quantization still apply); missing are the per-cell distortion "
+            "and the always-zero border frame (≈ 11.3 % of pixels). Give habitat-sim's "
+            f"redwood-depth-dist-model.npy with config key sim.redwood_table or env var {REDWOOD_ENV_VAR}.",
+            stacklevel=3)
+
+
+def launch_geometry(h: int, w: int) -> tuple[int, int]:
+    """(blocks G, threads B) of the pre-0.2.2 CUDA launch (habitat.md §2.3)."""
+    return max(h // 8, 1), min(max(w // 4, 1), 256)
+
+
+def _shuffle(j, n, s, jmax: int):
+    """int(clip(j + s·n, 0, jmax) + 0.5) in float32, as the kernel does (habitat.md §2.2 step 1)."""
+    v = n * s
+    v += j
+    np.clip(v, 0.0, jmax, out=v)
+    v += 0.5
+    return v.astype(np.intp)
+
+
+class RedwoodNoise:
+    """Redwood depth noise for N envs; call on raw depth (N, H, W) in metres (habitat.md §1 pipeline step 2)."""
+
+    def __init__(self, mode: str, table: np.ndarray | None, multiplier: float = 1.0,
+                 num_envs: int = 1, seed: int = 0):
+        if mode not in MODES:
+            raise KitError(f"Redwood noise: unknown mode {mode!r}; use one of {list(MODES)} (sim.redwood)")
+        if not (isinstance(multiplier, (int, float)) and math.isfinite(multiplier) and multiplier >= 0):
+            raise KitError(f"Redwood noise: multiplier must be a finite number >= 0, got {multiplier!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise KitError(f"Redwood noise: num_envs must be an integer >= 1, got {num_envs!r}")
+        self.mode, self.multiplier, self.num_envs, self.seed = mode, float(multiplier), int(num_envs), int(seed)
+        self.flat = None if table is None else _check_table(table, "argument").astype(np.float64).ravel()
+        self.stride = N_BINS if mode == "fixed" else 4  # habitat.md §2.3: misindexed view steps 4 per cell
+        self._frozen = {}  # (H, W) -> (N, G, L) standard normals, v017_cuda only
+        self._cells = {}  # (H, W) -> per-row and per-column flat table offsets
+        if table is None and mode != "off":
+            _warn_no_table()
+
+    # ---- one pixel's model, vectorised over any broadcastable index arrays ----
+    def _cell_bases(self, h: int, w: int):
+        """Flat table offset of each row's and each column's cell (habitat.md §2.2 step 4, §2.3)."""
+        key = (h, w)
+        if key not in self._cells:
+            ys = (np.arange(h) / (h - 1.0) * GRID_YMAX + 0.5).astype(np.intp)  # §2.2: ys = int(y/ymax·479 + 0.5)
+            xs = (np.arange(w) / (w - 1.0) * GRID_XMAX + 0.5).astype(np.intp)  # §2.2: xs = int(x/xmax·639 + 0.5)
+            # habitat.md §2.2: cy = ys // 6, cx = xs // 8; §2.3: misindexed view steps 4 (not 5) per cell
+            self._cells[key] = ((ys // CELL_H) * TABLE_SHAPE[1], (xs // CELL_W) * self.stride)
+        return self._cells[key]
+
+    def _factor(self, x, y, d, h: int, w: int):
+        """Distortion factor f (habitat.md §2.2 step 4); 1 without a table."""
+        if self.flat is None:
+            return np.ones(np.shape(d))
+        row_base, col_base = self._cell_bases(h, w)
+        base = row_base[y] + col_base[x]
+        d = np.minimum(d, MAX_RANGE)  # far pixels return 0 anyway; keeps bin indices finite
+        i2 = ((d + 1.0) * 0.5).astype(np.intp)  # habitat.md §2.2 step 4: i2 = int((d + 1)/2)
+        i1 = i2 - 1
+        a = (d - (2 * i1 + 1)) * 0.5  # habitat.md §2.2 step 4: a = (d − (2·i1 + 1))/2
+        lo = self.flat.take(base + np.clip(i1, 0, N_BINS - 1))  # misindexed k = 4 reads the next cell
+        hi = self.flat.take(base + np.minimum(i2, N_BINS - 1))
+        return lo + a * (hi - lo)  # habitat.md §2.2 step 4: (1 − a)·T[.., i1] + a·T[.., i2]
+
+    def _pixels(self, depth, e, j, i, n0, n1, n2):
+        """Output and early-return flag of pixels (env e, row j, column i) given their normals."""
+        h, w = depth.shape[1:]
+        s = np.float32(SHUFFLE_STD * self.multiplier)
+        y = _shuffle(j, n0, s, h - 1)  # habitat.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
+        x = _shuffle(i, n1, s, w - 1)  # habitat.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
+        flat_idx = (e * h + (y & ~1)) * w + (x & ~1)  # habitat.md §2.2 step 2: top-left of the 2×2 block
+        d = depth.reshape(-1).take(flat_idx).astype(np.float64)
+        f = self._factor(x, y, d, h, w)  # habitat.md §2.2 step 4: distortion factor
+        valid_f = f >= F_MIN  # habitat.md §2.2 step 4: f < 1e-5 -> 0
+        du = d / np.where(valid_f, f, 1.0)  # habitat.md §2.2 step 4: du = d / f
+        early = (d >= MAX_RANGE) | ~valid_f | (du == 0.0)  # §2.2 step 3 range cut; kernel: undistorted_d == 0
+        disp = DISPARITY / np.where(early, 1.0, du)
+        q = np.rint((disp + DISPARITY_STD * self.multiplier * n2) * QUANT)  # habitat.md §2.2 step 5: quantize
+        ok = ~early & (q > F_MIN)  # habitat.md §2.2 step 5: 0 unless q > 1e-5
+        out = np.where(ok, DISPARITY * QUANT / np.where(ok, q, 1.0), 0.0)  # habitat.md §2.2 step 5
+        return out, early
+
+    # ---- modes ----
+    def _iid(self, depth, rng):
+        """fixed / v017_cpu: fresh i.i.d. normals for every pixel (habitat.md §2.2, §2.3)."""
+        n, h, w = depth.shape
+        z = rng.standard_normal((3, n, h, w), dtype=np.float32)
+        e, j, i = np.arange(n)[:, None, None], np.arange(h)[None, :, None], np.arange(w)[None, None, :]
+        return self._pixels(depth, e, j, i, z[0], z[1], z[2])[0]
+
+    def frozen_normals(self, h: int, w: int) -> np.ndarray:
+        """The v017_cuda streams, (N, G, 3·R·C): one per (env, block), made once per frame size."""
+        key = (int(h), int(w))
+        if key not in self._frozen:
+            g, b = launch_geometry(h, w)
+            length = 3 * (-(-h // g)) * (-(-w // b))  # habitat.md §2.3: 3 normals per work-list pixel
+            self._frozen[key] = np.stack([
+                np.random.default_rng(self.seed + k).standard_normal((g, length), dtype=np.float32)
+                for k in range(self.num_envs)])
+        return self._frozen[key]
+
+    def _striped(self, depth):
+        """v017_cuda: every thread of a block replays the block's frozen stream (habitat.md §2.3)."""
+        n, h, w = depth.shape
+        g, b = launch_geometry(h, w)  # habitat.md §2.3: grid max(H/8, 1), block min(max(W/4, 1), 256)
+        seq = self.frozen_normals(h, w)
+        e = np.arange(n)[:, None, None]
+        blk = np.arange(g)[None, :, None]
+        thr = np.arange(b)[None, None, :]
+        pos = np.zeros((n, g, b), dtype=np.intp)  # each (env, block, thread) lane's place in its stream
+        out = np.zeros((n, h, w), dtype=np.float32)
+        for r in range(-(-h // g)):  # habitat.md §2.3: row loop outer, j = block + r·G
+            j = blk + r * g
+            for c in range(-(-w // b)):  # habitat.md §2.3: column loop inner, i = thread + c·B
+                i = thr + c * b
+                live = np.broadcast_to((j < h) & (i < w), (n, g, b))
+                jj, ii = np.minimum(j, h - 1), np.minimum(i, w - 1)
+                n0 = seq[e, blk, pos]  # habitat.md §2.3: same stream position -> same numbers in a block
+                n1 = seq[e, blk, pos + 1]
+                n2 = seq[e, blk, pos + 2]
+                val, early = self._pixels(depth, e, jj, ii, n0, n1, n2)
+                if live.all():
+                    out[e, jj, ii] = val
+                else:
+                    ee, jb, ib = np.broadcast_arrays(e, jj, ii)
+                    out[ee[live], jb[live], ib[live]] = val[live]
+                pos += live * (3 - early)  # habitat.md §2.3: an early return skips its third draw
+        return out
+
+    def __call__(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy copy (N, H, W) float32 of raw depth in metres (habitat.md §2)."""
+        if not isinstance(depth, np.ndarray) or depth.ndim != 3 or depth.shape[0] != self.num_envs \
+                or not np.issubdtype(depth.dtype, np.floating):
+            got = f"{depth.dtype} {depth.shape}" if isinstance(depth, np.ndarray) else type(depth).__name__
+            raise KitError(f"Redwood noise: depth must be a float (num_envs={self.num_envs}, H, W) array in "
+                           f"metres, got {got}")
+        if self.mode == "off":
+            return depth.astype(np.float32, copy=True)
+        if depth.shape[1] < 2 or depth.shape[2] < 2:
+            raise KitError(f"Redwood noise: frames must be at least 2×2 pixels, got {depth.shape[1:]}")
+        if not np.all(depth >= 0):
+            raise KitError("Redwood noise: depth has negative or NaN values; give raw depth in metres, "
+                           "with misses as 0 (habitat.md §1)")
+        if self.mode == "v017_cuda":
+            return self._striped(depth)
+        return self._iid(depth, rng).astype(np.float32)

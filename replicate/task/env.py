@@ -1,0 +1,281 @@
+"""PointNav environments: a batched vector env (one `cast_rays` call per step for all agents) and a Gymnasium env.
+
+Observations (habitat.md §4.4): `depth` (H, W, 1) in [0, 1]; `pointgoal` (goal in the episode-start frame,
+cartesian [forward, right] or polar [rho, -phi]); and, when `privileged=True` (training only), `gps`, `compass` and
+`pointgoal_with_gps` (= pointgoal - gps, the information bottleneck's input). Actions: 0 STOP, 1 MOVE_FORWARD,
+2 TURN_LEFT, 3 TURN_RIGHT. The info carries the metrics and the agent's true pose.
+
+The vector env resets an env in the same step its episode ends (gymnasium's SAME_STEP autoreset): the returned
+observation is the next episode's first, and `info["episode"]` (with mask `info["_episode"]`) holds the finished
+episode's metrics. The final observation is not rendered.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import gymnasium as gym
+import numpy as np
+
+from replicate.errors import KitError
+from replicate.sim.actuation import ActuationNoise
+from replicate.sim.camera import DepthCamera, postprocess_depth
+from replicate.sim.motion import STOP, apply_action
+from replicate.sim.redwood import RedwoodNoise, load_redwood_table, resolve_table_path
+from replicate.sim.world import World
+from replicate.task import sensors
+from replicate.task.metrics import EpisodeMetrics
+from replicate.task.reward import step_reward
+
+PRIVILEGED = ("gps", "compass", "pointgoal_with_gps")
+
+
+def observation_space(sim, privileged: bool) -> gym.spaces.Dict:
+    f32 = np.float32
+    spaces = {"depth": gym.spaces.Box(0.0, 1.0 if sim.normalize_depth else sim.max_depth,
+                                      (sim.height, sim.width, 1), f32),
+              "pointgoal": gym.spaces.Box(-np.inf, np.inf, (2,), f32)}
+    if privileged:
+        spaces["gps"] = gym.spaces.Box(-np.inf, np.inf, (2,), f32)
+        spaces["compass"] = gym.spaces.Box(-np.pi, np.pi, (1,), f32)
+        spaces["pointgoal_with_gps"] = gym.spaces.Box(-np.inf, np.inf, (2,), f32)
+    return gym.spaces.Dict(spaces)
+
+
+def make_redwood(sim, num_envs: int, seed: int) -> RedwoodNoise | None:
+    if sim.redwood == "off":
+        return None
+    path = resolve_table_path(sim.redwood_table or None)
+    table = load_redwood_table(path) if path is not None else None
+    return RedwoodNoise(sim.redwood, table, sim.redwood_multiplier, num_envs=num_envs, seed=seed)
+
+
+def make_actuation(sim) -> ActuationNoise | None:
+    if sim.actuation == "none":
+        return None
+    if sim.actuation != "pyrobot":
+        raise KitError(f"sim.actuation: unknown value '{sim.actuation}' (use none or pyrobot)")
+    return ActuationNoise(sim.noise_robot, sim.noise_controller, sim.noise_multiplier)
+
+
+class VectorPointNavEnv(gym.vector.VectorEnv):
+    """N PointNav agents stepped together; depth for all of them comes from one raycast."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+
+    def __init__(self, cfg, episodes, num_envs: int = 1, seed: int = 0, world: World | None = None,
+                 privileged: bool = True, shuffle: bool = True, autoreset: bool = True, field_cache: int = 256):
+        if not episodes:
+            raise KitError("no episodes to run (is the split empty? make some with `replicate episodes`)")
+        self.cfg, self.sim, self.task = cfg, cfg.sim, cfg.task
+        self.num_envs, self.privileged, self.autoreset = int(num_envs), privileged, autoreset
+        self.world = world or World(cfg.sim, cfg.data.scenes_dir)
+        self.episodes = list(episodes)
+        self.camera = DepthCamera(self.world.rays, self.sim.width, self.sim.height, self.sim.hfov,
+                                  self.sim.sensor_height)
+        self.single_observation_space = observation_space(self.sim, privileged)
+        self.single_action_space = gym.spaces.Discrete(4)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.actuation = make_actuation(self.sim)
+        self._fields: OrderedDict = OrderedDict()
+        self._field_cache = field_cache
+        self._shuffle = shuffle
+        self._seed(seed)
+
+    # ------------------------------------------------------------------ episodes
+    def _seed(self, seed: int):
+        ss = np.random.SeedSequence(seed)
+        self.rngs = [np.random.default_rng(s) for s in ss.spawn(self.num_envs)]
+        self.noise_rng = np.random.default_rng(ss.spawn(1)[0])
+        self.redwood = make_redwood(self.sim, self.num_envs, seed)
+        n = len(self.episodes)
+        if self._shuffle:  # each env walks its own shuffled copy of the episode list
+            self._order = [list(r.permutation(n)) for r in self.rngs]
+        else:  # evaluation: env i runs episodes i, i + N, ...
+            self._order = [list(range(i, n, self.num_envs)) for i in range(self.num_envs)]
+        self._cursor = [0] * self.num_envs
+        self.active = np.array([len(o) > 0 for o in self._order])
+
+    def _next_episode(self, i: int):
+        order = self._order[i]
+        if self._cursor[i] >= len(order):
+            if not self._shuffle:
+                return None
+            order[:] = list(self.rngs[i].permutation(len(self.episodes)))
+            self._cursor[i] = 0
+        ep = self.episodes[order[self._cursor[i]]]
+        self._cursor[i] += 1
+        return ep
+
+    def _field(self, scene, ep):
+        key = (ep.scene_id, tuple(ep.goal_position))
+        if key in self._fields:
+            self._fields.move_to_end(key)
+            return self._fields[key]
+        f = scene.grid.distance_field(np.asarray(ep.goal_position), self.sim.geodesic_upsample)
+        self._fields[key] = f
+        if len(self._fields) > self._field_cache:
+            self._fields.popitem(last=False)
+        return f
+
+    def _start(self, i: int, ep):
+        scene = self.world.get(ep.scene_id)
+        field = self._field(scene, ep)
+        pos = np.asarray(ep.start_position, dtype=np.float64)
+        d0 = float(field.distance(pos))
+        if not math.isfinite(d0):
+            raise KitError(f"episode {ep.episode_id} ({ep.scene_id}): the goal is not reachable from the start "
+                           f"on this scene's navigable grid")
+        self.ep[i], self.scene[i], self.field[i] = ep, scene, field
+        self.pos[i], self.yaw[i] = pos, float(ep.start_yaw)
+        self.start_pos[i], self.start_yaw[i] = pos.copy(), float(ep.start_yaw)
+        goal = np.asarray(ep.goal_position, dtype=np.float64)
+        self.pointgoal[i] = sensors.pointgoal(pos, ep.start_yaw, goal, self.task.goal_coords)  # constant (§4.4)
+        self.pointgoal_cart[i] = sensors.pointgoal(pos, ep.start_yaw, goal, "cartesian")
+        self.steps[i], self.collisions[i], self.is_collision[i] = 0, 0, False
+        self.dist[i] = d0
+        self.metrics[i] = EpisodeMetrics(self.task.success_distance, self.task.success_cmp, self.task.softspl_clamp)
+        self.metrics[i].reset(pos, d0)
+        self.last[i] = {"distance_to_goal": d0, "success": 0.0, "spl": 0.0, "softspl": 0.0, "path_length": 0.0}
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options=None):
+        if seed is not None:
+            self._seed(seed)
+        n = self.num_envs
+        self.ep, self.scene, self.field = [None] * n, [None] * n, [None] * n
+        self.pos = np.zeros((n, 3))
+        self.yaw = np.zeros(n)
+        self.start_pos, self.start_yaw = np.zeros((n, 3)), np.zeros(n)
+        self.pointgoal, self.pointgoal_cart = np.zeros((n, 2)), np.zeros((n, 2))
+        self.steps = np.zeros(n, np.int64)
+        self.collisions = np.zeros(n, np.int64)
+        self.is_collision = np.zeros(n, bool)
+        self.dist = np.zeros(n)
+        self.metrics, self.last = [None] * n, [None] * n
+        self.over = np.zeros(n, bool)
+        for i in range(n):
+            ep = self._next_episode(i) if self.active[i] else None
+            if ep is None:
+                self.active[i] = False
+                self._start(i, self.episodes[0])
+            else:
+                self._start(i, ep)
+        return self._observe(), self._info()
+
+    def step(self, actions):
+        actions = np.asarray(actions).reshape(self.num_envs)
+        rewards = np.zeros(self.num_envs, np.float32)
+        terminated = np.zeros(self.num_envs, bool)
+        truncated = np.zeros(self.num_envs, bool)
+        finished = []
+        for i in range(self.num_envs):
+            if not self.active[i]:
+                continue
+            if self.over[i]:
+                raise KitError("step() called after the episode ended; call reset() (habitat raises here too)")
+            a = int(actions[i])
+            stop = a == STOP
+            self.pos[i], self.yaw[i], hit = apply_action(
+                self.scene[i].grid, self.pos[i], self.yaw[i], a, forward_step=self.sim.forward_step,
+                turn_angle_deg=self.sim.turn_angle, allow_sliding=self.sim.allow_sliding, noise=self.actuation,
+                rng=self.rngs[i])
+            self.is_collision[i] = hit
+            self.collisions[i] += int(hit)
+            prev = self.last[i]["distance_to_goal"]
+            m = self.metrics[i].update(self.pos[i], self.field[i].distance, stop)  # measures after the action
+            self.last[i] = m
+            self.steps[i] += 1
+            success = bool(m["success"])
+            rewards[i] = step_reward(self.task.reward, self.task.success_distance, prev, m["distance_to_goal"],
+                                     success, stop)
+            # habitat: episode over on STOP or when elapsed_steps >= max; done = episode_over or success
+            terminated[i] = stop
+            truncated[i] = (not stop) and self.steps[i] >= self.task.max_episode_steps
+            if terminated[i] or truncated[i]:
+                finished.append(i)
+        final = self._episode_info(finished)
+        for i in finished:
+            ep = self._next_episode(i) if self.autoreset else None
+            if ep is not None:
+                self._start(i, ep)
+            elif self.autoreset:
+                self.active[i] = False
+            else:
+                self.over[i] = True
+        obs = self._observe()
+        info = self._info()
+        info.update(final)
+        return obs, rewards, terminated, truncated, info
+
+    # ------------------------------------------------------------------ observations and info
+    def _observe(self) -> dict:
+        offsets = np.array([s.offset_x for s in self.scene])
+        gids = np.array([s.geometry_id for s in self.scene])
+        raw = self.camera.render(self.pos, self.yaw, offsets, gids)
+        if self.redwood is not None:
+            raw = self.redwood(raw, self.noise_rng)
+        obs = {"depth": postprocess_depth(raw, self.sim.min_depth, self.sim.max_depth, self.sim.normalize_depth)}
+        obs["pointgoal"] = self.pointgoal.astype(np.float32)
+        if self.privileged:
+            gps = sensors.start_frame_batch(self.start_pos, self.start_yaw, self.pos)
+            obs["gps"] = gps.astype(np.float32)
+            obs["compass"] = sensors.compass_batch(self.start_yaw, self.yaw)[:, None].astype(np.float32)
+            obs["pointgoal_with_gps"] = (self.pointgoal_cart - gps).astype(np.float32)  # pointgoal - gps (§4.4)
+        return obs
+
+    def _info(self) -> dict:
+        keys = ("distance_to_goal", "success", "spl", "softspl", "path_length")
+        info = {k: np.array([m[k] for m in self.last], np.float64) for k in keys}
+        info.update(position=self.pos.copy(), yaw=self.yaw.copy(), steps=self.steps.copy(),
+                    collisions=self.collisions.copy(), is_collision=self.is_collision.copy(),
+                    active=self.active.copy(), episode_id=[e.episode_id for e in self.ep],
+                    scene_id=[e.scene_id for e in self.ep])
+        return info
+
+    def _episode_info(self, finished: list[int]) -> dict:
+        if not finished:
+            return {}
+        mask = np.zeros(self.num_envs, bool)
+        mask[finished] = True
+        ep = {k: np.array([self.last[i][k] if mask[i] else 0.0 for i in range(self.num_envs)])
+              for k in ("distance_to_goal", "success", "spl", "softspl", "path_length")}
+        ep["steps"] = np.where(mask, self.steps, 0)
+        ep["collisions"] = np.where(mask, self.collisions, 0)
+        ep["episode_id"] = [self.ep[i].episode_id if mask[i] else "" for i in range(self.num_envs)]
+        ep["scene_id"] = [self.ep[i].scene_id if mask[i] else "" for i in range(self.num_envs)]
+        return {"episode": ep, "_episode": mask}
+
+
+class PointNavEnv(gym.Env):
+    """One PointNav agent (the vector env with N = 1 and no autoreset); passes gymnasium's env checker."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, cfg, episodes, world: World | None = None, privileged: bool = True, seed: int = 0):
+        self.vec = VectorPointNavEnv(cfg, episodes, 1, seed, world, privileged, shuffle=True, autoreset=False)
+        self.observation_space = self.vec.single_observation_space
+        self.action_space = self.vec.single_action_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        obs, info = self.vec.reset(seed=seed)
+        return _first(obs), _first(info)
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.vec.step(np.array([action]))
+        return _first(obs), float(r[0]), bool(term[0]), bool(trunc[0]), _first(info)
+
+
+def _first(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out[k] = _first(v)
+        elif isinstance(v, (list, np.ndarray)):
+            out[k] = v[0]
+        else:
+            out[k] = v
+    return out

@@ -1,0 +1,168 @@
+"""PointNav episodes: habitat's generator rules and its `json.gz` dataset format (habitat.md §5).
+
+A dataset file is `{"episodes": [{episode_id, scene_id, start_position, start_rotation [x, y, z, w], info:
+{geodesic_distance}, goals: [{position, radius}], shortest_paths, start_room}]}`, gzipped JSON, as in habitat's
+`pointnav_gibson_v2`; real habitat files load unchanged.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from replicate.errors import KitError
+from replicate.io import atomic_write_bytes
+from replicate.task.sensors import quaternion_to_yaw, yaw_to_quaternion
+
+
+@dataclass
+class Episode:
+    episode_id: str
+    scene_id: str
+    start_position: list[float]
+    start_rotation: list[float]  # quaternion [x, y, z, w]
+    goal_position: list[float]
+    geodesic_distance: float
+    goal_radius: float = 0.2
+
+    @property
+    def start_yaw(self) -> float:
+        return quaternion_to_yaw(self.start_rotation)
+
+    def to_habitat(self) -> dict:
+        return {"episode_id": self.episode_id, "scene_id": self.scene_id,
+                "start_position": [float(v) for v in self.start_position],
+                "start_rotation": [float(v) for v in self.start_rotation],
+                "info": {"geodesic_distance": float(self.geodesic_distance)},
+                "goals": [{"position": [float(v) for v in self.goal_position], "radius": self.goal_radius}],
+                "shortest_paths": None, "start_room": None}
+
+
+@dataclass
+class GeneratorConfig:
+    """habitat-lab `pointnav_generator.py` defaults (§5); the mini scale narrows the distance range."""
+    closest_dist_limit: float = 1.0
+    furthest_dist_limit: float = 30.0
+    geodesic_to_euclid_min_ratio: float = 1.1
+    number_retries_per_target: int = 10
+    island_radius_limit: float = 1.5
+    same_floor_tolerance: float = 0.5
+    legacy_retry_bug: bool = False  # habitat-lab <= 0.1.6: only the last retry counts (fixed in #560)
+    max_targets: int = 100000  # give up after this many target draws
+
+
+def _is_compatible_source(grid, field_to_target, s, t, cfg: GeneratorConfig, rng) -> tuple[bool, float]:
+    """The source tests of §5 step 2: same floor, same island, distance limits, island radius, ratio rule."""
+    if abs(s[1] - t[1]) > cfg.same_floor_tolerance:
+        return False, 0.0
+    if grid.radius_of_island(s) < cfg.island_radius_limit:
+        return False, 0.0
+    d = float(field_to_target.distance(s))
+    if not math.isfinite(d) or not (cfg.closest_dist_limit <= d <= cfg.furthest_dist_limit):
+        return False, d
+    euclid = float(np.linalg.norm(s - t))
+    ratio = d / max(euclid, 1e-9)
+    if ratio < cfg.geodesic_to_euclid_min_ratio and rng.random() > 20.0 * (ratio - 0.98) ** 2:
+        return False, d  # near-straight episodes are kept only with probability 20 (ratio - 0.98)^2
+    return True, d
+
+
+def generate_episodes(grid, scene_id: str, count: int, rng: np.random.Generator,
+                      cfg: GeneratorConfig | None = None, id_offset: int = 0) -> list[Episode]:
+    """`count` episodes on one scene by habitat's rules: target first, then up to N sources per target."""
+    cfg = cfg or GeneratorConfig()
+    episodes: list[Episode] = []
+    for _ in range(cfg.max_targets):
+        if len(episodes) >= count:
+            break
+        t = grid.sample_navigable(rng, 1)[0]
+        if grid.radius_of_island(t) < cfg.island_radius_limit:
+            continue
+        field_t = grid.distance_field(t)
+        chosen = None
+        for _retry in range(cfg.number_retries_per_target):
+            s = grid.sample_navigable(rng, 1)[0]
+            ok, d = _is_compatible_source(grid, field_t, s, t, cfg, rng)
+            if cfg.legacy_retry_bug:
+                chosen = (s, d) if ok else None  # no break: only the last retry counts
+            elif ok:
+                chosen = (s, d)
+                break
+        if chosen is None:
+            continue
+        s, d = chosen
+        yaw = rng.uniform(0.0, 2.0 * math.pi)  # uniform start heading (§5 step 3)
+        episodes.append(Episode(str(id_offset + len(episodes)), scene_id, s.tolist(), yaw_to_quaternion(yaw),
+                                t.tolist(), d))
+    if len(episodes) < count:
+        raise KitError(f"scene {scene_id}: made only {len(episodes)} of {count} episodes after {cfg.max_targets} "
+                       f"targets; widen episodes.closest/furthest_dist_limit or use a larger scene preset")
+    return episodes
+
+
+# ---------------------------------------------------------------------------------------------- habitat json.gz
+def save_episodes(path, episodes: list[Episode]) -> Path:
+    data = json.dumps({"episodes": [e.to_habitat() for e in episodes]}).encode()
+    return atomic_write_bytes(path, gzip.compress(data, mtime=0))
+
+
+def _parse(obj, where: str) -> list[Episode]:
+    if not isinstance(obj, dict) or not isinstance(obj.get("episodes"), list):
+        raise KitError(f"{where}: not a habitat PointNav dataset (no 'episodes' list)")
+    out = []
+    for i, e in enumerate(obj["episodes"]):
+        try:
+            goal = e["goals"][0]
+            start = [float(v) for v in e["start_position"]]
+            rot = [float(v) for v in e["start_rotation"]]
+            g = [float(v) for v in goal["position"]]
+            if len(start) != 3 or len(rot) != 4 or len(g) != 3:
+                raise ValueError("positions need 3 numbers and start_rotation 4")
+            info = e.get("info") or {}
+            d = float(info.get("geodesic_distance", float("nan")))
+            out.append(Episode(str(e["episode_id"]), str(e["scene_id"]), start, rot, g, d,
+                               float(goal.get("radius") or 0.2)))
+        except (KeyError, IndexError, TypeError, ValueError) as err:
+            raise KitError(f"{where}: episode #{i} is malformed ({err.__class__.__name__}: {err})") from None
+    return out
+
+
+def load_episodes(path) -> list[Episode]:
+    """Episodes from a habitat `.json.gz` (or `.json`) file, or a split folder with `content/*.json.gz`."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.json.gz")) + sorted((path / "content").glob("*.json.gz"))
+        if not files:
+            raise KitError(f"{path}: no *.json.gz episode files in this folder or its content/ folder")
+        return [e for f in files for e in load_episodes(f)]
+    if not path.exists():
+        raise KitError(f"{path}: episodes file not found (make one with `replicate episodes`)")
+    try:
+        raw = path.read_bytes()
+        text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
+        obj = json.loads(text)
+    except (OSError, EOFError, gzip.BadGzipFile, json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise KitError(f"{path}: cannot parse episodes ({err.__class__.__name__}: {err})") from None
+    return _parse(obj, str(path))
+
+
+def resolve_scene(scene_id: str, scenes_dir, where: str = "episodes") -> Path:
+    """Map an episode's scene_id to a mesh file: as given, else by file name anywhere under scenes_dir."""
+    p = Path(scene_id)
+    if p.is_file():
+        return p
+    if scenes_dir is not None:
+        root = Path(scenes_dir)
+        cand = root / scene_id
+        if cand.is_file():
+            return cand
+        hits = sorted(root.rglob(p.name)) if root.is_dir() else []
+        if hits:
+            return hits[0]
+    raise KitError(f"{where}: unknown scene '{scene_id}' (looked for it as a path and by name under "
+                   f"{scenes_dir}); point data.scenes_dir at the folder holding the meshes")
