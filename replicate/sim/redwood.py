@@ -24,8 +24,10 @@ Assumptions made for v017_cuda (read from RedwoodNoiseModel.cu at v0.1.7; not ru
     Note: habitat seeds with C rand(); unseeded, every fresh process gets the same first value,
     so in habitat the envs may well have shared one pattern. Pass the same seed per env and
     num_envs=1 objects if you want that.
-  * All maths in float64 with round-half-to-even (np.rint); the kernel uses float32 for the
-    shuffle / grid mapping and rounds half away from zero. Only exact ties can differ.
+
+Numerics (all modes): shuffle, depth and distortion maths in float32 as in the kernel, disparity
+maths in float64 (the numba CPU code is float64 throughout), rounding half-to-even (np.rint; the
+kernel's round() goes half away from zero). Only values within float rounding of a tie can differ.
 """
 
 import math
@@ -109,7 +111,7 @@ def _shuffle(j, n, s, jmax: int):
     v += j
     np.clip(v, 0.0, jmax, out=v)
     v += 0.5
-    return v.astype(np.intp)
+    return v.astype(np.int32)
 
 
 class RedwoodNoise:
@@ -124,55 +126,76 @@ class RedwoodNoise:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise KitError(f"Redwood noise: num_envs must be an integer >= 1, got {num_envs!r}")
         self.mode, self.multiplier, self.num_envs, self.seed = mode, float(multiplier), int(num_envs), int(seed)
-        self.flat = None if table is None else _check_table(table, "argument").astype(np.float64).ravel()
         self.stride = N_BINS if mode == "fixed" else 4  # habitat.md §2.3: misindexed view steps 4 per cell
+        self.lo, self.dlo = (None, None) if table is None else self._intervals(_check_table(table, "argument"))
         self._frozen = {}  # (H, W) -> (N, G, L) standard normals, v017_cuda only
-        self._cells = {}  # (H, W) -> per-row and per-column flat table offsets
+        self._luts = {}  # (H, W) -> per-row / per-column offsets into depth and into the interval table
         if table is None and mode != "off":
             _warn_no_table()
 
     # ---- one pixel's model, vectorised over any broadcastable index arrays ----
-    def _cell_bases(self, h: int, w: int):
-        """Flat table offset of each row's and each column's cell (habitat.md §2.2 step 4, §2.3)."""
-        key = (h, w)
-        if key not in self._cells:
-            ys = (np.arange(h) / (h - 1.0) * GRID_YMAX + 0.5).astype(np.intp)  # §2.2: ys = int(y/ymax·479 + 0.5)
-            xs = (np.arange(w) / (w - 1.0) * GRID_XMAX + 0.5).astype(np.intp)  # §2.2: xs = int(x/xmax·639 + 0.5)
-            # habitat.md §2.2: cy = ys // 6, cx = xs // 8; §2.3: misindexed view steps 4 (not 5) per cell
-            self._cells[key] = ((ys // CELL_H) * TABLE_SHAPE[1], (xs // CELL_W) * self.stride)
-        return self._cells[key]
+    def _intervals(self, table):
+        """Per (cell, interval t = i2 in 0..5): T[i1] and T[i2] − T[i1] as read by this mode's view."""
+        flat = table.ravel()
+        cy, cx = np.meshgrid(np.arange(80), np.arange(80), indexing="ij")
+        base = cy * TABLE_SHAPE[1] + self.stride * cx  # §2.2: flat[cy·400 + 5·cx + k]; §2.3: 4·cx, no bounds check
+        t = np.arange(N_BINS + 1)
+        lo = flat[base[..., None] + np.clip(t - 1, 0, N_BINS - 1)]  # habitat.md §2.2 step 4: clamp(i1, 0, 4)
+        hi = flat[base[..., None] + np.minimum(t, N_BINS - 1)]  # habitat.md §2.2 step 4: min(i2, 4)
+        return lo.ravel(), (hi - lo).ravel()
 
-    def _factor(self, x, y, d, h: int, w: int):
-        """Distortion factor f (habitat.md §2.2 step 4); 1 without a table."""
-        if self.flat is None:
-            return np.ones(np.shape(d))
-        row_base, col_base = self._cell_bases(h, w)
-        base = row_base[y] + col_base[x]
-        d = np.minimum(d, MAX_RANGE)  # far pixels return 0 anyway; keeps bin indices finite
-        i2 = ((d + 1.0) * 0.5).astype(np.intp)  # habitat.md §2.2 step 4: i2 = int((d + 1)/2)
-        i1 = i2 - 1
-        a = (d - (2 * i1 + 1)) * 0.5  # habitat.md §2.2 step 4: a = (d − (2·i1 + 1))/2
-        lo = self.flat.take(base + np.clip(i1, 0, N_BINS - 1))  # misindexed k = 4 reads the next cell
-        hi = self.flat.take(base + np.minimum(i2, N_BINS - 1))
-        return lo + a * (hi - lo)  # habitat.md §2.2 step 4: (1 − a)·T[.., i1] + a·T[.., i2]
+    def _lookups(self, h: int, w: int):
+        """Offsets by shuffled row y / column x: depth of the 2×2 block's top-left, and table cell."""
+        if (h, w) not in self._luts:
+            y, x = np.arange(h), np.arange(w)
+            ys = (y / (h - 1.0) * GRID_YMAX + 0.5).astype(np.intp)  # habitat.md §2.2 step 4: ys = int(y/ymax·479 + 0.5)
+            xs = (x / (w - 1.0) * GRID_XMAX + 0.5).astype(np.intp)  # habitat.md §2.2 step 4: xs = int(x/xmax·639 + 0.5)
+            n_t = N_BINS + 1
+            luts = ((y - y % 2) * w, x - x % 2,  # habitat.md §2.2 step 2: top-left pixel of the 2×2 block
+                    (ys // CELL_H) * 80 * n_t, (xs // CELL_W) * n_t)  # habitat.md §2.2 step 4: cy = ys//6, cx = xs//8
+            self._luts[(h, w)] = tuple(a.astype(np.int32) for a in luts)
+        return self._luts[(h, w)]
 
     def _pixels(self, depth, e, j, i, n0, n1, n2):
-        """Output and early-return flag of pixels (env e, row j, column i) given their normals."""
-        h, w = depth.shape[1:]
+        """Output (float32) and early-return flag of pixels (env e, row j, column i) given their normals.
+
+        Like the CUDA kernel, the depth and distortion maths are float32 and the disparity maths float64.
+        """
+        n, h, w = depth.shape
+        row_d, col_d, row_c, col_c = self._lookups(h, w)
         s = np.float32(SHUFFLE_STD * self.multiplier)
         y = _shuffle(j, n0, s, h - 1)  # habitat.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
         x = _shuffle(i, n1, s, w - 1)  # habitat.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
-        flat_idx = (e * h + (y & ~1)) * w + (x & ~1)  # habitat.md §2.2 step 2: top-left of the 2×2 block
-        d = depth.reshape(-1).take(flat_idx).astype(np.float64)
-        f = self._factor(x, y, d, h, w)  # habitat.md §2.2 step 4: distortion factor
-        valid_f = f >= F_MIN  # habitat.md §2.2 step 4: f < 1e-5 -> 0
-        du = d / np.where(valid_f, f, 1.0)  # habitat.md §2.2 step 4: du = d / f
-        early = (d >= MAX_RANGE) | ~valid_f | (du == 0.0)  # §2.2 step 3 range cut; kernel: undistorted_d == 0
-        disp = DISPARITY / np.where(early, 1.0, du)
-        q = np.rint((disp + DISPARITY_STD * self.multiplier * n2) * QUANT)  # habitat.md §2.2 step 5: quantize
-        ok = ~early & (q > F_MIN)  # habitat.md §2.2 step 5: 0 unless q > 1e-5
-        out = np.where(ok, DISPARITY * QUANT / np.where(ok, q, 1.0), 0.0)  # habitat.md §2.2 step 5
-        return out, early
+        idx = row_d.take(y).astype(np.intp)  # habitat.md §2.2 step 2: d = gt[y − y mod 2, x − x mod 2]
+        idx += col_d.take(x)
+        if n > 1:
+            idx += e * (h * w)
+        d = depth.reshape(-1).take(idx).astype(np.float32, copy=False)
+        if self.lo is None:  # no table: f = 1
+            f = np.ones_like(d)
+        else:  # habitat.md §2.2 step 4: f = (1 − a)·T[cy, cx, clamp(i1, 0, 4)] + a·T[cy, cx, min(i2, 4)]
+            half = np.minimum(d, np.float32(MAX_RANGE))  # d >= 10 returns 0 anyway; keeps i2 <= 5
+            half += 1.0
+            half *= 0.5
+            i2 = half.astype(np.int32)  # habitat.md §2.2 step 4: i2 = int((d + 1)/2)
+            a = half - i2  # habitat.md §2.2 step 4: a = (d − (2·i1 + 1))/2 with i1 = i2 − 1
+            cell = row_c.take(y)
+            cell += col_c.take(x)
+            cell += i2
+            f = self.dlo.take(cell)
+            f *= a
+            f += self.lo.take(cell)
+        bad_f = f < F_MIN  # habitat.md §2.2 step 4: f < 1e-5 -> 0
+        f[bad_f] = 1.0
+        du = d / f  # habitat.md §2.2 step 4: du = d / f
+        early = (d >= MAX_RANGE) | bad_f | (du == 0.0)  # §2.2 step 3 range cut; kernel: undistorted_d == 0
+        du[early] = 1.0
+        q = DISPARITY / du.astype(np.float64)  # habitat.md §2.2 step 5: disparity 35.130 / du
+        q += (DISPARITY_STD * self.multiplier) * n2  # habitat.md §2.2 step 5: + 0.027778·m·n2
+        q *= QUANT
+        np.rint(q, out=q)  # habitat.md §2.2 step 5: q = round(...·8)
+        q[early | (q <= F_MIN)] = np.inf  # habitat.md §2.2 step 5: 0 unless q > 1e-5
+        return (DISPARITY * QUANT / q).astype(np.float32), early
 
     # ---- modes ----
     def _iid(self, depth, rng):
@@ -237,4 +260,4 @@ class RedwoodNoise:
                            "with misses as 0 (habitat.md §1)")
         if self.mode == "v017_cuda":
             return self._striped(depth)
-        return self._iid(depth, rng).astype(np.float32)
+        return self._iid(depth, rng)

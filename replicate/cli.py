@@ -1,0 +1,184 @@
+"""The `replicate` command line. Every command takes `--config` (YAML) and `--set key=value` overrides; bad input
+ends with one line on stderr and exit code 2."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+
+from replicate.config import Config, dump_config, load_config
+from replicate.errors import KitError
+
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
+                  help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck")
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (numbers to report, not tests).")
+app.add_typer(bench_app, name="bench")
+console = Console(stderr=True)
+
+ConfigOpt = typer.Option(None, "--config", "-c", help="YAML config (see paper_configs/)")
+SetOpt = typer.Option(None, "--set", help="override a config key, e.g. --set sim.width=128 (repeatable)")
+
+
+def _cfg(config: Optional[Path], sets: Optional[List[str]]) -> Config:
+    return load_config(config, sets or [])
+
+
+@app.command()
+def scenes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+           out: Optional[Path] = typer.Option(None, help="output folder (default: data.scenes_dir)"),
+           preset: Optional[str] = typer.Option(None, help="mini or gibson (default: scenes.preset)"),
+           count: Optional[int] = typer.Option(None, help="number of scenes (default: scenes.count)"),
+           seed: Optional[int] = typer.Option(None, help="base seed (default: scenes.seed)")):
+    """Generate a procedural apartment scene set split into train/val/test."""
+    from replicate.sim.scenes import write_scene_set
+
+    cfg = _cfg(config, sets)
+    out = out or Path(cfg.data.scenes_dir)
+    manifest = write_scene_set(out, preset or cfg.scenes.preset, count or cfg.scenes.count,
+                               cfg.scenes.seed if seed is None else seed, tuple(cfg.scenes.splits), cfg.scenes.format)
+    per = {}
+    for s in manifest["scenes"]:
+        per[s["split"]] = per.get(s["split"], 0) + 1
+    console.print(f"wrote {len(manifest['scenes'])} scenes to {out} ({per})")
+
+
+def make_episodes(cfg: Config, scenes_dir: Path, out: Path, splits=("train", "val", "test")) -> dict:
+    """Episodes for every scene of a scene set (its manifest.json), one habitat json.gz per split."""
+    from replicate.sim.scenes import load_scene_mesh
+    from replicate.sim.world import navgrid_for
+    from replicate.task.episodes import generate_episodes, save_episodes
+
+    manifest_path = Path(scenes_dir) / "manifest.json"
+    if not manifest_path.is_file():
+        raise KitError(f"{manifest_path} not found: make scenes first with `replicate scenes --out {scenes_dir}`")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        entries = manifest["scenes"]
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise KitError(f"{manifest_path}: not a scene-set manifest ({e})") from None
+    counts = {}
+    for split in splits:
+        n = cfg.episodes.per_scene.get(split, 0)
+        eps = []
+        for k, s in enumerate(e for e in entries if e["split"] == split):
+            path = Path(scenes_dir) / s["file"]
+            mesh = load_scene_mesh(path, cfg.sim.up_axis)
+            grid = navgrid_for(mesh, cfg.sim, s["file"], path.read_bytes() + cfg.sim.up_axis.encode())
+            rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
+            eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps))
+        if eps:
+            save_episodes(Path(out) / split / f"{split}.json.gz", eps)
+        counts[split] = len(eps)
+    return counts
+
+
+@app.command()
+def episodes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+             scenes_dir: Optional[Path] = typer.Option(None, "--scenes", help="scene set (default: data.scenes_dir)"),
+             out: Optional[Path] = typer.Option(None, help="output folder (default: data.episodes_dir)")):
+    """Generate PointNav episodes (habitat's rules) for a scene set, as habitat json.gz files."""
+    cfg = _cfg(config, sets)
+    scenes_dir = scenes_dir or Path(cfg.data.scenes_dir)
+    out = out or Path(cfg.data.episodes_dir)
+    t0 = time.time()
+    counts = make_episodes(cfg, scenes_dir, out)
+    console.print(f"wrote episodes {counts} to {out} in {time.time() - t0:.1f} s")
+
+
+@app.command()
+def view(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+         episodes_file: Path = typer.Option(..., "--episodes", help="habitat episodes .json.gz"),
+         index: int = typer.Option(0, help="which episode of the file"),
+         out: Path = typer.Option(Path("figures/view.png"), help="PNG to write"),
+         frames: int = typer.Option(4, help="depth frames along the geodesic path"),
+         noise: str = typer.Option("v017_cuda", help="Redwood mode for the noisy row")):
+    """Write a PNG: top-down navigability map with start, goal and geodesic path, and clean/noisy depth frames."""
+    from replicate.analysis.view import render_view
+    from replicate.sim.world import World
+    from replicate.task.episodes import load_episodes
+
+    cfg = _cfg(config, sets)
+    eps = load_episodes(episodes_file)
+    if not 0 <= index < len(eps):
+        raise KitError(f"{episodes_file}: --index {index} out of range (the file has {len(eps)} episodes)")
+    world = World(cfg.sim, cfg.data.scenes_dir)
+    info = render_view(cfg, world, eps[index], out, frames, noise)
+    console.print(f"wrote {info['path']} (geodesic {info['geodesic']:.2f} m)")
+
+
+@bench_app.command("sim")
+def bench_sim_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+                  envs: int = typer.Option(16, help="environments stepped together"),
+                  height: int = typer.Option(128), width: int = typer.Option(128),
+                  steps: int = typer.Option(100, help="timed steps"),
+                  scenes: int = typer.Option(4, help="procedural scenes in the batch"),
+                  preset: str = typer.Option("mini"),
+                  noise: bool = typer.Option(True, help="also time the realistic setting"),
+                  as_json: bool = typer.Option(False, "--json", help="print one JSON object as the last line")):
+    """Simulator frames/s against bare raycasting on the same rays (ratio = env_fps / raycast_fps)."""
+    from replicate.bench import bench_sim
+
+    cfg = _cfg(config, sets)
+    res = bench_sim(cfg, envs, height, width, steps, scenes, preset, cfg.seed, noise)
+    if as_json:
+        print(json.dumps(res))
+    else:
+        console.print(res)
+
+
+@app.command()
+def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo writes its scenes, episodes, figures"),
+         config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt):
+    """The short end-to-end run: mini scenes -> episodes -> a look -> a rollout of the semi-idealized env."""
+    from replicate.analysis.view import render_view
+    from replicate.sim.scenes import write_scene_set
+    from replicate.sim.world import World
+    from replicate.task.env import VectorPointNavEnv
+    from replicate.task.episodes import load_episodes
+
+    default = Path(__file__).resolve().parent.parent / "paper_configs" / "mini" / "semi_idealized.yaml"
+    cfg = _cfg(config or (default if default.is_file() else None), sets)
+    scenes_dir, eps_dir = run_dir / "scenes", run_dir / "episodes"
+    cfg.data.scenes_dir, cfg.data.episodes_dir = str(scenes_dir), str(eps_dir)
+    t0 = time.time()
+    write_scene_set(scenes_dir, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed, tuple(cfg.scenes.splits))
+    console.print(f"[1/4] {cfg.scenes.count} {cfg.scenes.preset} scenes -> {scenes_dir}")
+    counts = make_episodes(cfg, scenes_dir, eps_dir)
+    console.print(f"[2/4] episodes {counts} -> {eps_dir} ({time.time() - t0:.1f} s)")
+    val = load_episodes(eps_dir / "val" / "val.json.gz")
+    world = World(cfg.sim, scenes_dir)
+    render_view(cfg, world, val[0], run_dir / "view.png")
+    console.print(f"[3/4] top-down map and depth strip -> {run_dir / 'view.png'}")
+    env = VectorPointNavEnv(cfg, val, num_envs=4, seed=cfg.seed, world=world, privileged=False)
+    env.reset()
+    rng = np.random.default_rng(cfg.seed)
+    done, frames, t1 = [], 0, time.time()
+    while len(done) < 8 and frames < 4000:
+        _, _, _, _, info = env.step(rng.choice(4, size=4, p=[0.02, 0.68, 0.15, 0.15]))
+        frames += 4
+        if "episode" in info:
+            done += [float(info["episode"]["spl"][i]) for i in np.flatnonzero(info["_episode"])]
+    fps = frames / (time.time() - t1)
+    (run_dir / "config.yaml").write_text(dump_config(cfg))
+    console.print(f"[4/4] random agent: {len(done)} episodes, mean SPL {np.mean(done) if done else 0:.3f}, "
+                  f"{fps:.0f} frames/s at {cfg.sim.width}x{cfg.sim.height}")
+    console.print(f"demo done in {time.time() - t0:.1f} s; outputs in {run_dir}")
+
+
+def main():
+    try:
+        app()
+    except KitError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
