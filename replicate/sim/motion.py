@@ -27,15 +27,17 @@ def right_axis(yaw: float) -> np.ndarray:
 def _last_navigable(grid: NavGrid, a: np.ndarray, b: np.ndarray, step: float) -> tuple[np.ndarray, bool]:
     """Walk the straight segment a->b; return the last navigable point before it first leaves the navigable area
     (to ~1e-5 m) and whether the whole segment was navigable."""
-    length = float(np.linalg.norm((b - a)[[0, 2]]))
-    n = max(2, int(math.ceil(length / step)) + 1)
-    ts = np.linspace(0.0, 1.0, n)
-    ok = grid.is_navigable(a[None, :] + ts[:, None] * (b - a)[None, :])
-    if ok.all():
-        return b.copy(), True
-    first_bad = int(np.argmin(ok))
-    lo, hi = float(ts[first_bad - 1]) if first_bad > 0 else 0.0, float(ts[first_bad])
     ax, az, dx, dz = float(a[0]), float(a[2]), float(b[0] - a[0]), float(b[2] - a[2])
+    n = max(2, int(math.ceil(math.hypot(dx, dz) / step)) + 1)
+    prev = 0.0
+    for k in range(1, n):  # plain-Python walk: a few dozen scalar cell look-ups
+        t = k / (n - 1)
+        if not grid.navigable_at(ax + t * dx, az + t * dz):
+            break
+        prev = t
+    else:
+        return b.copy(), True
+    lo, hi = prev, t
     for _ in range(14):  # bisection to the boundary crossing (bracket step / 2^14 < 1e-6 m)
         mid = (lo + hi) / 2
         if grid.navigable_at(ax + mid * dx, az + mid * dz):

@@ -46,6 +46,7 @@ class NavGrid:
             self.island_radius = _island_radii(self.islands, n, self.cell, self.origin)
         nav_idx = np.flatnonzero(self.navigable.ravel())
         self._nav_flat = nav_idx
+        self._nav_rows = self.navigable.tolist()  # nested lists: the fastest scalar look-up in Python
         # signed distance to the navigable boundary (m, > 0 inside); its gradient is the wall normal for sliding
         inside = ndimage.distance_transform_edt(self.navigable)
         outside = ndimage.distance_transform_edt(~self.navigable)
@@ -153,8 +154,8 @@ class NavGrid:
         """Scalar fast path of `is_navigable` for the step filter's inner loop."""
         c = math.floor((x - self.origin[0]) / self.cell)
         r = math.floor((z - self.origin[1]) / self.cell)
-        rows, cols = self.navigable.shape
-        return 0 <= r < rows and 0 <= c < cols and bool(self.navigable[r, c])
+        rows = self._nav_rows
+        return 0 <= r < len(rows) and 0 <= c < len(rows[0]) and rows[r][c]
 
     def island_of(self, points) -> np.ndarray:
         row, col = self.to_cell(points)
