@@ -7,6 +7,7 @@ Unknown keys and wrong types are one-line `KitError`s naming the file and the ke
 from __future__ import annotations
 
 import dataclasses
+import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,6 +94,23 @@ class Config:
 
 
 # ---------------------------------------------------------------------------------------------- loading
+class _Loader(yaml.SafeLoader):
+    """yaml.SafeLoader with YAML 1.2 scalars: only true/false are booleans (1.1 also reads on/off/yes/no, so
+    `redwood: off` became False), and floats need no dot (1.1 reads `1e-3` as a string)."""
+
+
+_Loader.yaml_implicit_resolvers = {k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:bool"]
+                                   for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+                              list("-+0123456789"))
+
+
+def _yaml_load(text: str):
+    return yaml.load(text, Loader=_Loader)
+
+
 def _check(value, tp, where: str):
     """Return `value` converted to the annotated type `tp`, or raise a one-line KitError naming the key."""
     origin = typing.get_origin(tp)
@@ -164,19 +182,21 @@ def _merge(a: dict, b: dict) -> dict:
 
 def read_yaml(path: Path, _seen=()) -> dict:
     path = Path(path)
-    if path in _seen:
+    if path.resolve() in _seen:  # resolved: `inherit: ../cfg/a.yaml` is the same file as a.yaml
         raise KitError(f"{path}: 'inherit' loops back to itself")
     if not path.is_file():
         raise KitError(f"config file {path} not found (see paper_configs/ for the shipped ones)")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = _yaml_load(path.read_text()) or {}
     except yaml.YAMLError as e:
         raise KitError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise KitError(f"{path}: expected a mapping of config sections at the top level")
     parent = data.pop("inherit", None)
+    if parent is not None and not isinstance(parent, str):
+        raise KitError(f"{path}: 'inherit' must be a file name, got {parent!r}")
     if parent:
-        data = _merge(read_yaml(path.parent / parent, (*_seen, path)), data)
+        data = _merge(read_yaml(path.parent / parent, (*_seen, path.resolve())), data)
     return data
 
 
@@ -185,7 +205,7 @@ def parse_override(text: str) -> tuple[list[str], object]:
         raise KitError(f"--set {text!r}: expected key=value, e.g. --set sim.width=128")
     key, raw = text.split("=", 1)
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = _yaml_load(raw) if raw.strip() else ""
     except yaml.YAMLError:
         value = raw
     return key.strip().split("."), value

@@ -98,7 +98,7 @@ def test_yaw_stays_wrapped():
     for _ in range(400):
         _, yaw, _ = apply_action(g, P0, yaw, int(rng.choice([TURN_LEFT, TURN_RIGHT])))
         assert -math.pi < yaw <= math.pi
-    # six right turns from 0 is half a circle either way; crossing the seam from both sides
+    # crossing the +-pi seam from both sides
     y = 5 * math.pi / 6
     _, y1, _ = apply_action(g, P0, y, TURN_LEFT)
     assert -math.pi < y1 <= math.pi and abs(abs(y1) - math.pi) < 1e-12

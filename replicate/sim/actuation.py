@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import truncnorm
+from scipy.special import ndtr, ndtri
 
 from replicate.errors import KitError
 
@@ -55,6 +55,13 @@ NOISE_TABLES = {
 
 def _sign(x: float) -> float:
     return float(np.sign(x + 1e-8))  # habitat.md §3.4: sign(amount + 1e-8), +1 for amount 0
+
+
+def _truncated_standard_normal(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, size) -> np.ndarray:
+    """Standard normal truncated to [a, b] by inverse CDF: the distribution of scipy's truncnorm (habitat.md §3.3)
+    at a fraction of its per-call cost (the env draws one action at a time)."""
+    lo, hi = ndtr(a), ndtr(b)
+    return ndtri(lo + (hi - lo) * rng.random(size))
 
 
 class ActuationNoise:
@@ -104,7 +111,7 @@ class ActuationNoise:
         if std[k] > 0.0:
             a[k] = max((bound - mean[k]) / std[k], a[k])  # habitat.md §3.3: bound tightens to (bound-mean)/std
         # habitat.md §3.3: independent truncated normals, truncation on the unscaled distribution
-        raw = truncnorm.rvs(a, b, loc=mean, scale=std, size=(int(n), 3), random_state=rng)
+        raw = mean + std * _truncated_standard_normal(rng, a, b, (int(n), 3))
         noise = self.multiplier * raw  # habitat.md §3.4 step 5: multiplier scales the drawn sample
         noise[:, :2] *= _sign(t)  # habitat.md §3.4 step 2: tn *= sign(translate + 1e-8)
         noise[:, 2] *= _sign(r_deg)  # habitat.md §3.4 step 3: rn *= sign(rotate + 1e-8)

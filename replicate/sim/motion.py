@@ -108,4 +108,6 @@ def apply_action(grid: NavGrid, position: np.ndarray, yaw: float, action: int, *
         new_pos = step_filter(grid, position, end, allow_sliding)
         hit = collided(position, new_pos, end)
     new_yaw = math.atan2(math.sin(yaw + rot), math.cos(yaw + rot))  # re-normalised rotation
+    if new_yaw <= -math.pi:  # atan2(-0.0 or -1e-16, -1) gives -pi: keep the kit's (-pi, pi] (sensors.wrap_angle)
+        new_yaw += 2.0 * math.pi
     return new_pos, new_yaw, hit

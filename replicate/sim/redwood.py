@@ -148,8 +148,8 @@ class RedwoodNoise:
         """Offsets by shuffled row y / column x: depth of the 2×2 block's top-left, and table cell."""
         if (h, w) not in self._luts:
             y, x = np.arange(h), np.arange(w)
-            ys = (y / (h - 1.0) * GRID_YMAX + 0.5).astype(np.intp)  # habitat.md §2.2 step 4: ys = int(y/ymax·479 + 0.5)
-            xs = (x / (w - 1.0) * GRID_XMAX + 0.5).astype(np.intp)  # habitat.md §2.2 step 4: xs = int(x/xmax·639 + 0.5)
+            ys = (y / (h - 1.0) * GRID_YMAX + 0.5).astype(np.intp)  # §2.2 step 4: ys = int(y/ymax·479 + 0.5)
+            xs = (x / (w - 1.0) * GRID_XMAX + 0.5).astype(np.intp)  # §2.2 step 4: xs = int(x/xmax·639 + 0.5)
             n_t = N_BINS + 1
             luts = ((y - y % 2) * w, x - x % 2,  # habitat.md §2.2 step 2: top-left pixel of the 2×2 block
                     (ys // CELL_H) * 80 * n_t, (xs // CELL_W) * n_t)  # habitat.md §2.2 step 4: cy = ys//6, cx = xs//8
@@ -178,7 +178,7 @@ class RedwoodNoise:
             half += 1.0
             half *= 0.5
             i2 = half.astype(np.int32)  # habitat.md §2.2 step 4: i2 = int((d + 1)/2)
-            a = half - i2  # habitat.md §2.2 step 4: a = (d − (2·i1 + 1))/2 with i1 = i2 − 1
+            a = np.subtract(half, i2, dtype=np.float32)  # §2.2 step 4: a = (d − (2·i1 + 1))/2, i1 = i2 − 1
             cell = row_c.take(y)
             cell += col_c.take(x)
             cell += i2

@@ -10,6 +10,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -127,7 +128,7 @@ def _parse(obj, where: str) -> list[Episode]:
             d = float(info.get("geodesic_distance", float("nan")))
             out.append(Episode(str(e["episode_id"]), str(e["scene_id"]), start, rot, g, d,
                                float(goal.get("radius") or 0.2)))
-        except (KeyError, IndexError, TypeError, ValueError) as err:
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as err:  # e.g. "info": "x"
             raise KitError(f"{where}: episode #{i} is malformed ({err.__class__.__name__}: {err})") from None
     return out
 
@@ -146,7 +147,7 @@ def load_episodes(path) -> list[Episode]:
         raw = path.read_bytes()
         text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
         obj = json.loads(text)
-    except (OSError, EOFError, gzip.BadGzipFile, json.JSONDecodeError, UnicodeDecodeError) as err:
+    except (OSError, EOFError, zlib.error, gzip.BadGzipFile, json.JSONDecodeError, UnicodeDecodeError) as err:
         raise KitError(f"{path}: cannot parse episodes ({err.__class__.__name__}: {err})") from None
     return _parse(obj, str(path))
 
