@@ -1,0 +1,218 @@
+"""Typed config: paper/habitat defaults, YAML files with `inherit`, `--set` overrides, and one-line KitErrors."""
+
+from pathlib import Path
+
+import pytest
+
+from replicate.config import Config, load_config
+from replicate.errors import KitError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
+
+
+def write(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------- defaults
+def test_defaults_are_the_paper_and_habitat_numbers():
+    """paper.md §1 / habitat.md §4.5 (HC2020 embodiment; the paper's code for the slack, habitat.md §4.2)."""
+    c = load_config(None)
+    assert isinstance(c, Config)
+    s, t = c.sim, c.task
+    assert (s.width, s.height) == (640, 360)
+    assert s.hfov == 70.0
+    assert s.sensor_height == 0.88
+    assert (s.min_depth, s.max_depth, s.normalize_depth) == (0.1, 10.0, True)
+    assert (s.agent_radius, s.agent_height) == (0.18, 0.88)
+    assert (s.forward_step, s.turn_angle) == (0.25, 30.0)
+    assert s.allow_sliding is True and s.actuation == "none" and s.redwood == "off"  # semi-idealized
+    assert (s.noise_robot, s.noise_controller, s.noise_multiplier) == ("LoCoBot", "Proportional", 0.5)
+    assert t.success_distance == 0.36
+    assert t.max_episode_steps == 500
+    assert t.goal_coords == "cartesian"
+    assert t.reward.slack == -0.001 and t.reward.success_reward == 2.5
+    g = c.episodes.generator  # habitat.md §5
+    assert (g.closest_dist_limit, g.furthest_dist_limit) == (1.0, 30.0)
+    assert g.geodesic_to_euclid_min_ratio == 1.1 and g.number_retries_per_target == 10
+    assert g.island_radius_limit == 1.5 and g.same_floor_tolerance == 0.5
+
+
+def test_shipped_paper_configs_are_the_two_settings():
+    """paper.md §1: realistic = semi-idealized + pyrobot actuation, Redwood depth noise, no sliding."""
+    semi = load_config(REPO / "paper_configs" / "semi_idealized.yaml")
+    real = load_config(REPO / "paper_configs" / "realistic.yaml")
+    assert (semi.sim.allow_sliding, semi.sim.actuation, semi.sim.redwood) == (True, "none", "off")
+    assert (real.sim.allow_sliding, real.sim.actuation) == (False, "pyrobot")
+    assert real.sim.redwood != "off" and real.sim.noise_multiplier == 0.5
+    for c in (semi, real):
+        assert (c.sim.width, c.sim.height, c.sim.hfov) == (640, 360, 70.0)
+        assert c.task.success_distance == 0.36 and c.task.max_episode_steps == 500
+
+
+# ---------------------------------------------------------------------------------------------- YAML and inherit
+def test_yaml_inherit_and_override(tmp_path):
+    write(tmp_path / "base.yaml", "sim:\n  width: 128\n  height: 96\n  hfov: 90\ntask:\n  max_episode_steps: 50\n"
+                                  "  reward:\n    success_reward: 10.0\n")
+    write(tmp_path / "sub" / "child.yaml", "inherit: ../base.yaml\nsim:\n  width: 64\ntask:\n  reward:\n"
+                                           "    slack: -0.01\nseed: 7\n")
+    c = load_config(tmp_path / "sub" / "child.yaml")
+    assert c.sim.width == 64  # the child wins
+    assert c.sim.height == 96 and c.sim.hfov == 90.0  # kept from the parent
+    assert isinstance(c.sim.hfov, float)  # an int in YAML becomes the annotated float
+    assert c.task.max_episode_steps == 50
+    assert c.task.reward.success_reward == 10.0 and c.task.reward.slack == -0.01  # nested merge, both kept
+    assert c.sim.sensor_height == 0.88  # untouched keys keep the defaults
+    assert c.seed == 7
+
+
+def test_three_level_inherit_and_set_on_top(tmp_path):
+    write(tmp_path / "a.yaml", "sim:\n  width: 10\n  height: 11\n  hfov: 12\n")
+    write(tmp_path / "b.yaml", "inherit: a.yaml\nsim:\n  height: 21\n")
+    write(tmp_path / "c.yaml", "inherit: b.yaml\nsim:\n  hfov: 32\n")
+    c = load_config(tmp_path / "c.yaml", ["sim.width=40"])
+    assert (c.sim.width, c.sim.height, c.sim.hfov) == (40, 21, 32.0)
+
+
+def test_yaml_off_is_a_string_and_exponent_floats_parse(tmp_path):
+    """`redwood: off` is a documented value, not YAML 1.1's boolean; `1e-3` is a number."""
+    p = write(tmp_path / "c.yaml", "sim:\n  redwood: off\n  actuation: none\ntask:\n  reward:\n    slack: -1e-3\n")
+    c = load_config(p)
+    assert c.sim.redwood == "off" and c.sim.actuation == "none"
+    assert c.task.reward.slack == pytest.approx(-0.001)
+
+
+# ---------------------------------------------------------------------------------------------- --set
+def test_set_overrides_of_every_type():
+    c = load_config(None, ["sim.width=32", "sim.hfov=90", "sim.sensor_height=1.25", "sim.allow_sliding=false",
+                           "sim.actuation=pyrobot", "task.reward.slack=-0.01", "task.reward.dsr=true",
+                           "episodes.generator.closest_dist_limit=2", "sim.floor_y=0.5", "seed=3",
+                           "sim.redwood=off", "task.reward.success_reward=1e1"])
+    assert c.sim.width == 32 and isinstance(c.sim.width, int)
+    assert c.sim.hfov == 90.0 and isinstance(c.sim.hfov, float)
+    assert c.sim.sensor_height == 1.25
+    assert c.sim.allow_sliding is False
+    assert c.sim.actuation == "pyrobot"
+    assert c.task.reward.slack == -0.01 and c.task.reward.dsr is True  # two levels deep
+    assert c.episodes.generator.closest_dist_limit == 2.0  # three levels deep
+    assert c.sim.floor_y == 0.5 and c.seed == 3
+    assert c.sim.redwood == "off"
+    assert c.task.reward.success_reward == 10.0
+    assert c.sim.height == 360  # untouched
+
+
+def test_set_applies_after_the_file(tmp_path):
+    p = write(tmp_path / "c.yaml", "sim:\n  width: 128\n  height: 64\n")
+    c = load_config(p, ["sim.width=16"])
+    assert (c.sim.width, c.sim.height) == (16, 64)
+
+
+def test_set_optional_back_to_null(tmp_path):
+    p = write(tmp_path / "c.yaml", "sim:\n  floor_y: 1.5\n")
+    assert load_config(p).sim.floor_y == 1.5
+    assert load_config(p, ["sim.floor_y=null"]).sim.floor_y is None
+
+
+@pytest.mark.parametrize("text", ["sim.width", "sim.width.x=3", "sim=3"])
+def test_bad_set_is_a_kit_error(text):
+    with pytest.raises(KitError):
+        load_config(None, [text])
+
+
+def test_set_unknown_key_names_the_key():
+    with pytest.raises(KitError, match=r"sim\.no_such_key"):
+        load_config(None, ["sim.no_such_key=1"])
+
+
+# ---------------------------------------------------------------------------------------------- errors
+def test_unknown_top_level_key_names_key_and_file(tmp_path):
+    p = write(tmp_path / "top.yaml", "simulator:\n  width: 3\n")
+    with pytest.raises(KitError) as e:
+        load_config(p)
+    assert "simulator" in str(e.value) and "top.yaml" in str(e.value)
+
+
+def test_unknown_nested_key_names_key_and_file(tmp_path):
+    p = write(tmp_path / "nested.yaml", "task:\n  reward:\n    bonus: 3\n")
+    with pytest.raises(KitError) as e:
+        load_config(p)
+    assert "task.reward.bonus" in str(e.value) and "nested.yaml" in str(e.value)
+    assert "\n" not in str(e.value)  # one line
+
+
+@pytest.mark.parametrize("body,key", [
+    ("sim:\n  width: abc\n", "sim.width"),
+    ("sim:\n  width: 32.5\n", "sim.width"),
+    ("sim:\n  allow_sliding: 3\n", "sim.allow_sliding"),
+    ("sim:\n  hfov: true\n", "sim.hfov"),
+    ("sim:\n  actuation: 3\n", "sim.actuation"),
+    ("scenes:\n  splits: 0.5\n", "scenes.splits"),
+    ("scenes:\n  splits: [0.5, x, 0.2]\n", "scenes.splits"),
+    ("episodes:\n  per_scene: {train: many}\n", "episodes.per_scene"),
+    ("sim: 3\n", "sim"),
+])
+def test_wrong_type_is_a_kit_error_naming_the_key(tmp_path, body, key):
+    p = write(tmp_path / "bad.yaml", body)
+    with pytest.raises(KitError) as e:
+        load_config(p)
+    assert key in str(e.value) and "bad.yaml" in str(e.value)
+
+
+def test_wrong_type_through_set():
+    with pytest.raises(KitError, match=r"sim\.width"):
+        load_config(None, ["sim.width=abc"])
+    with pytest.raises(KitError, match=r"sim\.allow_sliding"):
+        load_config(None, ["sim.allow_sliding=3"])
+
+
+def test_yaml_syntax_error(tmp_path):
+    p = write(tmp_path / "syntax.yaml", "sim:\n  width: [1, 2\n  height: 3\n")
+    with pytest.raises(KitError, match="syntax.yaml"):
+        load_config(p)
+
+
+def test_top_level_not_a_mapping(tmp_path):
+    p = write(tmp_path / "list.yaml", "- 1\n- 2\n")
+    with pytest.raises(KitError, match="list.yaml"):
+        load_config(p)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(KitError, match="nope.yaml"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_missing_parent(tmp_path):
+    p = write(tmp_path / "child.yaml", "inherit: parent.yaml\n")
+    with pytest.raises(KitError, match="parent.yaml"):
+        load_config(p)
+
+
+def test_inherit_loops(tmp_path):
+    write(tmp_path / "self.yaml", "inherit: self.yaml\n")
+    write(tmp_path / "a.yaml", "inherit: b.yaml\nsim:\n  width: 1\n")
+    write(tmp_path / "b.yaml", "inherit: a.yaml\n")
+    write(tmp_path / "d" / "c.yaml", "inherit: ../d/../d/e.yaml\n")  # the same files under other spellings
+    write(tmp_path / "d" / "e.yaml", "inherit: ./../d/c.yaml\n")
+    for name in ("self.yaml", "a.yaml", "d/c.yaml"):
+        with pytest.raises(KitError, match="inherit"):
+            load_config(tmp_path / name)
+
+
+def test_inherit_must_be_a_file_name(tmp_path):
+    p = write(tmp_path / "c.yaml", "inherit: 3\n")
+    with pytest.raises(KitError, match="c.yaml"):
+        load_config(p)
+
+
+def test_invalid_value_caught_by_a_section_is_a_kit_error_naming_the_file(tmp_path):
+    p = write(tmp_path / "r.yaml", "task:\n  reward:\n    stop_step: sometimes\n")
+    with pytest.raises(KitError, match="r.yaml"):
+        load_config(p)
