@@ -1,0 +1,329 @@
+"""The paper's agent: AgentConfig and Policy (paper.md §2 rows 1-15, §3, §11).
+
+Policy.forward runs a time-major rollout chunk:
+  obs["depth"] (T, N, H, W, 1) in [0, 1], obs["pointgoal"] (T, N, 2) [forward, right] in the start frame,
+  at train time also obs["pointgoal_with_gps"] (T, N, 2) (and obs["compass"] (T, N, 1) with privileged="gps_compass"),
+  prev_actions (T, N) int (the action taken before step t; ignored where mask = 0),
+  masks (T, N): 0 on an episode's first step, 1 otherwise,
+  state: {"h": (L, N, hidden), "c": (L, N, hidden), "prev_visual": (N, C, h, w)} or None (all zeros).
+Train vs eval is decided by the presence of obs["pointgoal_with_gps"] (paper.md §3): without it z comes
+from the prior and no privileged key is read.
+
+Note on "prev_visual": inside a chunk v_{t-1} is recomputed with gradients; for the chunk's first step it
+is the stored compressed map from the rollout (no gradient). The authors' code stores backbone features
+instead and recompresses them (paper.md §2 "Pretrained, frozen encoder").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from replicate.agent.encoder import VisualEncoder, feature_shape
+from replicate.errors import KitError
+
+ACTIONS = ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")  # paper.md §1
+NUM_ACTIONS = len(ACTIONS)
+SOFTPLUS_1 = math.log1p(math.e)  # softplus(1) = 1.3133: paper.md §3 "No Info Bot" sigma
+
+CHOICES = {  # paper.md §11: each named option is a string field (first = kit default)
+    "no_ib": ("standard", "code", "zeros"),  # row 8
+    "eval_z": ("prior", "zero"),  # row 19
+    "no_aux_goal": ("code", "raw"),  # row 9
+    "privileged": ("code", "gps_compass"),  # row 10
+    "goal_update": ("code", "pose"),  # row 11
+    "delta_target": ("agent", "code", "start_frame"),  # row 12
+    "flow_reset": ("code", "zero_embedding"),  # row 14
+    "ego_head": ("linear", "mlp2"),  # row 15
+    "kl_reduction": ("mean", "sum"),  # row 6
+    "aux_reduction": ("subsampled", "mean"),  # row 7
+    "beta_schedule": ("constant", "loglinear"),  # row 5, §7
+}
+ENCODERS = ("pretrained", "scratch")  # row 20; "file:<path>" = frozen, loaded from <path> by the trainer
+
+
+@dataclass
+class AgentConfig:
+    """Every switch of the agent (paper.md §2 sizes; §11 named options, defaults = "Kit default")."""
+
+    # sizes (paper.md §2)
+    backbone_planes: int = 32  # row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
+    backbone_groups: int = 16  # row 3: GroupNorm groups (fewer when the channels do not divide)
+    avg_pool: int = 3  # row 2
+    compression_channels: str = "auto"  # row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73; or "85"
+    compression_flat: int = 2048  # row 4: the flattened size "auto" aims at
+    visual_dim: int = 384  # row 5: E_v
+    flow_hidden: int = 256  # row 6: E_f hidden
+    flow_dim: int = 128  # row 6: E_f
+    hidden: int = 512  # row 9: LSTM hidden
+    lstm_layers: int = 2  # row 9
+    aux_hidden: int = 256  # row 10: GPS / compass head hidden
+    goal_embed_dim: int = 32  # rows 11-12: g_t and the predicted-goal embedding
+    ib_hidden: int = 128  # row 11
+    latent_dim: int = 32  # row 11: z
+    combine_dim: int = 32  # row 13
+    trunk_dim: int = 256  # row 14
+    # information bottleneck (paper.md §3; §11 rows 8, 10, 19)
+    use_ib: bool = True
+    no_ib: str = "standard"  # use_ib=False: "standard" z~N(0,I) | "code" mu=0, raw sigma=1 | "zeros" z=0
+    eval_z: str = "prior"  # "prior" fresh z~N(0,I) every step | "zero"
+    privileged: str = "code"  # "code" [|v|, v^] of pointgoal_with_gps | "gps_compass" the agent-frame goal
+    # auxiliary losses and their use (paper.md §4; §11 rows 9, 11-15)
+    use_aux: bool = True
+    no_aux_goal: str = "code"  # use_aux=False: "code" pointgoal - GPS_pred | "raw" pointgoal
+    goal_update: str = "code"  # "code" pointgoal - GPS_pred | "pose" also rotated by the predicted compass
+    delta_target: str = "agent"  # "agent" M(-c)dgps | "code" M(+c)dgps | "start_frame" dgps
+    angular_clamp: float = 0.99  # angdist clamp (floor arccos 0.99 = 0.1415 rad)
+    flow_reset: str = "code"  # "code" E_f = MLP(0) at t=0 | "zero_embedding" E_f = 0
+    ego_head: str = "linear"  # "linear" Linear(128->3) | "mlp2" Linear-ReLU-Linear
+    # loss reductions and beta (paper.md §4, §7; §11 rows 5-7)
+    kl_reduction: str = "mean"  # "mean" subsampled mean of elements | "sum" over dims, mean over samples
+    aux_reduction: str = "subsampled"  # "subsampled" | "mean"
+    subsample_frac: float = 0.2
+    beta_schedule: str = "constant"  # "constant" beta | "loglinear" beta_start -> beta_final
+    beta: float = 10.0
+    beta_start: float = 0.01
+    beta_final: float = 10.0
+    beta_decay_start: float = 2.5e7  # frames
+    beta_decay_steps: float = 2.5e7  # frames
+    # encoder (paper.md §11 row 20)
+    encoder: str = "pretrained"  # "pretrained" frozen | "scratch" trainable | "file:<path>" frozen
+    eps: float = 1e-6  # [|v|, v^] guard (paper.md §2 "the kit should add one")
+
+    def __post_init__(self):
+        for name, options in CHOICES.items():
+            if getattr(self, name) not in options:
+                raise KitError(f"agent.{name} must be one of {options}, got {getattr(self, name)!r}")
+        if not (self.encoder in ENCODERS or (self.encoder.startswith("file:") and len(self.encoder) > 5)):
+            raise KitError(f"agent.encoder must be 'pretrained', 'scratch' or 'file:<path>', got {self.encoder!r}")
+        if isinstance(self.compression_channels, int) and not isinstance(self.compression_channels, bool):
+            self.compression_channels = str(self.compression_channels)
+        cc = self.compression_channels
+        if not (cc == "auto" or (isinstance(cc, str) and cc.isdigit() and int(cc) > 0)):
+            raise KitError(f"agent.compression_channels must be 'auto' or a positive integer, got {cc!r}")
+        for name in ("backbone_planes", "backbone_groups", "avg_pool", "compression_flat", "visual_dim",
+                     "flow_hidden", "flow_dim", "hidden", "lstm_layers", "aux_hidden", "goal_embed_dim",
+                     "ib_hidden", "latent_dim", "combine_dim", "trunk_dim"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise KitError(f"agent.{name} must be a positive integer, got {v!r}")
+        if not 0.0 < self.angular_clamp < 1.0:
+            raise KitError(f"agent.angular_clamp must be in (0, 1), got {self.angular_clamp!r}")
+        if not 0.0 < self.subsample_frac <= 1.0:
+            raise KitError(f"agent.subsample_frac must be in (0, 1], got {self.subsample_frac!r}")
+        if self.beta < 0 or self.beta_start <= 0 or self.beta_final <= 0:
+            raise KitError("agent.beta must be >= 0 and beta_start, beta_final > 0 (the log-linear ramp)")
+        if self.beta_decay_start < 0 or self.beta_decay_steps <= 0:
+            raise KitError("agent.beta_decay_start must be >= 0 and beta_decay_steps > 0")
+        if not self.eps > 0:
+            raise KitError(f"agent.eps must be > 0, got {self.eps!r}")
+
+    @property
+    def frozen_encoder(self) -> bool:
+        return self.encoder != "scratch"
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def rotate(v: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    """M(c)·v with M(c) = [[cos c, sin c], [-sin c, cos c]]; v (..., 2), c (...) or (..., 1) (habitat.md §4.4)."""
+    if c.dim() == v.dim():
+        c = c[..., 0]
+    cos, sin = torch.cos(c), torch.sin(c)
+    x, y = v[..., 0], v[..., 1]
+    return torch.stack([cos * x + sin * y, -sin * x + cos * y], -1)
+
+
+def norm_dir(v: torch.Tensor, eps: float) -> torch.Tensor:
+    """[|v|, v/|v|] (..., 3) with |v| clamped to eps in the division (paper.md §2 rows 11-12)."""
+    n = torch.linalg.vector_norm(v, dim=-1, keepdim=True)
+    return torch.cat([n, v / n.clamp_min(eps)], -1)
+
+
+def _mlp_ln(din: int, dout: int) -> nn.Sequential:
+    """Linear (no bias) -> LayerNorm -> ReLU (paper.md §2 rows 5-6, 11)."""
+    return nn.Sequential(nn.Linear(din, dout, bias=False), nn.LayerNorm(dout), nn.ReLU(inplace=True))
+
+
+def _head(din: int, hidden: int, dout: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(din, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, dout))
+
+
+# ---------------------------------------------------------------------------------------------- policy
+class Policy(nn.Module):
+    def __init__(self, cfg: AgentConfig, height: int = 360, width: int = 640):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = VisualEncoder(cfg, height, width)  # rows 1-4
+        self.visual_shape = feature_shape(height, width, cfg)  # (C, h, w) of v_t
+        flat = math.prod(self.visual_shape)  # 2044 at 360x640
+        d_in = cfg.visual_dim + cfg.flow_dim  # 512
+        self.visual_embed = _mlp_ln(flat, cfg.visual_dim)  # row 5: E_v
+        self.flow_embed = nn.Sequential(_mlp_ln(flat, cfg.flow_hidden), _mlp_ln(cfg.flow_hidden, cfg.flow_dim))  # row 6
+        self.ego_head = (nn.Linear(cfg.flow_dim, 3) if cfg.ego_head == "linear"  # row 7 / §11 row 15
+                         else _head(cfg.flow_dim, cfg.flow_dim, 3))
+        self.prev_action_embed = nn.Embedding(NUM_ACTIONS + 1, d_in)  # row 8: index 0 = no previous action
+        self.goal_embed = nn.Linear(2, d_in)  # row 8: raw pointgoal
+        self.lstm = nn.LSTM(d_in, cfg.hidden, cfg.lstm_layers)  # row 9
+        for name, p in self.lstm.named_parameters():  # row 9: orthogonal weights, zero biases
+            if "weight" in name:
+                nn.init.orthogonal_(p)
+            else:
+                nn.init.zeros_(p)
+        self.gps_head = _head(cfg.hidden, cfg.aux_hidden, 2)  # row 10
+        self.compass_head = _head(cfg.hidden, cfg.aux_hidden, 1)  # row 10
+        if cfg.use_ib:
+            self.priv_embed = nn.Linear(3, cfg.goal_embed_dim)  # row 11: g_t
+            self.ib = nn.Sequential(_mlp_ln(cfg.hidden + cfg.goal_embed_dim, cfg.ib_hidden),
+                                    nn.Linear(cfg.ib_hidden, 2 * cfg.latent_dim))  # row 11: -> (mu, raw sigma)
+        self.pg_embed = nn.Linear(3, cfg.goal_embed_dim)  # row 12
+        self.combine = nn.Linear(cfg.latent_dim + cfg.goal_embed_dim, cfg.combine_dim)  # row 13
+        self.trunk = nn.Linear(cfg.hidden + cfg.combine_dim, cfg.trunk_dim)  # row 14
+        self.actor = nn.Linear(cfg.trunk_dim, NUM_ACTIONS)  # row 15
+        self.critic = nn.Linear(cfg.trunk_dim, 1)  # row 15
+        nn.init.orthogonal_(self.actor.weight, gain=0.01)
+        nn.init.zeros_(self.actor.bias)
+        self.reset_critic()
+
+    # ------------------------------------------------------------------ bookkeeping
+    def reset_critic(self):
+        """Row 15: orthogonal critic, zero bias (re-initialized after a pretrained load, `reset_critic`)."""
+        nn.init.orthogonal_(self.critic.weight)
+        nn.init.zeros_(self.critic.bias)
+
+    def trainable_parameters(self) -> list[nn.Parameter]:
+        """All parameters the optimizer should see: the frozen backbone is excluded (paper.md §5 row 1)."""
+        skip = "encoder.backbone." if self.encoder.frozen else None
+        return [p for n, p in self.named_parameters() if p.requires_grad and not (skip and n.startswith(skip))]
+
+    def backbone_state_dict(self) -> dict:
+        return {k: v.detach().clone() for k, v in self.encoder.backbone.state_dict().items()}
+
+    def load_backbone(self, state: dict):
+        """Strict load of a backbone saved by backbone_state_dict(); KitError on any key or shape mismatch."""
+        own = self.encoder.backbone.state_dict()
+        missing, extra = sorted(set(own) - set(state)), sorted(set(state) - set(own))
+        if missing or extra:
+            raise KitError(f"backbone checkpoint does not match: missing {missing[:3]}, unexpected {extra[:3]}")
+        for k, v in own.items():
+            if tuple(state[k].shape) != tuple(v.shape):
+                raise KitError(f"backbone checkpoint {k} has shape {tuple(state[k].shape)}, the model needs "
+                               f"{tuple(v.shape)} (check backbone_planes)")
+        self.encoder.backbone.load_state_dict(state, strict=True)
+
+    def initial_state(self, n: int, device=None) -> dict:
+        cfg, dev = self.cfg, device or self.critic.weight.device
+        return {"h": torch.zeros(cfg.lstm_layers, n, cfg.hidden, device=dev),
+                "c": torch.zeros(cfg.lstm_layers, n, cfg.hidden, device=dev),
+                "prev_visual": torch.zeros(n, *self.visual_shape, device=dev)}
+
+    # ------------------------------------------------------------------ pieces
+    def _lstm(self, x: torch.Tensor, masks: torch.Tensor, h: torch.Tensor, c: torch.Tensor):
+        """Row 9: LSTM over (T, N, D), state zeroed where mask_t = 0; one call per span without resets."""
+        T = x.shape[0]
+        resets = (masks[1:] == 0).any(1).nonzero().squeeze(-1).add(1).tolist()
+        bounds, outs = [0, *resets, T], []
+        for s, e in zip(bounds[:-1], bounds[1:]):
+            m = masks[s].view(1, -1, 1)
+            out, (h, c) = self.lstm(x[s:e], (h * m, c * m))
+            outs.append(out)
+        return torch.cat(outs, 0), h, c
+
+    def _bottleneck(self, b: torch.Tensor, obs: dict, generator):
+        """Rows 11 and §3: (mu, sigma, z). Train = pointgoal_with_gps present; eval z from the prior."""
+        cfg = self.cfg
+        shape = (*b.shape[:-1], cfg.latent_dim)
+        noise = lambda: torch.randn(shape, generator=generator, device=b.device)  # noqa: E731
+        train = "pointgoal_with_gps" in obs
+        if cfg.use_ib and train:
+            v = obs["pointgoal_with_gps"].float()  # §3: pointgoal - gps, start frame
+            if cfg.privileged == "gps_compass":  # §11 row 10: goal in the current agent frame
+                if "compass" not in obs:
+                    raise KitError("privileged='gps_compass' needs obs['compass'] at train time")
+                v = rotate(v, -obs["compass"].float())  # habitat.md §4.4: agent-frame goal = M(-c)(pg - gps)
+            g = self.priv_embed(norm_dir(v, cfg.eps))  # row 11: g_t = Linear(3->32)([|v|, v^])
+            mu, raw = self.ib(torch.cat([b, g], -1)).chunk(2, -1)  # row 11: IB posterior
+            sigma = F.softplus(raw)
+            return mu, sigma, mu + sigma * noise()  # reparameterized z ~ N(mu, sigma)
+        mu = b.new_zeros(shape)
+        if not cfg.use_ib and cfg.no_ib == "code" and train:  # §3 "No Info Bot": mu=0, raw sigma=1
+            sigma = torch.full_like(mu, SOFTPLUS_1)
+            return mu, sigma, sigma * noise()
+        sigma = torch.ones_like(mu)  # the prior N(0, I)
+        zero = (not cfg.use_ib and cfg.no_ib == "zeros") or (not train and cfg.eval_z == "zero")
+        return mu, sigma, mu if zero else noise()  # §3: eval draws a fresh z ~ N(0, I) every step
+
+    def _predicted_goal(self, pointgoal: torch.Tensor, gps_pred: torch.Tensor, compass_pred: torch.Tensor):
+        """Row 12: pg = pointgoal - GPS_pred, detached (§11 rows 9, 11 for the options)."""
+        cfg = self.cfg
+        if not cfg.use_aux and cfg.no_aux_goal == "raw":
+            return pointgoal
+        pg = pointgoal - gps_pred.detach()
+        if cfg.goal_update == "pose":  # §11 row 11: into the predicted agent frame, M(-c_pred)(pg)
+            pg = rotate(pg, -compass_pred.detach())
+        return pg
+
+    # ------------------------------------------------------------------ forward
+    def forward(self, obs: dict, prev_actions: torch.Tensor, masks: torch.Tensor, state: dict | None = None,
+                generator: torch.Generator | None = None) -> dict:
+        cfg = self.cfg
+        for key in ("depth", "pointgoal"):
+            if key not in obs:
+                raise KitError(f"observations need '{key}' (have {sorted(obs)})")
+        depth, pointgoal = obs["depth"], obs["pointgoal"].float()
+        if depth.dim() != 5:
+            raise KitError(f"depth must be time-major (T, N, H, W, 1), got {tuple(depth.shape)}")
+        T, N = depth.shape[:2]
+        if tuple(pointgoal.shape) != (T, N, 2) or tuple(prev_actions.shape) != (T, N):
+            raise KitError(f"pointgoal must be ({T}, {N}, 2) and prev_actions ({T}, {N}), got "
+                           f"{tuple(pointgoal.shape)} and {tuple(prev_actions.shape)}")
+        masks = masks.reshape(T, N).to(pointgoal.dtype) if masks.numel() == T * N else None
+        if masks is None:
+            raise KitError(f"masks must be ({T}, {N})")
+        state = self.initial_state(N, depth.device) if state is None else state
+        m = masks.unsqueeze(-1)
+
+        v = self.encoder(depth.reshape(T * N, *depth.shape[2:])).reshape(T, N, *self.visual_shape)  # rows 1-4
+        v_prev = torch.cat([state["prev_visual"].unsqueeze(0), v[:-1]], 0)
+        e_v = self.visual_embed(v.flatten(2))  # row 5
+        e_f = self.flow_embed((v - v_prev).flatten(2) * m)  # row 6: input zeroed at episode start
+        if cfg.flow_reset == "zero_embedding":  # §11 row 14
+            e_f = e_f * m
+        delta_pred = self.ego_head(e_f)  # row 7: (dx, dy, dtheta)
+
+        a = prev_actions.long()
+        if bool(((a < 0) | (a >= NUM_ACTIONS)).any()):
+            raise KitError(f"prev_actions must be in 0..{NUM_ACTIONS - 1}")
+        a = (a + 1) * masks.long()  # row 8: 0 = no previous action
+        x = torch.cat([e_v, e_f], -1) + self.prev_action_embed(a) + self.goal_embed(pointgoal)  # row 8
+        b, h, c = self._lstm(x, masks, state["h"], state["c"])  # row 9: belief b_t
+
+        gps_pred, compass_pred = self.gps_head(b), self.compass_head(b)  # row 10
+        mu, sigma, z = self._bottleneck(b, obs, generator)  # row 11
+        pg = self._predicted_goal(pointgoal, gps_pred, compass_pred)  # row 12
+        zg = torch.relu(self.combine(torch.cat([z, self.pg_embed(norm_dir(pg, cfg.eps))], -1)))  # row 13
+        feat = torch.relu(self.trunk(torch.cat([b, zg], -1)))  # row 14
+        return {"logits": self.actor(feat), "value": self.critic(feat).squeeze(-1),  # row 15
+                "mu": mu, "sigma": sigma, "z": z,
+                "gps_pred": gps_pred, "compass_pred": compass_pred, "delta_pred": delta_pred,
+                "state": {"h": h, "c": c, "prev_visual": v[-1]}}
+
+    @torch.no_grad()
+    def act(self, obs: dict, prev_actions: torch.Tensor, masks: torch.Tensor, state: dict | None = None,
+            deterministic: bool = False, generator: torch.Generator | None = None) -> dict:
+        """One step (T = 1) with per-step inputs (N, ...): sampled (or greedy) actions, log-probs, values, state."""
+        keys = ["depth", "pointgoal", "pointgoal_with_gps"]
+        if "pointgoal_with_gps" in obs and self.cfg.privileged == "gps_compass":
+            keys.append("compass")
+        step = {k: obs[k].unsqueeze(0) for k in keys if k in obs}  # never touches other privileged keys
+        out = self.forward(step, prev_actions.unsqueeze(0), masks.reshape(1, -1), state, generator)
+        logp = torch.log_softmax(out["logits"][0], -1)
+        if deterministic:  # §11 row 19: eval_actions=greedy
+            actions = logp.argmax(-1)
+        else:
+            actions = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
+        return {"actions": actions, "log_probs": logp.gather(-1, actions[:, None]).squeeze(-1),
+                "values": out["value"][0], "state": out["state"]}
