@@ -1,4 +1,5 @@
-"""Typed configuration: dataclasses, loaded from YAML (`yaml.safe_load`), with `--set a.b=c` overrides.
+"""Typed configuration: dataclasses, loaded from YAML (a safe loader with YAML 1.2 booleans and floats: `off` is a
+string, `1e-3` a number), with `--set a.b=c` overrides.
 
 A YAML file may name a parent with `inherit: other.yaml` (relative to itself); its keys then override the parent's.
 Unknown keys and wrong types are one-line `KitError`s naming the file and the key.
