@@ -1,6 +1,7 @@
 """`replicate bench sim`: environment frames per second against bare `cast_rays` on the same rays.
 
-ratio = env_fps / raycast_fps says how much of a step is rendering: everything else (motion, step filter, metrics,
+ratio = env_fps / raycast_fps says how much of a step is rendering (the bare casts replay the env's own rays of
+the last 32 timed steps, each once): everything else (motion, step filter, metrics,
 sensors, noise, ray building) is the overhead. Random actions are drawn from the three motion actions (a random
 STOP would end most episodes within a few steps and the benchmark would mostly time resets).
 """
@@ -24,17 +25,18 @@ def _time_env(cfg, episodes, world, envs: int, steps: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     for _ in range(3):  # warm-up: caches, first-touch allocations
         env.step(rng.integers(1, 4, envs))
+    recorded = []  # the rays of (up to) the last 32 steps, cast again bare below
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for k in range(steps):
         env.step(rng.integers(1, 4, envs))
+        if k >= steps - 32:
+            recorded.append(env.camera.last_rays.copy())
     env_s = time.perf_counter() - t0
-    rays = env.camera.last_rays.copy()
-    world.rays.cast_tensor(rays)
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for rays in recorded:
         world.rays.cast_tensor(rays)["t_hit"].numpy()
     ray_s = time.perf_counter() - t0
-    env_fps, ray_fps = envs * steps / env_s, envs * steps / ray_s
+    env_fps, ray_fps = envs * steps / env_s, envs * len(recorded) / ray_s
     return {"env_fps": round(env_fps, 1), "raycast_fps": round(ray_fps, 1), "ratio": round(env_fps / ray_fps, 3)}
 
 

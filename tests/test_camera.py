@@ -164,8 +164,10 @@ def test_misses_read_zero():
     scene = RayScene()
     gid = scene.add(_wall_segment())
     cam = DepthCamera(scene, W, H, HFOV, CAM_H)
-    for ids in (None, [gid]):
-        depth = cam.render(np.zeros((1, 3)), [0.0], geometry_ids=ids)[0]
+    for offset in (0.0, 1000.0):
+        if offset:
+            scene.add(_wall_segment(), offset_x=offset)  # the same wall in a second scene changes nothing
+        depth = cam.render(np.zeros((1, 3)), [0.0])[0]
         assert np.isfinite(depth).all()
         u = np.abs(np.arange(W) + 0.5 - W / 2) / F  # lateral x at 2 m is 2u; the wall spans |x| <= 0.5
         on, off = u < 0.25 - 2 / F, u > 0.25 + 2 / F
@@ -173,29 +175,26 @@ def test_misses_read_zero():
         np.testing.assert_array_equal(depth[:, off], 0.0)
 
 
-def test_other_scene_reads_zero_with_geometry_ids():
+def test_hits_in_another_scene_read_zero():
     scene = RayScene()
     # scene A (offset 0): a wall segment 2 m ahead of an agent facing +x, to its right (+z)
-    a = scene.add(box((2.0, 0.0, 0.5), (2.1, 1.5, 1.5)))
+    scene.add(box((2.0, 0.0, 0.5), (2.1, 1.5, 1.5)))
     # scene B (offset 1000): a large wall at local x in [-3, -2], i.e. world x in [997, 998], in A's line of sight
     b = scene.add(box((-3.0, -50.0, -50.0), (-2.0, 50.0, 50.0)), offset_x=1000.0)
     assert scene.offsets[b] == 1000.0
     cam = DepthCamera(scene, W, H, HFOV, CAM_H)
     centre = (slice(H // 2 - 5, H // 2 + 5), slice(W // 2 - 5, W // 2 + 5))
     yaw_px = -math.pi / 2  # faces +x; right = +z
-    # without ids the ray from A travels on and hits B at x = 997 (planar depth 997)
-    raw = cam.render(np.zeros((1, 3)), [yaw_px])[0]
-    np.testing.assert_allclose(raw[centre], 997.0, rtol=1e-5)
+    # bare raycasting: the ray from A travels on and hits B at x = 997 (planar depth 997)
+    t = scene.cast(cam.rays(np.zeros((1, 3)), np.array([yaw_px]), np.zeros(1)))["t_hit"].reshape(H, W)
+    np.testing.assert_allclose(t[centre], 997.0, rtol=1e-5)
     # agents in A and B rendered in one call: each sees only its own scene
     positions = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # local positions
-    depth = cam.render(positions, [yaw_px, math.pi / 2], offsets_x=[0.0, 1000.0], geometry_ids=[a, b])
+    depth = cam.render(positions, [yaw_px, math.pi / 2], offsets_x=[0.0, 1000.0])
     np.testing.assert_array_equal(depth[0][centre], 0.0)  # B's wall is another scene: a miss
     col = int(W / 2 + F * 1.0 / 2.0)  # A's wall (z = 1 at 2 m) is seen, at planar depth 2
     np.testing.assert_allclose(depth[0][H // 2, col - 20:col + 20], 2.0, atol=1e-4)
     np.testing.assert_allclose(depth[1], 2.0, atol=1e-3)  # B's agent at world x 1000 facing -x: its wall at 2 m
-    # the same B agent told it lives in scene A reads nothing
-    wrong = cam.render(positions[1:], [math.pi / 2], offsets_x=[1000.0], geometry_ids=[a])
-    np.testing.assert_array_equal(wrong, 0.0)
 
 
 # ----------------------------------------------------------------------------------------------- postprocessing

@@ -42,7 +42,7 @@ def render_view(cfg, world, episode, out_path, frames: int = 4, noise_mode: str 
     poses = path_poses(path, frames) if len(path) > 1 else [(start, episode.start_yaw)] * frames
     pos = np.array([p for p, _ in poses])
     yaw = np.array([y for _, y in poses])
-    raw = cam.render(pos, yaw, np.full(len(pos), scene.offset_x), np.full(len(pos), scene.geometry_id))
+    raw = cam.render(pos, yaw, np.full(len(pos), scene.offset_x))
     noisy_sim = dataclasses.replace(cfg.sim, redwood=noise_mode)
     redwood = make_redwood(noisy_sim, len(pos), seed=0)
     noisy = redwood(raw, np.random.default_rng(0)) if redwood is not None else raw

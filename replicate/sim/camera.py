@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from replicate.sim.raycast import RayScene
+from replicate.sim.raycast import SPACING, RayScene
 
 
 def camera_directions(width: int, height: int, hfov_deg: float) -> np.ndarray:
@@ -53,20 +53,18 @@ class DepthCamera:
         np.matmul(self._homog[None], T, out=self._buf)
         return self._buf
 
-    def render(self, positions, yaws, offsets_x=None, geometry_ids=None) -> np.ndarray:
-        """Raw planar depth (N, H, W) float32 in metres; rays that miss, or hit another scene, read 0."""
+    def render(self, positions, yaws, offsets_x=None) -> np.ndarray:
+        """Raw planar depth (N, H, W) float32 in metres; rays that miss read 0.
+
+        Scenes sharing the raycasting scene are SPACING apart, so a ray that leaves its own scene and hits another
+        travels > SPACING / 2: that counts as a miss too."""
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         yaws = np.asarray(yaws, dtype=np.float64).reshape(-1)
         offsets_x = np.zeros(len(positions)) if offsets_x is None else np.asarray(offsets_x, dtype=np.float64)
         rays = self.rays(positions, yaws, offsets_x)
         self.last_rays = rays
-        out = self.scene.cast_tensor(rays)
-        depth = out["t_hit"].numpy()
-        if geometry_ids is not None:  # a miss has an invalid id, so this also maps open3d's inf to 0
-            gid = out["geometry_ids"].numpy()
-            depth = np.where(gid == np.asarray(geometry_ids, dtype=gid.dtype)[:, None], depth, np.float32(0))
-        else:
-            depth = np.where(np.isfinite(depth), depth, np.float32(0))  # open3d inf (miss) -> 0
+        t = self.scene.cast_tensor(rays)["t_hit"].numpy()
+        depth = np.where(t < SPACING / 2, t, np.float32(0))  # open3d's inf (a miss) -> 0, as habitat
         return depth.reshape(len(positions), self.height, self.width)
 
 

@@ -213,8 +213,7 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
     # ------------------------------------------------------------------ observations and info
     def _observe(self) -> dict:
         offsets = np.array([s.offset_x for s in self.scene])
-        gids = np.array([s.geometry_id for s in self.scene])
-        raw = self.camera.render(self.pos, self.yaw, offsets, gids)
+        raw = self.camera.render(self.pos, self.yaw, offsets)
         if self.redwood is not None:
             raw = self.redwood(raw, self.noise_rng)
         obs = {"depth": postprocess_depth(raw, self.sim.min_depth, self.sim.max_depth, self.sim.normalize_depth)}
