@@ -1,0 +1,69 @@
+"""The command line end to end on tiny budgets: scenes -> episodes -> view -> bench, and one-line errors."""
+
+import gzip
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def run(*args, env_extra=None, tmp_path=None):
+    import os
+    env = dict(os.environ, REPLICATE_CACHE=str(tmp_path / "cache"))
+    return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
+                          timeout=300)
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cli")
+    scenes, eps = tmp / "scenes", tmp / "episodes"
+    sets = ["--set", "episodes.per_scene={train: 3, val: 2, test: 2}", "--set", "scenes.count=3"]
+    r1 = run("scenes", "--out", str(scenes), *sets, tmp_path=tmp)
+    r2 = run("episodes", "--scenes", str(scenes), "--out", str(eps), *sets, tmp_path=tmp)
+    return tmp, scenes, eps, r1, r2
+
+
+def test_scenes_and_episodes_commands_write_habitat_files(pipeline):
+    tmp, scenes, eps, r1, r2 = pipeline
+    assert r1.returncode == 0, r1.stderr
+    assert r2.returncode == 0, r2.stderr
+    manifest = json.loads((scenes / "manifest.json").read_text())
+    assert [s["split"] for s in manifest["scenes"]] == ["train", "val", "test"]
+    data = json.loads(gzip.decompress((eps / "val" / "val.json.gz").read_bytes()))
+    assert len(data["episodes"]) == 2
+    e = data["episodes"][0]
+    assert set(e) >= {"episode_id", "scene_id", "start_position", "start_rotation", "info", "goals"}
+    assert (scenes / e["scene_id"]).is_file()
+
+
+def test_view_writes_a_png(pipeline):
+    tmp, scenes, eps, _, _ = pipeline
+    out = tmp / "view.png"
+    r = run("view", "--episodes", str(eps / "val" / "val.json.gz"), "--out", str(out), "--set",
+            f"data.scenes_dir={scenes}", "--set", "sim.width=32", "--set", "sim.height=32", tmp_path=tmp)
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bench_sim_prints_json_last_line(tmp_path):
+    r = run("bench", "sim", "--envs", "2", "--height", "16", "--width", "16", "--steps", "3", "--scenes", "1",
+            "--json", tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    assert {"env_fps", "raycast_fps", "ratio"} <= set(res) and {"env_fps", "ratio", "cost"} <= set(res["noise"])
+    assert res["ratio"] == pytest.approx(res["env_fps"] / res["raycast_fps"], rel=1e-2)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["scenes", "--set", "sim.widht=3"], "unknown key 'sim.widht'"),
+    (["episodes", "--scenes", "/nonexistent-dir"], "manifest.json not found"),
+    (["view", "--episodes", "/nonexistent.json.gz"], "episodes file not found"),
+    (["scenes", "--config", "/nonexistent.yaml"], "config file /nonexistent.yaml not found"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle):
+    r = run(*args, tmp_path=tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.stderr
