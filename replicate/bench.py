@@ -26,12 +26,14 @@ def _time_env(cfg, episodes, world, envs: int, steps: int, seed: int) -> dict:
     for _ in range(3):  # warm-up: caches, first-touch allocations
         env.step(rng.integers(1, 4, envs))
     recorded = []  # the rays of (up to) the last 32 steps, cast again bare below
-    t0 = time.perf_counter()
+    env_s = 0.0
     for k in range(steps):
-        env.step(rng.integers(1, 4, envs))
+        actions = rng.integers(1, 4, envs)
+        t0 = time.perf_counter()
+        env.step(actions)
+        env_s += time.perf_counter() - t0
         if k >= steps - 32:
-            recorded.append(env.camera.last_rays.copy())
-    env_s = time.perf_counter() - t0
+            recorded.append(env.camera.last_rays.copy())  # outside the timed region
     t0 = time.perf_counter()
     for rays in recorded:
         world.rays.cast_tensor(rays)["t_hit"].numpy()

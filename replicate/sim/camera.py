@@ -10,8 +10,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from replicate.sim.raycast import SPACING, RayScene
+
+_BLAS = ThreadpoolController()
 
 
 def camera_directions(width: int, height: int, hfov_deg: float) -> np.ndarray:
@@ -50,7 +53,9 @@ class DepthCamera:
         T[:, 1, 3], T[:, 1, 5] = c, -s
         T[:, 2, 4] = 1.0
         T[:, 3, 3], T[:, 3, 5] = s, c
-        np.matmul(self._homog[None], T, out=self._buf)
+        # one BLAS thread: OpenBLAS workers spin after a call and steal the cores open3d's raycast needs
+        with _BLAS.limit(limits=1, user_api="blas"):
+            np.matmul(self._homog[None], T, out=self._buf)
         return self._buf
 
     def render(self, positions, yaws, offsets_x=None) -> np.ndarray:
