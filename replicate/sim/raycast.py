@@ -1,8 +1,8 @@
 """open3d `RaycastingScene` behind a small numpy interface (habitat.md §1 "Kit notes").
 
 Several scenes can live in one raycasting scene, each shifted along +x by `SPACING` metres, so that a vector env
-renders all its agents with one `cast_rays` call whatever scene each is in; a hit on another scene's geometry counts
-as a miss (habitat reads 0 where there is no geometry).
+renders all its agents with one `cast_rays` call whatever scene each is in; a hit more than SPACING / 2 away is on
+another scene's geometry and counts as a miss (habitat reads 0 where there is no geometry).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class RayScene:
         out = self.cast_tensor(rays)
         n = out["primitive_normals"].numpy()
         norm = np.linalg.norm(n, axis=-1)
-        return {"t_hit": out["t_hit"].numpy(), "geometry_ids": out["geometry_ids"].numpy(),
+        return {"t_hit": out["t_hit"].numpy(),
                 "normal_y": np.where(norm > 0, n[..., 1] / np.maximum(norm, 1e-12), 0.0)}
 
     def distance(self, points: np.ndarray) -> np.ndarray:

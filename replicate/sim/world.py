@@ -55,7 +55,6 @@ def navgrid_for(mesh, sim, name: str, key_bytes: bytes | None = None) -> NavGrid
 class LoadedScene:
     name: str
     grid: NavGrid
-    geometry_id: int
     offset_x: float
 
 
@@ -72,8 +71,8 @@ class World:
             return self.scenes[name]
         grid = navgrid_for(mesh, self.sim, name, key_bytes)
         offset = len(self.scenes) * SPACING
-        gid = self.rays.add(mesh, offset_x=offset)
-        self.scenes[name] = LoadedScene(name, grid, gid, offset)
+        self.rays.add(mesh, offset_x=offset)
+        self.scenes[name] = LoadedScene(name, grid, offset)
         return self.scenes[name]
 
     def get(self, scene_id: str) -> LoadedScene:
