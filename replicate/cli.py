@@ -133,6 +133,80 @@ def bench_sim_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] 
         console.print(res)
 
 
+def _progress(total_frames: int, label: str):
+    """A rich progress bar over frames, showing fps and the latest training-episode metrics."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
+                   TextColumn("{task.fields[stats]}"), TimeElapsedColumn(), TimeRemainingColumn(), console=console)
+    task = bar.add_task(label, total=total_frames, stats="")
+
+    def update(rec):
+        stats = f"{rec['fps']:.0f} fps"
+        for k in ("window_success", "window_spl"):
+            if rec.get(k) is not None:
+                stats += f" {k[7:]} {rec[k]:.2f}"
+        bar.update(task, completed=min(rec["frames"], total_frames), stats=stats)
+    return bar, update
+
+
+def _run_training(command: str, config, sets, run_dir, seed, resume):
+    from replicate.train.trainer import train
+
+    cfg = _cfg(config, sets)
+    if seed is not None:
+        cfg.seed = seed
+    import os
+    if os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
+        return train(cfg, run_dir, command, resume)
+    bar, update = _progress(cfg.train.total_frames, command)
+    with bar:
+        rec = train(cfg, run_dir, command, resume, update)
+    console.print(f"{command}: {rec.get('frames', 0):,} frames, window success {rec.get('window_success')}, "
+                  f"spl {rec.get('window_spl')}; run in {run_dir}")
+    return rec
+
+
+RunDirOpt = typer.Option(..., "--run-dir", help="the run directory (config, log.jsonl, tb/, checkpoints)")
+SeedOpt = typer.Option(None, "--seed", help="overrides the config's seed")
+ResumeOpt = typer.Option(False, "--resume", help="continue the run in --run-dir from its last checkpoint")
+
+
+@app.command()
+def pretrain(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt, run_dir: Path = RunDirOpt,
+             seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt):
+    """Train the GPS+Compass PointNav agent (no IB, no aux) and save its visual encoder (RUN/encoder.pt)."""
+    _run_training("pretrain", config, sets, run_dir, seed, resume)
+
+
+@app.command()
+def train(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt, run_dir: Path = RunDirOpt,
+          seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt):
+    """Train the IB + aux agent (or an ablation variant) with the pretrained encoder frozen (or from scratch)."""
+    _run_training("train", config, sets, run_dir, seed, resume)
+
+
+@app.command("eval")
+def eval_cmd(checkpoint: Path = typer.Argument(..., help="a checkpoint.pt of a pretrain or train run"),
+             config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+             split: Optional[str] = typer.Option(None, help="episode split (default: eval.split)"),
+             episodes_n: Optional[int] = typer.Option(None, "--episodes", help="first N episodes (0 = all)"),
+             out: Optional[Path] = typer.Option(None, help="folder for the records (default: the checkpoint's)"),
+             seed: Optional[int] = SeedOpt,
+             as_json: bool = typer.Option(False, "--json", help="print the summary as one JSON line, last")):
+    """Evaluate a checkpoint without privileged sensors: per-episode records and a summary."""
+    from replicate.train.evaluate import evaluate
+
+    cfg = _cfg(config, sets)
+    if seed is not None:
+        cfg.seed = seed
+    summary = evaluate(cfg, checkpoint, out or checkpoint.parent, split, episodes_n)
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        console.print(summary)
+
+
 @app.command()
 def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo writes its scenes, episodes, figures"),
          config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt):

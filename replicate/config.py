@@ -16,8 +16,10 @@ from pathlib import Path
 import yaml
 
 from replicate.errors import KitError
+from replicate.agent.policy import AgentConfig
 from replicate.task.episodes import GeneratorConfig
 from replicate.task.reward import RewardConfig
+from replicate.train.ppo import PPOConfig
 
 
 @dataclass
@@ -85,12 +87,38 @@ class DataConfig:
 
 
 @dataclass
+class TrainConfig:
+    """`replicate pretrain` / `replicate train` budgets and bookkeeping."""
+    total_frames: int = 120_000_000  # paper: 120M (ablation), 300M, 350M (realistic)
+    max_minutes: float = 0.0  # wall-clock budget; 0 = none
+    split: str = "train"
+    goal_sensor: str = "pointgoal"  # pretrain: pointgoal_with_gps_compass (the GPS+Compass agent)
+    encoder_path: str = ""  # backbone for agent.encoder=pretrained (a pretrain run's encoder.pt)
+    checkpoint_every: int = 250  # updates (the authors' YAML)
+    threads: int = 1  # torch intra-op threads per worker
+    sync_frac: float = 0.6  # DD-PPO straggler rule (paper.md §5)
+    min_rollout_frac: float = 0.25
+
+
+@dataclass
+class EvalConfig:
+    split: str = "val"
+    num_episodes: int = 0  # 0 = the whole split
+    num_envs: int = 4
+    deterministic: bool = False  # the code samples actions (paper.md §11 row 19); true = greedy
+
+
+@dataclass
 class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     scenes: ScenesConfig = field(default_factory=ScenesConfig)
     episodes: EpisodesConfig = field(default_factory=EpisodesConfig)
     data: DataConfig = field(default_factory=DataConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
     seed: int = 0
 
 

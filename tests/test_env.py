@@ -448,3 +448,28 @@ def test_unreachable_goal_is_a_kit_error(world):
 def test_no_episodes_is_a_kit_error(world):
     with pytest.raises(KitError):
         make(world, [])
+
+
+def test_gps_compass_goal_sensor_is_the_goal_from_the_current_pose(tmp_path, monkeypatch):
+    """Encoder pretraining feeds the GPS+Compass goal: after a left turn the goal rotates 30 deg to the right."""
+    import math
+    import numpy as np
+    from geometry import room_mesh
+    from replicate.config import load_config
+    from replicate.sim.world import World
+    from replicate.task.env import VectorPointNavEnv
+    from replicate.task.episodes import Episode
+    from replicate.task.sensors import yaw_to_quaternion
+
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path))
+    cfg = load_config(None, ["sim.width=16", "sim.height=16"])
+    world = World(cfg.sim)
+    world.add_mesh("room", room_mesh(4, 4))
+    ep = Episode("0", "room", [2.0, 0.0, 3.0], yaw_to_quaternion(0.0), [2.0, 0.0, 1.0], 2.0)
+    env = VectorPointNavEnv(cfg, [ep], 1, 0, world, goal_sensor="pointgoal_with_gps_compass")
+    obs, _ = env.reset()
+    np.testing.assert_allclose(obs["pointgoal"][0], [2.0, 0.0], atol=1e-6)  # straight ahead
+    obs, *_ = env.step(np.array([2]))  # turn left 30 deg: the goal is now ahead-right
+    np.testing.assert_allclose(obs["pointgoal"][0], [2 * math.cos(math.pi / 6), 2 * math.sin(math.pi / 6)], atol=1e-5)
+    obs, *_ = env.step(np.array([1]))  # walking changes it, unlike the start-frame pointgoal
+    assert obs["pointgoal"][0][0] < 2 * math.cos(math.pi / 6) - 0.2

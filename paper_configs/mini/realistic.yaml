@@ -1,15 +1,10 @@
-# CPU twin of the realistic setting (see mini/semi_idealized.yaml for what "mini" changes).
-inherit: ../realistic.yaml
+# CPU twin of the realistic setting: the mini semi-idealized twin plus the HC2020 noise of ../realistic.yaml.
+inherit: semi_idealized.yaml
 sim:
-  width: 64
-  height: 64
-scenes:
-  preset: mini
-  count: 12
-data:
-  scenes_dir: data/scenes/mini
-  episodes_dir: data/episodes/mini
-episodes:
-  per_scene: {train: 200, val: 25, test: 25}
-  generator:
-    furthest_dist_limit: 10.0
+  allow_sliding: false
+  actuation: pyrobot
+  noise_robot: LoCoBot
+  noise_controller: Proportional
+  noise_multiplier: 0.5
+  redwood: v017_cuda
+  redwood_multiplier: 1.0

@@ -1,5 +1,5 @@
 # CPU twin of the semi-idealized setting: same task semantics (actions, agent, success distance, reward, noise
-# models), smaller images, small procedural apartments and a shorter episode distance range.
+# models), smaller images, small procedural apartments, a shorter episode distance range and a small agent.
 inherit: ../semi_idealized.yaml
 sim:
   width: 64
@@ -14,3 +14,22 @@ episodes:
   per_scene: {train: 200, val: 25, test: 25}
   generator:
     furthest_dist_limit: 10.0
+agent:              # the mini agent: same architecture, narrower (paper.md §2 sizes in ../semi_idealized.yaml)
+  backbone_planes: 8
+  backbone_groups: 4
+  avg_pool: 1       # 64x64 -> a 2x2 backbone map (avg_pool 3 would leave 1x1)
+  compression_channels: "16"
+  visual_dim: 96
+  flow_hidden: 64
+  flow_dim: 32
+  hidden: 128
+  lstm_layers: 2
+  aux_hidden: 64
+  trunk_dim: 64
+ppo:
+  num_envs: 8
+  num_steps: 64
+  ppo_epochs: 2
+  num_minibatches: 2
+train:
+  checkpoint_every: 10

@@ -235,6 +235,7 @@ class DistanceField:
         self.field = np.where(np.ma.getmaskarray(d), np.inf, np.ma.getdata(d) + self.r0)
         near = domain & (euclid < 2 * self.r0)  # next to the goal the distance is Euclidean
         self.field[near] = euclid[near]
+        self.field = self.field.astype(np.float32)  # halves the memory of cached fields
 
     def distance(self, points) -> np.ndarray:
         """Geodesic distance (m) from world points (..., 3) to the goal; inf off the goal's island."""

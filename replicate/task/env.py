@@ -65,11 +65,15 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
 
     def __init__(self, cfg, episodes, num_envs: int = 1, seed: int = 0, world: World | None = None,
-                 privileged: bool = True, shuffle: bool = True, autoreset: bool = True, field_cache: int = 256):
+                 privileged: bool = True, shuffle: bool = True, autoreset: bool = True, field_cache: int = 2048,
+                 goal_sensor: str = "pointgoal"):
         if not episodes:
             raise KitError("no episodes to run (is the split empty? make some with `replicate episodes`)")
         self.cfg, self.sim, self.task = cfg, cfg.sim, cfg.task
         self.num_envs, self.privileged, self.autoreset = int(num_envs), privileged, autoreset
+        if goal_sensor not in ("pointgoal", "pointgoal_with_gps_compass"):
+            raise KitError(f"goal_sensor: unknown value '{goal_sensor}' (pointgoal or pointgoal_with_gps_compass)")
+        self.goal_sensor = goal_sensor  # pointgoal_with_gps_compass: `pointgoal` is the goal from the current pose
         self.world = world or World(cfg.sim, cfg.data.scenes_dir)
         self.episodes = list(episodes)
         self.camera = DepthCamera(self.world.rays, self.sim.width, self.sim.height, self.sim.hfov,
@@ -217,7 +221,13 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         if self.redwood is not None:
             raw = self.redwood(raw, self.noise_rng)
         obs = {"depth": postprocess_depth(raw, self.sim.min_depth, self.sim.max_depth, self.sim.normalize_depth)}
-        obs["pointgoal"] = self.pointgoal.astype(np.float32)
+        if self.goal_sensor == "pointgoal":
+            obs["pointgoal"] = self.pointgoal.astype(np.float32)
+        else:  # GPS+Compass agent (encoder pretraining): the goal relative to the current pose (§4.4)
+            obs["pointgoal"] = np.stack([sensors.pointgoal_with_gps_compass(self.pos[i], self.yaw[i],
+                                                                            self.ep[i].goal_position,
+                                                                            self.task.goal_coords)
+                                         for i in range(self.num_envs)]).astype(np.float32)
         if self.privileged:
             gps = sensors.start_frame_batch(self.start_pos, self.start_yaw, self.pos)
             obs["gps"] = gps.astype(np.float32)

@@ -1,0 +1,150 @@
+"""PPO (Schulman et al. 2017) as in habitat-baselines `ppo.py`, plus the paper's IB and auxiliary losses.
+
+Total loss per minibatch (paper.md §4 "Total loss"):
+  L = value_coef * value_loss + action_loss - entropy_coef * entropy + A
+  action_loss = -mean(min(ratio * Â, clamp(ratio, 1 - clip, 1 + clip) * Â))          clipped surrogate, clip 0.2
+  value_loss  = 0.5 * mean(max((V - R)^2, (V_clipped - R)^2)),
+                V_clipped = V_old + clamp(V - V_old, -clip, clip)                       value_coef 0.5 -> weight 0.25
+  A           = replicate.agent.losses.ib_aux_loss (beta * information + gps + compass + delta terms)
+Adam lr 2.5e-4, eps 1e-5 over the trainable parameters only; grad-norm clip 0.5 (paper.md §5).
+
+DD-PPO (Wijmans et al. 2020) all-reduces gradients between backward and the optimizer step: `grad_hook`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.distributions import Categorical
+
+from replicate.agent.losses import ib_aux_loss
+from replicate.errors import KitError
+
+
+@dataclass
+class PPOConfig:
+    """PPO / DD-PPO hyperparameters (paper.md §5; §11 rows 2-3 for epochs and rollout size)."""
+
+    lr: float = 2.5e-4  # Adam
+    eps: float = 1e-5  # Adam eps (YAML)
+    gamma: float = 0.99  # discount
+    gae_lambda: float = 0.95  # GAE lambda
+    clip: float = 0.2  # surrogate and value clip
+    ppo_epochs: int = 4  # the code (YAML); the paper's text says 2 (§11 row 2)
+    num_minibatches: int = 2  # split by environment
+    value_coef: float = 0.5  # applied to 0.5 * (V - R)^2: effective weight 0.25
+    entropy_coef: float = 0.01
+    max_grad_norm: float = 0.5
+    num_steps: int = 96  # rollout length (paper; train.sh)
+    num_envs: int = 6  # envs per worker (paper; YAML)
+    use_clipped_value_loss: bool = True
+    normalize_advantages: bool = False  # off in the YAML
+
+    def __post_init__(self):
+        for name in ("ppo_epochs", "num_minibatches", "num_steps", "num_envs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise KitError(f"ppo.{name} must be a positive integer, got {v!r}")
+        for name in ("lr", "eps", "clip", "max_grad_norm"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise KitError(f"ppo.{name} must be a finite number > 0, got {v!r}")
+        for name in ("value_coef", "entropy_coef"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise KitError(f"ppo.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("gamma", "gae_lambda"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+                raise KitError(f"ppo.{name} must be in [0, 1], got {v!r}")
+        if self.num_envs % self.num_minibatches != 0:
+            raise KitError(f"ppo.num_envs ({self.num_envs}) must be divisible by ppo.num_minibatches "
+                           f"({self.num_minibatches}): minibatches are split by environment")
+
+
+def make_optimizer(policy: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:
+    """Adam over policy.trainable_parameters() only: the frozen backbone is never stepped (paper.md §5 row 1)."""
+    return torch.optim.Adam(policy.trainable_parameters(), lr=cfg.lr, eps=cfg.eps)
+
+
+def ppo_losses(new_logp: torch.Tensor, old_logp: torch.Tensor, adv: torch.Tensor, values: torch.Tensor,
+               old_values: torch.Tensor, returns: torch.Tensor, cfg: PPOConfig) -> dict[str, torch.Tensor]:
+    """The PPO terms on same-shaped tensors: action_loss, value_loss (before value_coef), clip_fraction, approx_kl."""
+    logratio = new_logp - old_logp
+    ratio = torch.exp(logratio)  # pi_new(a|s) / pi_old(a|s)
+    surr1 = ratio * adv
+    surr2 = torch.clamp(ratio, 1.0 - cfg.clip, 1.0 + cfg.clip) * adv  # PPO clip (Schulman et al. 2017), eps 0.2
+    action_loss = -torch.min(surr1, surr2).mean()
+    if cfg.use_clipped_value_loss:  # habitat-baselines ppo.py: value clipped with the same 0.2
+        v_clipped = old_values + torch.clamp(values - old_values, -cfg.clip, cfg.clip)
+        value_loss = 0.5 * torch.max((values - returns) ** 2, (v_clipped - returns) ** 2).mean()
+    else:
+        value_loss = 0.5 * ((values - returns) ** 2).mean()
+    with torch.no_grad():
+        clip_fraction = ((ratio - 1.0).abs() > cfg.clip).float().mean()
+        approx_kl = ((ratio - 1.0) - logratio).mean()  # k3 estimator of KL(old || new) (Schulman 2020; CleanRL)
+    return {"action_loss": action_loss, "value_loss": value_loss, "clip_fraction": clip_fraction,
+            "approx_kl": approx_kl}
+
+
+def _check_finite(name: str, x, epoch: int, batch: int):
+    v = float(x.detach()) if isinstance(x, torch.Tensor) else float(x)
+    if not math.isfinite(v):
+        raise KitError(f"PPO loss term '{name}' is {v} (epoch {epoch}, minibatch {batch}): check rewards, "
+                       "observations and the learning rate")
+
+
+def ppo_update(policy: nn.Module, optimizer: torch.optim.Optimizer, buffer, cfg: PPOConfig, agent_cfg, beta: float,
+               steps: int | None = None, generator: torch.Generator | None = None, grad_hook=None) -> dict[str, float]:
+    """cfg.ppo_epochs passes over buffer.minibatches(cfg.num_minibatches); returns the mean of each logged term.
+
+    `buffer` must hold returns/advantages (RolloutBuffer.compute_returns). `value_loss` is logged before
+    value_coef (habitat-baselines convention); `total` is the full loss that was minimized.
+    """
+    params = list(policy.trainable_parameters())
+    adv_mean = adv_std = None
+    if cfg.normalize_advantages:  # habitat-baselines: over the whole rollout, once per update
+        n = buffer.num_steps if steps is None else steps
+        a = buffer.advantages[:n]
+        adv_mean, adv_std = a.mean(), a.std()
+    sums: dict[str, float] = {}
+    count = 0
+    policy.train()
+    for epoch in range(cfg.ppo_epochs):
+        for b, mb in enumerate(buffer.minibatches(cfg.num_minibatches, steps, generator)):
+            out = policy(mb["obs"], mb["prev_actions"], mb["masks"], mb["state0"], generator)
+            dist = Categorical(logits=out["logits"])
+            new_logp = dist.log_prob(mb["actions"])
+            entropy = dist.entropy().mean()
+            adv = mb["advantages"]
+            if adv_mean is not None:
+                adv = (adv - adv_mean) / (adv_std + 1e-5)
+            terms = ppo_losses(new_logp, mb["log_probs"], adv, out["value"], mb["values"], mb["returns"], cfg)
+            aux, aux_terms = ib_aux_loss(out, mb["obs"], mb["masks"], agent_cfg, beta, generator)
+            # paper.md §4 "Total loss": value_coef * 0.5 * max(...) + clip loss - 0.01 * entropy + A
+            total = (cfg.value_coef * terms["value_loss"] + terms["action_loss"]
+                     - cfg.entropy_coef * entropy + aux)
+
+            logged = {"value_loss": terms["value_loss"], "action_loss": terms["action_loss"], "entropy": entropy,
+                      **{k: v for k, v in aux_terms.items() if k != "beta"}, "total": total}
+            for name, x in logged.items():
+                _check_finite(name, x, epoch, b)
+
+            optimizer.zero_grad(set_to_none=True)
+            total.backward()
+            if grad_hook is not None:
+                grad_hook()  # DD-PPO: all-reduce the gradients across workers
+            grad_norm = nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)  # paper.md §5 max grad norm 0.5
+            _check_finite("grad_norm", grad_norm, epoch, b)
+            optimizer.step()
+
+            row = {k: float(v.detach()) for k, v in logged.items()}
+            row.update(grad_norm=float(grad_norm), clip_fraction=float(terms["clip_fraction"]),
+                       approx_kl=float(terms["approx_kl"]), beta=float(aux_terms["beta"]))
+            for k, v in row.items():
+                sums[k] = sums.get(k, 0.0) + v
+            count += 1
+    return {k: v / count for k, v in sums.items()}

@@ -1,0 +1,128 @@
+"""pretrain -> train -> eval on a tiny budget: run directories, resume without gaps, determinism, bad input."""
+
+import json
+
+import pytest
+import torch
+
+from replicate.cli import make_episodes
+from replicate.config import load_config
+from replicate.errors import KitError
+from replicate.sim.scenes import write_scene_set
+from replicate.train.evaluate import evaluate
+from replicate.train.trainer import train
+
+TINY = ["sim.width=16", "sim.height=16", "agent.backbone_planes=4", "agent.backbone_groups=2", "agent.avg_pool=1",
+        'agent.compression_channels="4"', "agent.visual_dim=16", "agent.flow_hidden=16", "agent.flow_dim=8",
+        "agent.hidden=16", "agent.aux_hidden=8", "agent.trunk_dim=16", "agent.ib_hidden=16", "ppo.num_envs=2",
+        "ppo.num_steps=8", "ppo.ppo_epochs=1", "train.checkpoint_every=2", "train.total_frames=64",
+        "episodes.per_scene={train: 4, val: 3, test: 3}", "scenes.count=3"]
+TIMING = {"fps", "time_sim", "time_forward", "time_update"}
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("REPLICATE_CACHE", str(root / "cache"))
+    sets = TINY + [f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}"]
+    cfg = load_config(None, sets)
+    write_scene_set(root / "scenes", "mini", 3, 0)
+    make_episodes(cfg, root / "scenes", root / "episodes")
+    yield root, sets
+    mp.undo()
+
+
+def cfg_for(sets, *extra):
+    return load_config(None, [*sets, *extra])
+
+
+def without_timing(log):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in log]
+
+
+def read_log(run):
+    return [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+
+
+def test_pretrain_writes_a_complete_run_directory(data, tmp_path):
+    _, sets = data
+    cfg = cfg_for(sets, "agent.encoder=scratch", "agent.use_ib=false", "agent.use_aux=false",
+                  "train.goal_sensor=pointgoal_with_gps_compass")
+    rec = train(cfg, tmp_path / "p", "pretrain")
+    run = tmp_path / "p"
+    log = read_log(run)
+    assert [r["update"] for r in log] == [1, 2, 3, 4] and rec["frames"] == 64  # 4 updates x 8 steps x 2 envs
+    for key in ("value_loss", "action_loss", "entropy", "information", "gps", "compass", "delta_gps",
+                "delta_compass", "beta", "train_success", "train_spl", "train_softspl", "fps", "time_sim"):
+        assert key in log[-1]
+    assert (run / "config.yaml").is_file() and (run / "checkpoint.pt").is_file() and (run / "encoder.pt").is_file()
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["seed"] == 0 and meta["command"] == "pretrain" and "git_commit" in meta
+    assert any((run / "tb").iterdir())
+    enc = torch.load(run / "encoder.pt", weights_only=True)
+    assert "backbone" in enc and enc["backbone"]
+
+
+def test_same_seed_gives_identical_logs(data, tmp_path):
+    _, sets = data
+    cfg = cfg_for(sets, "agent.encoder=scratch")
+    train(cfg, tmp_path / "a", "train")
+    train(cfg, tmp_path / "b", "train")
+    assert without_timing(read_log(tmp_path / "a")) == without_timing(read_log(tmp_path / "b"))
+
+
+def test_resume_continues_the_log_without_gaps_or_duplicates(data, tmp_path):
+    _, sets = data
+    run = tmp_path / "r"
+    train(cfg_for(sets, "agent.encoder=scratch", "train.total_frames=48"), run, "train")  # 3 updates, ckpt at 2, 3
+    ckpt = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert ckpt["update"] == 3
+    # a crash after the checkpoint: a logged update 4 the checkpoint does not hold, and a torn line
+    with open(run / "log.jsonl", "a") as f:
+        f.write(json.dumps({"update": 4, "frames": 64}) + "\n" + '{"update": 5, "fra')
+    with pytest.raises(KitError, match="--resume"):
+        train(cfg_for(sets, "agent.encoder=scratch"), run, "train")
+    train(cfg_for(sets, "agent.encoder=scratch", "train.total_frames=96"), run, "train", resume=True)
+    log = read_log(run)
+    assert [r["update"] for r in log] == [1, 2, 3, 4, 5, 6]
+    assert [r["frames"] for r in log] == [16, 32, 48, 64, 80, 96]
+
+
+def test_train_with_the_pretrained_encoder_then_eval(data, tmp_path):
+    _, sets = data
+    pre = cfg_for(sets, "agent.encoder=scratch", "agent.use_ib=false", "agent.use_aux=false",
+                  "train.goal_sensor=pointgoal_with_gps_compass", "train.total_frames=16")
+    train(pre, tmp_path / "p", "pretrain")
+    enc = torch.load(tmp_path / "p" / "encoder.pt", weights_only=True)["backbone"]
+    cfg = cfg_for(sets, "agent.encoder=pretrained", f"train.encoder_path={tmp_path / 'p' / 'encoder.pt'}",
+                  "train.total_frames=32")
+    train(cfg, tmp_path / "t", "train")
+    state = torch.load(tmp_path / "t" / "checkpoint.pt", weights_only=True)["policy"]
+    for k, v in enc.items():  # the frozen backbone is exactly the pretrained one after training
+        assert torch.equal(state[f"encoder.backbone.{k}"], v), k
+    summary = evaluate(cfg, tmp_path / "t" / "checkpoint.pt", tmp_path / "t", "val")
+    assert summary["episodes"] == 3  # 3 scenes split 1/1/1: one val scene x 3 episodes, each run once
+    for k in ("success", "spl", "softspl", "distance_to_goal"):
+        assert 0.0 <= summary[k]["mean"] or k == "distance_to_goal"
+    lines = (tmp_path / "t" / "eval_val_episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 3 and len({json.loads(x)["episode_id"] for x in lines}) == 3
+
+
+def test_bad_inputs_are_clear_errors(data, tmp_path):
+    _, sets = data
+    with pytest.raises(KitError, match="encoder_path"):
+        train(cfg_for(sets, "agent.encoder=pretrained"), tmp_path / "x", "train")
+    with pytest.raises(KitError, match="not found"):
+        train(cfg_for(sets, "agent.encoder=pretrained", "train.encoder_path=/nonexistent.pt"), tmp_path / "y")
+    # an encoder of another width does not load
+    pre = cfg_for(sets, "agent.encoder=scratch", "agent.backbone_planes=8", "train.total_frames=16")
+    train(pre, tmp_path / "p8", "pretrain")
+    with pytest.raises(KitError):
+        train(cfg_for(sets, "agent.encoder=pretrained", f"train.encoder_path={tmp_path / 'p8' / 'encoder.pt'}"),
+              tmp_path / "z")
+    with pytest.raises(KitError, match="split"):
+        evaluate(cfg_for(sets), tmp_path / "p8" / "checkpoint.pt", None, "nosuchsplit")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(KitError, match="not a readable kit checkpoint"):
+        evaluate(cfg_for(sets), tmp_path / "junk.pt", None, "val")
