@@ -9,7 +9,9 @@ STOP would end most episodes within a few steps and the benchmark would mostly t
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -62,3 +64,70 @@ def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: i
         out["noise"] = {"redwood": realistic.sim.redwood, "actuation": "pyrobot", **noisy,
                         "cost": round(1.0 - noisy["env_fps"] / out["env_fps"], 3)}
     return out
+
+
+# ---------------------------------------------------------------------------------------------- bench train
+def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
+    """Frames/s of a short training run, split into simulation / policy forward / update, against the bound
+    1 / (sim + forward + update seconds per frame) measured on their own in the same process.
+
+    Needs the config's episodes on disk (data.episodes_dir); the run goes to a temporary folder."""
+    import tempfile
+
+    import torch
+
+    from replicate.train.ppo import make_optimizer, ppo_update
+    from replicate.train.rollouts import RolloutBuffer
+    from replicate.train.trainer import build_policy, split_episodes, to_torch, train
+
+    n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
+    torch.set_num_threads(max(1, cfg.train.threads))
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        run_cfg = dataclasses.replace(cfg, train=dataclasses.replace(
+            cfg.train, total_frames=(updates + 1) * n * steps, max_minutes=0.0, checkpoint_every=10 ** 9))
+        if cfg.agent.encoder == "pretrained" and not cfg.train.encoder_path:  # a random frozen backbone times the same
+            from replicate.agent.policy import Policy
+            path = Path(tmp) / "encoder.pt"
+            torch.save({"backbone": Policy(cfg.agent, cfg.sim.height, cfg.sim.width).backbone_state_dict()}, path)
+            run_cfg = dataclasses.replace(run_cfg, train=dataclasses.replace(run_cfg.train, encoder_path=str(path)))
+        train(run_cfg, Path(tmp) / "run", "bench")
+        log = [json.loads(line) for line in (Path(tmp) / "run" / "log.jsonl").read_text().splitlines()][1:]
+        policy = build_policy(run_cfg)
+    frames = sum(n * steps for _ in log)
+    wall = sum(n * steps / r["fps"] for r in log)
+    split = {k: sum(r[k] for r in log) / frames for k in ("time_sim", "time_forward", "time_update")}
+
+    # the same three costs measured alone
+    world = World(cfg.sim, cfg.data.scenes_dir)
+    env = VectorPointNavEnv(cfg, split_episodes(cfg, cfg.train.split), n, cfg.seed, world,
+                            goal_sensor=cfg.train.goal_sensor)
+    obs, _ = env.reset()
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        obs, *_ = env.step(rng.integers(1, 4, n))
+    sim = (time.perf_counter() - t0) / (steps * n)
+    state = policy.initial_state(n)
+    o = to_torch(obs)
+    buf = RolloutBuffer(steps, n, {k: v.shape[1:] for k, v in o.items()}, None, state)
+    buf.set_first(o, state)
+    prev, masks = torch.zeros(n, dtype=torch.long), torch.ones(n)
+    t0 = time.perf_counter()
+    with torch.no_grad():
+        for t in range(steps):
+            out = policy.act(o, prev, masks, state)
+            state = out["state"]
+            buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.zeros(n), torch.zeros(n), o)
+    fwd = (time.perf_counter() - t0) / (steps * n)
+    buf.compute_returns(torch.zeros(n), cfg.ppo.gamma, cfg.ppo.gae_lambda)
+    opt = make_optimizer(policy, cfg.ppo)
+    t0 = time.perf_counter()
+    ppo_update(policy, opt, buf, cfg.ppo, cfg.agent, cfg.agent.beta)
+    upd = (time.perf_counter() - t0) / (steps * n)
+    bound = 1.0 / (sim + fwd + upd)
+    fps = frames / wall
+    return {"width": cfg.sim.width, "height": cfg.sim.height, "envs": n, "steps": steps, "updates": len(log),
+            "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": round(fps / bound, 3),
+            "split_s_per_frame": {k[5:]: round(v, 6) for k, v in split.items()},
+            "alone_s_per_frame": {"sim": round(sim, 6), "forward": round(fwd, 6), "update": round(upd, 6)},
+            "threads": cfg.train.threads}

@@ -207,43 +207,94 @@ def eval_cmd(checkpoint: Path = typer.Argument(..., help="a checkpoint.pt of a p
         console.print(summary)
 
 
+@bench_app.command("train")
+def bench_train_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+                    updates: int = typer.Option(3, help="timed PPO updates (after one warm-up update)"),
+                    as_json: bool = typer.Option(False, "--json", help="print one JSON object as the last line")):
+    """Training frames/s split into sim / forward / update, and ratio = fps / bound from the measured costs."""
+    from replicate.bench import bench_train
+
+    cfg = _cfg(config or Path(__file__).resolve().parent.parent / "paper_configs" / "mini" / "aux_ib.yaml", sets)
+    res = bench_train(cfg, updates)
+    print(json.dumps(res)) if as_json else console.print(res)
+
+
 @app.command()
-def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo writes its scenes, episodes, figures"),
-         config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt):
-    """The short end-to-end run: mini scenes -> episodes -> a look -> a rollout of the semi-idealized env."""
+def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (frozen in every variant)"),
+           variants: str = typer.Option("aux_ib,no_info_bot,no_aux,no_both", help="comma-separated config names"),
+           config_dir: Path = typer.Option(Path("paper_configs/mini"), help="where the variants' YAML files are"),
+           run_root: Path = typer.Option(Path("runs/ablate"), help="one run directory per variant under this"),
+           minutes: float = typer.Option(0.0, help="wall-clock budget per variant (0 = the config's)"),
+           sets: Optional[List[str]] = SetOpt,
+           as_json: bool = typer.Option(False, "--json", help="print the results as one JSON line, last")):
+    """Train each variant on the frozen encoder, evaluate without GPS+Compass, compare with the paper's Table 1."""
+    from replicate.ablate import run_variant, table, write_table
+
+    names = [v.strip() for v in variants.split(",") if v.strip()]
+    extra = [f"train.encoder_path={encoder}"] + ([f"train.max_minutes={minutes}"] if minutes else []) + list(sets or [])
+    results = {}
+    for name in names:
+        path = config_dir / f"{name}.yaml"
+        if not path.is_file():
+            raise KitError(f"ablate: no config {path} for variant '{name}'")
+        cfg = _cfg(path, extra)
+        bar, update = _progress(cfg.train.total_frames, name)
+        with bar:
+            results[name] = run_variant(path, extra, run_root / name, update)
+    write_table(results, run_root / "table.md")
+    console.print(table(results, "Semi-idealized ablation (kit mini vs. paper Table 1, %)"))
+    if as_json:
+        print(json.dumps(results))
+
+
+@app.command()
+def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo writes everything"),
+         minutes: float = typer.Option(18.0, help="wall-clock budget for the three training runs together"),
+         sets: Optional[List[str]] = SetOpt):
+    """The short end-to-end replication on the mini scale: scenes -> episodes -> pretrain the GPS+Compass encoder
+    -> AUX+IB and No Both on it -> eval without GPS+Compass -> a table next to the paper's. Resumable: rerun the
+    same command to continue."""
+    from replicate.ablate import run_variant, table, write_table
     from replicate.analysis.view import render_view
     from replicate.sim.scenes import write_scene_set
     from replicate.sim.world import World
-    from replicate.task.env import VectorPointNavEnv
     from replicate.task.episodes import load_episodes
+    from replicate.train.trainer import train as train_run
 
-    default = Path(__file__).resolve().parent.parent / "paper_configs" / "mini" / "semi_idealized.yaml"
-    cfg = _cfg(config or (default if default.is_file() else None), sets)
-    scenes_dir, eps_dir = run_dir / "scenes", run_dir / "episodes"
-    cfg.data.scenes_dir, cfg.data.episodes_dir = str(scenes_dir), str(eps_dir)
+    configs = Path(__file__).resolve().parent.parent / "paper_configs" / "mini"
+    data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}"] + list(sets or [])
+    cfg = _cfg(configs / "semi_idealized.yaml", data)
     t0 = time.time()
-    write_scene_set(scenes_dir, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed, tuple(cfg.scenes.splits))
-    console.print(f"[1/4] {cfg.scenes.count} {cfg.scenes.preset} scenes -> {scenes_dir}")
-    counts = make_episodes(cfg, scenes_dir, eps_dir)
-    console.print(f"[2/4] episodes {counts} -> {eps_dir} ({time.time() - t0:.1f} s)")
-    val = load_episodes(eps_dir / "val" / "val.json.gz")
-    world = World(cfg.sim, scenes_dir)
-    render_view(cfg, world, val[0], run_dir / "view.png")
-    console.print(f"[3/4] top-down map and depth strip -> {run_dir / 'view.png'}")
-    env = VectorPointNavEnv(cfg, val, num_envs=4, seed=cfg.seed, world=world, privileged=False)
-    env.reset()
-    rng = np.random.default_rng(cfg.seed)
-    done, frames, t1 = [], 0, time.time()
-    while len(done) < 8 and frames < 4000:
-        _, _, _, _, info = env.step(rng.choice(4, size=4, p=[0.02, 0.68, 0.15, 0.15]))
-        frames += 4
-        if "episode" in info:
-            done += [float(info["episode"]["spl"][i]) for i in np.flatnonzero(info["_episode"])]
-    fps = frames / (time.time() - t1)
-    (run_dir / "config.yaml").write_text(dump_config(cfg))
-    console.print(f"[4/4] random agent: {len(done)} episodes, mean SPL {np.mean(done) if done else 0:.3f}, "
-                  f"{fps:.0f} frames/s at {cfg.sim.width}x{cfg.sim.height}")
-    console.print(f"demo done in {time.time() - t0:.1f} s; outputs in {run_dir}")
+    if not (run_dir / "episodes" / "val").exists():
+        write_scene_set(run_dir / "scenes", cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed,
+                        tuple(cfg.scenes.splits))
+        counts = make_episodes(cfg, run_dir / "scenes", run_dir / "episodes")
+        console.print(f"[1/5] {cfg.scenes.count} mini scenes, episodes {counts} ({time.time() - t0:.0f} s)")
+        render_view(cfg, World(cfg.sim, cfg.data.scenes_dir),
+                    load_episodes(run_dir / "episodes" / "val" / "val.json.gz")[0], run_dir / "view.png")
+    pre_dir = run_dir / "pretrain"
+    if not (pre_dir / "done.json").is_file():
+        pre_sets = data + [f"train.max_minutes={0.4 * minutes}"]
+        pcfg = _cfg(configs / "pretrain.yaml", pre_sets)
+        bar, update = _progress(pcfg.train.total_frames, "[2/5] pretrain (GPS+Compass)")
+        with bar:
+            train_run(pcfg, pre_dir, "pretrain", (pre_dir / "checkpoint.pt").is_file(), update)
+        from replicate.train.evaluate import evaluate
+        summary = evaluate(pcfg, pre_dir / "checkpoint.pt", pre_dir)
+        (pre_dir / "done.json").write_text(json.dumps(summary))
+    pre = json.loads((pre_dir / "done.json").read_text())
+    console.print(f"[2/5] pretrained GPS+Compass agent: val success {pre['success']['mean']:.2f}, "
+                  f"spl {pre['spl']['mean']:.2f}")
+    extra = data + [f"train.encoder_path={pre_dir / 'encoder.pt'}", f"train.max_minutes={0.3 * minutes}"]
+    results = {}
+    for k, name in enumerate(("aux_ib", "no_both")):
+        vcfg = _cfg(configs / f"{name}.yaml", extra)
+        bar, update = _progress(vcfg.train.total_frames, f"[{3 + k}/5] {name}")
+        with bar:
+            results[name] = run_variant(configs / f"{name}.yaml", extra, run_dir / name, update)
+    write_table(results, run_dir / "table.md")
+    console.print(table(results, "[5/5] mini semi-idealized, val, no GPS+Compass (kit) vs. paper Table 1 (%)"))
+    console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; runs, logs and table.md in {run_dir}")
 
 
 def main():

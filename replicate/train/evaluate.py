@@ -54,7 +54,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     split = split or cfg.eval.split
     ckpt = load_checkpoint(checkpoint)
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
-    policy.eval()
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    policy.to(device).eval()
     episodes = split_episodes(cfg, split)
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
     if n:
@@ -62,20 +63,21 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     num_envs = min(cfg.eval.num_envs, len(episodes))
     env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, World(cfg.sim, cfg.data.scenes_dir),
                             privileged=False, shuffle=False, goal_sensor=goal_sensor)
-    gen = torch.Generator().manual_seed(cfg.seed)
+    gen = torch.Generator(device=device).manual_seed(cfg.seed)
     obs, _ = env.reset()
-    state = policy.initial_state(num_envs)
-    prev = torch.zeros(num_envs, dtype=torch.long)
-    masks = torch.zeros(num_envs)
+    state = policy.initial_state(num_envs, device)
+    prev = torch.zeros(num_envs, dtype=torch.long, device=device)
+    masks = torch.zeros(num_envs, device=device)
     records = []
     while env.active.any():
         with torch.no_grad():
-            out = policy.act(to_torch(obs), prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
+            out = policy.act(to_torch(obs, device), prev, masks, state, deterministic=cfg.eval.deterministic,
+                             generator=gen)
         state = out["state"]
         actions = out["actions"]
-        obs, _, term, trunc, info = env.step(actions.numpy())
+        obs, _, term, trunc, info = env.step(actions.cpu().numpy())
         done = term | trunc
-        prev, masks = actions, torch.from_numpy((~done).astype(np.float32))
+        prev, masks = actions, torch.from_numpy((~done).astype(np.float32)).to(device)
         if "episode" in info:
             for i in np.flatnonzero(info["_episode"]):
                 rec = {k: float(info["episode"][k][i]) for k in EPISODE_KEYS}

@@ -41,8 +41,8 @@ def split_episodes(cfg: Config, split: str):
     return eps
 
 
-def to_torch(obs: dict) -> dict:
-    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in obs.items()}
+def to_torch(obs: dict, device=None) -> dict:
+    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in obs.items()}
 
 
 def build_policy(cfg: Config) -> Policy:
@@ -68,13 +68,14 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     run = RunDir(run_dir, cfg, command, resume) if rank0 else None
     seed = ddppo.worker_seed(cfg.seed, dist.rank, cfg.ppo.num_envs)
     torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
+    device = dist.device  # cuda:LOCAL_RANK when CUDA is there, else the CPU
+    gen = torch.Generator(device=device).manual_seed(seed)
 
     episodes = split_episodes(cfg, cfg.train.split)
     world = World(cfg.sim, cfg.data.scenes_dir)
     env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, world, privileged=True,
                             goal_sensor=cfg.train.goal_sensor)
-    policy = build_policy(cfg)
+    policy = build_policy(cfg).to(device)
     optimizer = make_optimizer(policy, cfg.ppo)
     update, frames = 0, 0
     if resume:
@@ -91,9 +92,9 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     writer = _tensorboard(run.path) if rank0 else None
 
     obs, _ = env.reset(seed=seed + update)
-    state = policy.initial_state(env.num_envs)
+    state = policy.initial_state(env.num_envs, device)
     buf = RolloutBuffer(cfg.ppo.num_steps, env.num_envs, {k: v.shape[1:] for k, v in obs.items()}, None, state)
-    buf.set_first(to_torch(obs), state)
+    buf.set_first(to_torch(obs, device), state)
     t_start, record = time.time(), {}
     window: list[dict] = []
     while frames < cfg.train.total_frames:
@@ -116,12 +117,12 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                                  generator=gen)
             state = out["state"]
             b = time.perf_counter()
-            obs, rew, term, trunc, info = env.step(out["actions"].numpy())
+            obs, rew, term, trunc, info = env.step(out["actions"].cpu().numpy())
             t_sim += time.perf_counter() - b
             t_fwd += b - a
-            dones = torch.from_numpy(term | trunc)
-            buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.from_numpy(rew), dones,
-                       to_torch(obs))
+            dones = torch.from_numpy(term | trunc).to(device)
+            buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.from_numpy(rew).to(device), dones,
+                       to_torch(obs, device))
             if "episode" in info:
                 for i in np.flatnonzero(info["_episode"]):
                     finished.append({k: float(info["episode"][k][i]) for k in EPISODE_KEYS})
