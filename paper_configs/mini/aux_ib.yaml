@@ -2,4 +2,4 @@
 # Needs --set train.encoder_path=RUN/encoder.pt from `replicate pretrain --config paper_configs/mini/pretrain.yaml`.
 inherit: semi_idealized.yaml
 agent: {use_aux: true, use_ib: true, encoder: pretrained}
-train: {total_frames: 300000, max_minutes: 15}
+train: {total_frames: 350000, max_minutes: 15}
