@@ -220,6 +220,19 @@ def bench_train_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]
 
 
 @app.command()
+def figures(runs: List[str] = typer.Argument(..., help="run directories, optionally as LABEL=DIR"),
+            metrics: str = typer.Option("window_success,window_spl,window_softspl", help="log.jsonl keys"),
+            out: Path = typer.Option(Path("figures/curves.png"), help="PNG to write"),
+            window: int = typer.Option(20, help="moving-average window (updates)")):
+    """Learning curves (metrics against frames) of one or more runs from their log.jsonl."""
+    from replicate.analysis.curves import plot_curves
+
+    named = dict(r.split("=", 1) if "=" in r else (Path(r).name, r) for r in runs)
+    plot_curves({k: Path(v) for k, v in named.items()}, [m for m in metrics.split(",") if m], out, window)
+    console.print(f"wrote {out}")
+
+
+@app.command()
 def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (frozen in every variant)"),
            variants: str = typer.Option("aux_ib,no_info_bot,no_aux,no_both", help="comma-separated config names"),
            config_dir: Path = typer.Option(Path("paper_configs/mini"), help="where the variants' YAML files are"),

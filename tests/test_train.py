@@ -153,3 +153,20 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
     assert res["updates"] == 2 and res["fps"] > 0 and res["bound_fps"] > 0
     assert res["ratio"] == pytest.approx(res["fps"] / res["bound_fps"], rel=1e-2)
     assert set(res["split_s_per_frame"]) == {"sim", "forward", "update"}
+
+
+def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):
+    from replicate.analysis.curves import plot_curves, smooth
+    import numpy as np
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "log.jsonl").write_text("".join(json.dumps({"update": i, "frames": 512 * i, "window_success": i / 10})
+                                           + "\n" for i in range(1, 11)))
+    out = plot_curves({"a": run}, ["window_success"], tmp_path / "c.png", window=3)
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    np.testing.assert_allclose(smooth(np.arange(5.0), 3), [1.0, 2.0, 3.0])
+    with pytest.raises(KitError, match="no log.jsonl"):
+        plot_curves({"b": tmp_path}, ["window_success"], tmp_path / "d.png")
+    with pytest.raises(KitError, match="no 'spl'"):
+        plot_curves({"a": run}, ["spl"], tmp_path / "e.png")
