@@ -310,7 +310,14 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; runs, logs and table.md in {run_dir}")
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
 def main():
+    import warnings
+
+    warnings.showwarning = _one_line_warning  # the kit's warnings are messages to the user, not code locations
     try:
         app()
     except KitError as e:
