@@ -262,7 +262,7 @@ def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (
 
 @app.command()
 def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo writes everything"),
-         minutes: float = typer.Option(16.0, help="wall-clock budget for the three training runs together"),
+         minutes: float = typer.Option(15.0, help="wall-clock budget for the three training runs together"),
          sets: Optional[List[str]] = SetOpt):
     """The short end-to-end replication on the mini scale: scenes -> episodes -> pretrain the GPS+Compass encoder
     -> AUX+IB and No Both on it -> eval without GPS+Compass -> a table next to the paper's. Resumable: rerun the
