@@ -69,19 +69,31 @@ def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: i
 # ---------------------------------------------------------------------------------------------- bench train
 def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
     """Frames/s of a short training run, split into simulation / policy forward / update, against the bound
-    1 / (sim + forward + update seconds per frame) measured on their own in the same process.
+    1 / (sim + forward + update seconds per frame), each measured alone on the run's own work:
 
-    Needs the config's episodes on disk (data.episodes_dir); the run goes to a temporary folder."""
+      sim      a fresh env (same seed, cold caches) replays the run's actions: the same steps and resets
+      forward  policy.act (and the frozen backbone's map) over the last rollout's observations
+      update   ppo_update on a copy of the last rollout, from a copy of the policy before that update
+    The first update is a warm-up: it is replayed but not timed. Needs the config's episodes on disk
+    (data.episodes_dir); the run goes to a temporary folder."""
+    import copy
     import tempfile
 
     import torch
 
+    from replicate.train import ddppo
     from replicate.train.ppo import make_optimizer, ppo_update
-    from replicate.train.rollouts import RolloutBuffer
-    from replicate.train.trainer import build_policy, split_episodes, to_torch, train
+    from replicate.train.trainer import observe, split_episodes, train
 
     n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
     torch.set_num_threads(max(1, cfg.train.threads))
+    actions, last = [], {}
+
+    def on_rollout(buf, used, policy):  # copies only the last rollout (a copy would count inside the loop's time)
+        last["calls"] = last.get("calls", 0) + 1
+        if last["calls"] == updates + 1:
+            last.update(buf=copy.deepcopy(buf), steps=used, policy=copy.deepcopy(policy))
+
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         run_cfg = dataclasses.replace(cfg, train=dataclasses.replace(
             cfg.train, total_frames=(updates + 1) * n * steps, max_minutes=0.0, checkpoint_every=10 ** 9))
@@ -90,44 +102,45 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
             path = Path(tmp) / "encoder.pt"
             torch.save({"backbone": Policy(cfg.agent, cfg.sim.height, cfg.sim.width).backbone_state_dict()}, path)
             run_cfg = dataclasses.replace(run_cfg, train=dataclasses.replace(run_cfg.train, encoder_path=str(path)))
-        train(run_cfg, Path(tmp) / "run", "bench")
+        train(run_cfg, Path(tmp) / "run", "bench", on_step=actions.append, on_rollout=on_rollout)
         log = [json.loads(line) for line in (Path(tmp) / "run" / "log.jsonl").read_text().splitlines()][1:]
-        policy = build_policy(run_cfg)
     frames = sum(n * steps for _ in log)
     wall = sum(n * steps / r["fps"] for r in log)
     split = {k: sum(r[k] for r in log) / frames for k in ("time_sim", "time_forward", "time_update")}
 
-    # the same three costs measured alone
-    world = World(cfg.sim, cfg.data.scenes_dir)
-    env = VectorPointNavEnv(cfg, split_episodes(cfg, cfg.train.split), n, cfg.seed, world,
-                            goal_sensor=cfg.train.goal_sensor)
-    obs, _ = env.reset()
-    rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        obs, *_ = env.step(rng.integers(1, 4, n))
-    sim = (time.perf_counter() - t0) / (steps * n)
-    state = policy.initial_state(n)
-    o = to_torch(obs)
-    buf = RolloutBuffer(steps, n, {k: v.shape[1:] for k, v in o.items()}, None, state)
-    buf.set_first(o, state)
-    prev, masks = torch.zeros(n, dtype=torch.long), torch.ones(n)
+    # sim alone: the same actions from the same reset in a fresh env (its goal-field cache cold, as in the run)
+    seed = ddppo.worker_seed(cfg.seed, 0, n)
+    env = VectorPointNavEnv(cfg, split_episodes(cfg, cfg.train.split), n, seed, World(cfg.sim, cfg.data.scenes_dir),
+                            privileged=True, goal_sensor=cfg.train.goal_sensor)
+    env.reset(seed=seed)
+    sim_s, resets = 0.0, 0
+    for k, a in enumerate(actions):
+        t0 = time.perf_counter()
+        _, _, term, trunc, _ = env.step(a)
+        if k >= steps:  # after the warm-up update
+            sim_s += time.perf_counter() - t0
+            resets += int((term | trunc).sum())
+    sim = sim_s / max(1, (len(actions) - steps) * n)
+
+    # forward and update alone on the last rollout
+    buf, used, policy = last["buf"], last["steps"], last["policy"]
+    state = {k: v.clone() for k, v in buf.state0.items()}
+    policy.eval()
     t0 = time.perf_counter()
     with torch.no_grad():
-        for t in range(steps):
-            out = policy.act(o, prev, masks, state)
-            state = out["state"]
-            buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.zeros(n), torch.zeros(n), o)
-    fwd = (time.perf_counter() - t0) / (steps * n)
-    buf.compute_returns(torch.zeros(n), cfg.ppo.gamma, cfg.ppo.gae_lambda)
+        for t in range(used):
+            o = {k: v[t] for k, v in buf.obs.items() if k != "backbone_features"}
+            o = observe({k: v.numpy() for k, v in o.items()}, policy)
+            state = policy.act(o, buf.prev_actions[t], buf.masks[t], state)["state"]
+    fwd = (time.perf_counter() - t0) / (used * n)
     opt = make_optimizer(policy, cfg.ppo)
     t0 = time.perf_counter()
-    ppo_update(policy, opt, buf, cfg.ppo, cfg.agent, cfg.agent.beta)
-    upd = (time.perf_counter() - t0) / (steps * n)
+    ppo_update(policy, opt, buf, cfg.ppo, cfg.agent, cfg.agent.beta, used)
+    upd = (time.perf_counter() - t0) / (used * n)
     bound = 1.0 / (sim + fwd + upd)
     fps = frames / wall
     return {"width": cfg.sim.width, "height": cfg.sim.height, "envs": n, "steps": steps, "updates": len(log),
             "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": round(fps / bound, 3),
             "split_s_per_frame": {k[5:]: round(v, 6) for k, v in split.items()},
             "alone_s_per_frame": {"sim": round(sim, 6), "forward": round(fwd, 6), "update": round(upd, 6)},
-            "threads": cfg.train.threads}
+            "episodes": sum(r["episodes"] for r in log), "replayed_resets": resets, "threads": cfg.train.threads}

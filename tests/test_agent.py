@@ -178,6 +178,24 @@ def test_frozen_backbone_gets_no_gradient():
     assert ids == {id(p) for n, p in pol.named_parameters() if not n.startswith("encoder.backbone.")}
 
 
+def test_stored_backbone_features_replace_the_backbone():
+    pol = tiny()
+    pol.train()
+    obs, T, N = make_obs(3, 2), 3, 2
+    feats = pol.encoder.features(obs["depth"].reshape(T * N, H, W, 1))
+    assert tuple(feats.shape) == (T * N, *backbone_shape(H, W, pol.cfg)) and not feats.requires_grad
+    with_feats = {**obs, "backbone_features": feats.reshape(T, N, *feats.shape[1:])}
+    a = pol(obs, prev_actions(T, N), torch.ones(T, N), generator=torch.Generator().manual_seed(5))
+    b = pol(with_feats, prev_actions(T, N), torch.ones(T, N), generator=torch.Generator().manual_seed(5))
+    for k in ("logits", "value", "gps_pred", "delta_pred"):
+        assert torch.allclose(a[k], b[k], atol=1e-6), k
+    b["value"].sum().backward()  # the trainable compression still gets its gradient
+    assert all(p.grad is not None for p in pol.encoder.compression.parameters())
+    scratch = tiny(encoder="scratch")
+    with pytest.raises(KitError, match="frozen backbone"):
+        scratch(with_feats, prev_actions(T, N), torch.ones(T, N))
+
+
 def test_scratch_backbone_trains():
     pol = tiny(encoder="scratch")
     pol.train()

@@ -111,6 +111,14 @@ def test_beta_schedule():
     assert beta_at(37.5e6, c) == pytest.approx(math.sqrt(0.01 * 10.0)) == pytest.approx(0.316, abs=1e-3)
     assert beta_at(50e6, c) == pytest.approx(10.0)
     assert beta_at(60e6, c) == pytest.approx(10.0)
+    b = AgentConfig(beta_schedule="loglinear", beta_unit="budget", beta_decay_start=0.25, beta_decay_steps=0.5)
+    assert beta_at(10 ** 9, b, progress=0.2) == pytest.approx(0.01)  # frames are ignored, progress counts
+    assert beta_at(0, b, progress=0.5) == pytest.approx(math.sqrt(0.01 * 10.0))
+    assert beta_at(0, b, progress=0.75) == pytest.approx(10.0)
+    with pytest.raises(KitError, match="progress"):
+        beta_at(0, b)
+    with pytest.raises(KitError, match="fractions"):
+        AgentConfig(beta_schedule="loglinear", beta_unit="budget")  # s0 = D = 2.5e7 are not fractions
 
 
 # ---------------------------------------------------------------------------------------------- aux losses

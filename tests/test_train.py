@@ -1,6 +1,7 @@
 """pretrain -> train -> eval on a tiny budget: run directories, resume without gaps, determinism, bad input."""
 
 import json
+import math
 
 import pytest
 import torch
@@ -153,6 +154,9 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
     assert res["updates"] == 2 and res["fps"] > 0 and res["bound_fps"] > 0
     assert res["ratio"] == pytest.approx(res["fps"] / res["bound_fps"], rel=1e-2)
     assert set(res["split_s_per_frame"]) == {"sim", "forward", "update"}
+    alone = res["alone_s_per_frame"]
+    assert res["bound_fps"] == pytest.approx(1.0 / (alone["sim"] + alone["forward"] + alone["update"]), rel=1e-2)
+    assert res["replayed_resets"] == res["episodes"]  # the alone-timed sim replays exactly the run's episodes
 
 
 def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):
@@ -170,3 +174,14 @@ def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):
         plot_curves({"b": tmp_path}, ["window_success"], tmp_path / "d.png")
     with pytest.raises(KitError, match="no 'spl'"):
         plot_curves({"a": run}, ["spl"], tmp_path / "e.png")
+
+
+def test_beta_progress_is_the_larger_share_of_the_frame_and_minute_budgets():
+    from replicate.train.trainer import _beta
+
+    cfg = cfg_for([], "agent.beta_schedule=loglinear", "agent.beta_unit=budget", "agent.beta_decay_start=0.0",
+                  "agent.beta_decay_steps=1.0", "train.total_frames=1000", "train.max_minutes=10")
+    assert _beta(cfg, 0, 0.0) == pytest.approx(0.01)
+    assert _beta(cfg, 500, 60.0) == pytest.approx(math.sqrt(0.01 * 10.0))  # frames: half the budget
+    assert _beta(cfg, 100, 300.0) == pytest.approx(math.sqrt(0.01 * 10.0))  # minutes: half the budget
+    assert _beta(cfg, 5000, 0.0) == pytest.approx(10.0)  # capped at the end of the ramp

@@ -11,9 +11,9 @@ data:
   scenes_dir: data/scenes/mini
   episodes_dir: data/episodes/mini
 episodes:
-  per_scene: {train: 200, val: 25, test: 25}
+  per_scene: {train: 200, val: 50, test: 25}
   generator:
-    furthest_dist_limit: 10.0
+    furthest_dist_limit: 5.0   # geodesic 1-5 m (paper: 1-30 m on Gibson)
 agent:              # the mini agent: same architecture, narrower (paper.md §2 sizes in ../semi_idealized.yaml)
   backbone_planes: 8
   backbone_groups: 4

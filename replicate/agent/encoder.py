@@ -145,12 +145,15 @@ class VisualEncoder(nn.Module):
         return self
 
     def forward(self, depth: torch.Tensor) -> torch.Tensor:
+        return self.compression(self.features(depth))  # row 4
+
+    def features(self, depth: torch.Tensor) -> torch.Tensor:
+        """Rows 1-3: the backbone map (B, 8p, h, w). Frozen: no gradient, so a trainer may compute it once per
+        frame and pass it back as obs["backbone_features"] (the authors' code stores these features too)."""
         if depth.dim() != 4 or tuple(depth.shape[1:]) != (self.height, self.width, 1):
             raise KitError(f"depth must be (B, {self.height}, {self.width}, 1), got {tuple(depth.shape)}")
         x = self.pool(depth.permute(0, 3, 1, 2).float())  # row 1: no further normalization
         if self.frozen:
             with torch.no_grad():
-                x = self.backbone(x)
-        else:
-            x = self.backbone(x)
-        return self.compression(x)
+                return self.backbone(x)
+        return self.backbone(x)

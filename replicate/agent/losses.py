@@ -74,10 +74,17 @@ def delta_gps_target(gps_t: torch.Tensor, gps_prev: torch.Tensor, compass_prev: 
     raise KitError(f"delta_target must be one of {DELTA_TARGETS}, got {mode!r}")
 
 
-def beta_at(frames: float, cfg) -> float:
-    """beta after `frames` global frames (paper.md §7): constant, or start -> final log-linearly over [s0, s0+D]."""
+def beta_at(frames: float, cfg, progress: float | None = None) -> float:
+    """beta after `frames` global frames (paper.md §7): constant, or start -> final log-linearly over [s0, s0+D].
+
+    With cfg.beta_unit = "budget", s0 and D are fractions of the run's budget and `progress` (0..1, the trainer's
+    max(frames / total_frames, minutes / max_minutes)) takes the place of the frame count."""
     if cfg.beta_schedule == "constant":
         return float(cfg.beta)
+    if cfg.beta_unit == "budget":
+        if progress is None:
+            raise KitError("agent.beta_unit=budget needs the run's progress (0..1)")
+        frames = progress
     s0, d = cfg.beta_decay_start, cfg.beta_decay_steps
     if frames <= s0:
         return float(cfg.beta_start)

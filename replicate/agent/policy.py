@@ -6,6 +6,8 @@ Policy.forward runs a time-major rollout chunk:
   prev_actions (T, N) int (the action taken before step t; ignored where mask = 0),
   masks (T, N): 0 on an episode's first step, 1 otherwise,
   state: {"h": (L, N, hidden), "c": (L, N, hidden), "prev_visual": (N, C, h, w)} or None (all zeros).
+  optional obs["backbone_features"] (T, N, 8p, h, w): a frozen backbone's output (VisualEncoder.features), used
+  instead of running the backbone on depth again (the trainer stores it once per frame in the rollout).
 Train vs eval is decided by the presence of obs["pointgoal_with_gps"] (paper.md §3): without it z comes
 from the prior and no privileged key is read.
 
@@ -42,6 +44,7 @@ CHOICES = {  # paper.md §11: each named option is a string field (first = kit d
     "kl_reduction": ("mean", "sum"),  # row 6
     "aux_reduction": ("subsampled", "mean"),  # row 7
     "beta_schedule": ("constant", "loglinear"),  # row 5, §7
+    "beta_unit": ("frames", "budget"),  # kit option: §7's s0, D in frames, or as fractions of the run's budget
 }
 ENCODERS = ("pretrained", "scratch")  # row 20; "file:<path>" = frozen, loaded from <path> by the trainer
 
@@ -88,8 +91,9 @@ class AgentConfig:
     beta: float = 10.0
     beta_start: float = 0.01
     beta_final: float = 10.0
-    beta_decay_start: float = 2.5e7  # frames
-    beta_decay_steps: float = 2.5e7  # frames
+    beta_decay_start: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
+    beta_decay_steps: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
+    beta_unit: str = "frames"  # "budget": progress = max(frames / total_frames, minutes / max_minutes)
     # encoder (paper.md §11 row 20)
     encoder: str = "pretrained"  # "pretrained" frozen | "scratch" trainable | "file:<path>" frozen
     eps: float = 1e-6  # [|v|, v^] guard (paper.md §2 "the kit should add one")
@@ -119,6 +123,9 @@ class AgentConfig:
             raise KitError("agent.beta must be >= 0 and beta_start, beta_final > 0 (the log-linear ramp)")
         if self.beta_decay_start < 0 or self.beta_decay_steps <= 0:
             raise KitError("agent.beta_decay_start must be >= 0 and beta_decay_steps > 0")
+        if self.beta_unit == "budget" and not (self.beta_decay_start <= 1 and self.beta_decay_steps <= 1):
+            raise KitError("agent.beta_unit=budget needs beta_decay_start and beta_decay_steps as fractions in "
+                           f"[0, 1] of the run's budget, got {self.beta_decay_start} and {self.beta_decay_steps}")
         if not self.eps > 0:
             raise KitError(f"agent.eps must be > 0, got {self.eps!r}")
 
@@ -286,7 +293,14 @@ class Policy(nn.Module):
         state = self.initial_state(N, depth.device) if state is None else state
         m = masks.unsqueeze(-1)
 
-        v = self.encoder(depth.reshape(T * N, *depth.shape[2:])).reshape(T, N, *self.visual_shape)  # rows 1-4
+        if "backbone_features" in obs:  # a frozen backbone's map, computed once per frame by the trainer
+            if not self.encoder.frozen:
+                raise KitError("obs['backbone_features'] is only valid with a frozen backbone (agent.encoder)")
+            f = obs["backbone_features"].float()
+            v = self.encoder.compression(f.reshape(T * N, *f.shape[2:]))  # row 4
+        else:
+            v = self.encoder(depth.reshape(T * N, *depth.shape[2:]))  # rows 1-4
+        v = v.reshape(T, N, *self.visual_shape)
         v_prev = torch.cat([state["prev_visual"].unsqueeze(0), v[:-1]], 0)
         e_v = self.visual_embed(v.flatten(2))  # row 5
         e_f = self.flow_embed((v - v_prev).flatten(2) * m)  # row 6: input zeroed at episode start
@@ -315,7 +329,7 @@ class Policy(nn.Module):
     def act(self, obs: dict, prev_actions: torch.Tensor, masks: torch.Tensor, state: dict | None = None,
             deterministic: bool = False, generator: torch.Generator | None = None) -> dict:
         """One step (T = 1) with per-step inputs (N, ...): sampled (or greedy) actions, log-probs, values, state."""
-        keys = ["depth", "pointgoal", "pointgoal_with_gps"]
+        keys = ["depth", "pointgoal", "pointgoal_with_gps", "backbone_features"]
         if "pointgoal_with_gps" in obs and self.cfg.privileged == "gps_compass":
             keys.append("compass")
         step = {k: obs[k].unsqueeze(0) for k in keys if k in obs}  # never touches other privileged keys

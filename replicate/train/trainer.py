@@ -45,6 +45,16 @@ def to_torch(obs: dict, device=None) -> dict:
     return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in obs.items()}
 
 
+def observe(obs: dict, policy: Policy, device=None) -> dict:
+    """The env's observations as tensors; with a frozen backbone also its map, computed once per frame here so
+    the PPO epochs do not run the backbone again (paper.md §2 "Pretrained, frozen encoder")."""
+    out = to_torch(obs, device)
+    if policy.encoder.frozen:
+        with torch.no_grad():
+            out["backbone_features"] = policy.encoder.features(out["depth"])
+    return out
+
+
 def build_policy(cfg: Config) -> Policy:
     policy = Policy(cfg.agent, cfg.sim.height, cfg.sim.width)
     if cfg.agent.encoder == "pretrained":
@@ -56,12 +66,20 @@ def build_policy(cfg: Config) -> Policy:
     return policy
 
 
-def _beta(cfg: Config, frames: int) -> float:
-    return beta_at(frames, cfg.agent)
+def _beta(cfg: Config, frames: int, elapsed_s: float) -> float:
+    """beta for the next update; progress = the larger used share of the frame and minute budgets (capped at 1)."""
+    progress = frames / cfg.train.total_frames
+    if cfg.train.max_minutes:
+        progress = max(progress, elapsed_s / 60 / cfg.train.max_minutes)
+    return beta_at(frames, cfg.agent, min(1.0, progress))
 
 
-def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None) -> dict:
-    """Run PPO until train.total_frames (or train.max_minutes); returns the last log record."""
+def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None,
+          on_step=None, on_rollout=None) -> dict:
+    """Run PPO until train.total_frames (or train.max_minutes); returns the last log record.
+
+    on_step(actions) sees every action batch sent to the env, on_rollout(buffer, steps, policy) every rollout
+    before its update: `replicate bench train` replays them to time each part alone."""
     dist = ddppo.init_distributed()
     torch.set_num_threads(max(1, cfg.train.threads))
     rank0 = dist.rank == 0
@@ -77,12 +95,13 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                             goal_sensor=cfg.train.goal_sensor)
     policy = build_policy(cfg).to(device)
     optimizer = make_optimizer(policy, cfg.ppo)
-    update, frames = 0, 0
+    update, frames, elapsed0 = 0, 0, 0.0
     if resume:
         ckpt = load_checkpoint(Path(run_dir) / "checkpoint.pt")
         policy.load_state_dict(ckpt["policy"])
         optimizer.load_state_dict(ckpt["optimizer"])
         update, frames = int(ckpt["update"]), int(ckpt["frames"])
+        elapsed0 = float(ckpt.get("elapsed_s", 0.0))  # the minute budget continues across resumes
         gen.set_state(ckpt["generator"])
         if rank0:
             run.truncate_log(update)
@@ -93,9 +112,11 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
 
     obs, _ = env.reset(seed=seed + update)
     state = policy.initial_state(env.num_envs, device)
-    buf = RolloutBuffer(cfg.ppo.num_steps, env.num_envs, {k: v.shape[1:] for k, v in obs.items()}, None, state)
-    buf.set_first(to_torch(obs, device), state)
-    t_start, record = time.time(), {}
+    first = observe(obs, policy, device)
+    buf = RolloutBuffer(cfg.ppo.num_steps, env.num_envs, {k: tuple(v.shape[1:]) for k, v in first.items()}, None,
+                        state, device)
+    buf.set_first(first, state)
+    t_start, record = time.time() - elapsed0, {}
     window: list[dict] = []
     while frames < cfg.train.total_frames:
         over = bool(cfg.train.max_minutes) and (time.time() - t_start) / 60 > cfg.train.max_minutes
@@ -117,12 +138,17 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                                  generator=gen)
             state = out["state"]
             b = time.perf_counter()
-            obs, rew, term, trunc, info = env.step(out["actions"].cpu().numpy())
-            t_sim += time.perf_counter() - b
-            t_fwd += b - a
+            actions = out["actions"].cpu().numpy()
+            obs, rew, term, trunc, info = env.step(actions)
+            c = time.perf_counter()
+            seen = observe(obs, policy, device)  # the frozen backbone's map counts as policy forward
+            t_sim += c - b
+            t_fwd += (b - a) + (time.perf_counter() - c)
+            if on_step is not None:
+                on_step(actions)
             dones = torch.from_numpy(term | trunc).to(device)
             buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.from_numpy(rew).to(device), dones,
-                       to_torch(obs, device))
+                       seen)
             if "episode" in info:
                 for i in np.flatnonzero(info["_episode"]):
                     finished.append({k: float(info["episode"][k][i]) for k in EPISODE_KEYS})
@@ -133,7 +159,9 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         buf.compute_returns(nxt["values"], cfg.ppo.gamma, cfg.ppo.gae_lambda, steps)
         frames_here = steps * env.num_envs
         frames += int(ddppo.allreduce_mean(torch.tensor(float(frames_here))).item() * dist.world_size)
-        beta = _beta(cfg, frames)
+        beta = _beta(cfg, frames, time.time() - t_start)
+        if on_rollout is not None:
+            on_rollout(buf, steps, policy)
         policy.train()
         u0 = time.perf_counter()
         losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook)
@@ -159,20 +187,20 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                 if isinstance(v, (int, float)) and k != "update":
                     writer.add_scalar(k, v, frames)
             if update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames:
-                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command)
+                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
             if progress is not None:
                 progress(record)
     if rank0:
-        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command)
+        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
         writer.close()
     ddppo.cleanup()
     return record
 
 
-def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command):
+def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s):
     run.save_checkpoint({"policy": policy.state_dict(), "optimizer": optimizer.state_dict(), "update": update,
                          "frames": frames, "generator": gen.get_state(), "config": _plain(config_to_dict(cfg)),
-                         "command": command})
+                         "command": command, "elapsed_s": float(elapsed_s)})
     if command == "pretrain":
         run.save_checkpoint({"backbone": policy.backbone_state_dict(), "agent": _plain(dataclasses.asdict(cfg.agent)),
                              "frames": frames}, "encoder.pt")
