@@ -275,7 +275,8 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     from replicate.train.trainer import train as train_run
 
     configs = Path(__file__).resolve().parent.parent / "paper_configs" / "mini"
-    data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}"] + list(sets or [])
+    data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}",
+            "episodes.per_scene.val=25"] + list(sets or [])  # 50 val episodes keep the demo's evals short
     cfg = _cfg(configs / "semi_idealized.yaml", data)
     t0 = time.time()
     if not (run_dir / "episodes" / "val").exists():
