@@ -12,6 +12,11 @@
 # 120M frames) over the run's own budget: 0.01 for the first 30 %, ramping to 10 at 60 %, then 10. The budget is
 # the frame or the minute limit, whichever is used up first. A constant beta = 10 (train.sh) closed the
 # bottleneck within 30k mini frames (KL ~1e-5).
+#
+# Measured with this file (15 min, 428,544 frames, 100 val episodes): val Success 0.00, SoftSPL 0.107; the
+# training Success peaks at 0.56 while the bottleneck is open and falls to 0 as it closes, because the
+# self-tracking error stays ~1 m at this budget (scripts/dead_reckoning.py: long episodes cut into 32-step
+# rollouts are what the heads fail to learn from).
 inherit: semi_idealized.yaml
 agent:
   use_aux: true
