@@ -12,6 +12,7 @@ from replicate.analysis.paper_numbers import NAMES, TABLE1
 from replicate.config import load_config
 from replicate.io import atomic_write_json, atomic_write_text
 from replicate.train.evaluate import evaluate
+from replicate.train.runs import read_log
 from replicate.train.trainer import train
 
 METRICS = ("success", "spl", "softspl", "distance_to_goal")
@@ -26,7 +27,7 @@ def run_variant(config_path, sets, run_dir, progress=None) -> dict:
         return json.loads(done.read_text())
     train(cfg, run_dir, "train", resume=(run_dir / "checkpoint.pt").is_file(), progress=progress)
     summary = evaluate(cfg, run_dir / "checkpoint.pt", run_dir)
-    summary["frames"] = json.loads((run_dir / "log.jsonl").read_text().splitlines()[-1])["frames"]
+    summary["frames"] = read_log(run_dir)[-1]["frames"]
     atomic_write_json(done, summary)
     return summary
 

@@ -83,6 +83,7 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
 
     from replicate.train import ddppo
     from replicate.train.ppo import make_optimizer, ppo_update
+    from replicate.train.runs import read_log
     from replicate.train.trainer import observe, split_episodes, train
 
     n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
@@ -103,7 +104,7 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
             torch.save({"backbone": Policy(cfg.agent, cfg.sim.height, cfg.sim.width).backbone_state_dict()}, path)
             run_cfg = dataclasses.replace(run_cfg, train=dataclasses.replace(run_cfg.train, encoder_path=str(path)))
         train(run_cfg, Path(tmp) / "run", "bench", on_step=actions.append, on_rollout=on_rollout)
-        log = [json.loads(line) for line in (Path(tmp) / "run" / "log.jsonl").read_text().splitlines()][1:]
+        log = read_log(Path(tmp) / "run")[1:]
     frames = sum(n * steps for _ in log)
     wall = sum(n * steps / r["fps"] for r in log)
     split = {k: sum(r[k] for r in log) / frames for k in ("time_sim", "time_forward", "time_update")}

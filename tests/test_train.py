@@ -11,6 +11,7 @@ from replicate.config import load_config
 from replicate.errors import KitError
 from replicate.sim.scenes import write_scene_set
 from replicate.train.evaluate import evaluate
+from replicate.train.runs import read_log
 from replicate.train.trainer import train
 
 TINY = ["sim.width=16", "sim.height=16", "agent.backbone_planes=4", "agent.backbone_groups=2", "agent.avg_pool=1",
@@ -40,10 +41,6 @@ def cfg_for(sets, *extra):
 
 def without_timing(log):
     return [{k: v for k, v in r.items() if k not in TIMING} for r in log]
-
-
-def read_log(run):
-    return [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
 
 
 def test_pretrain_writes_a_complete_run_directory(data, tmp_path):

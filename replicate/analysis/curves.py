@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import io
-import json
 from pathlib import Path
 
 import matplotlib
@@ -15,13 +14,7 @@ import numpy as np  # noqa: E402
 
 from replicate.errors import KitError  # noqa: E402
 from replicate.io import atomic_write_bytes  # noqa: E402
-
-
-def read_log(run) -> list[dict]:
-    path = Path(run) / "log.jsonl"
-    if not path.is_file():
-        raise KitError(f"{run}: no log.jsonl (is it a run directory?)")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+from replicate.train.runs import read_log  # noqa: E402
 
 
 def smooth(y: np.ndarray, window: int) -> np.ndarray:

@@ -71,11 +71,6 @@ class RunDir:
             f.flush()
             os.fsync(f.fileno())
 
-    def read_log(self) -> list[dict]:
-        if not self.log_path.exists():
-            return []
-        return [json.loads(line) for line in self.log_path.read_text().splitlines() if line.strip()]
-
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, state: dict, name: str = CHECKPOINT):
         buf = io.BytesIO()
@@ -93,3 +88,11 @@ def load_checkpoint(path) -> dict:
     except Exception as e:  # torch raises many types for foreign or damaged files
         raise KitError(f"{path}: not a readable kit checkpoint ({e.__class__.__name__}: {str(e).splitlines()[0]})") \
             from None
+
+
+def read_log(run_dir) -> list[dict]:
+    """The records of a run directory's log.jsonl, one per update; KitError if there is none."""
+    path = Path(run_dir) / "log.jsonl"
+    if not path.is_file():
+        raise KitError(f"{run_dir}: no log.jsonl (is it a run directory?)")
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
