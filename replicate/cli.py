@@ -150,12 +150,31 @@ def _progress(total_frames: int, label: str):
     return bar, update
 
 
+def _training_bar(cfg: Config, label: str):
+    """(context, progress callback) for an in-process run; with train.workers > 1, rank 0 shows its own bar."""
+    import contextlib
+
+    if cfg.train.workers > 1:
+        console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs")
+        return contextlib.nullcontext(), None
+    return _progress(cfg.train.total_frames, label)
+
+
 def _run_training(command: str, config, sets, run_dir, seed, resume):
+    from replicate.train import launch
+    from replicate.train.runs import read_log
     from replicate.train.trainer import train
 
     cfg = _cfg(config, sets)
     if seed is not None:
         cfg.seed = seed
+    if cfg.train.workers < 1:
+        raise KitError(f"train.workers must be >= 1 (worker processes on this machine), got {cfg.train.workers}")
+    if cfg.train.workers > 1 and not launch.under_launcher():  # DD-PPO on this machine: N worker processes
+        console.print(f"{command}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
+                      f"{cfg.train.threads} thread(s) each")
+        launch.run_training(command, config, sets, run_dir, cfg, resume, seed)
+        return read_log(run_dir)[-1]
     import os
     if os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
         return train(cfg, run_dir, command, resume)
@@ -251,7 +270,7 @@ def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (
         if not path.is_file():
             raise KitError(f"ablate: no config {path} for variant '{name}'")
         cfg = _cfg(path, extra)
-        bar, update = _progress(cfg.train.total_frames, name)
+        bar, update = _training_bar(cfg, name)
         with bar:
             results[name] = run_variant(path, extra, run_root / name, update)
     write_table(results, run_root / "table.md")
@@ -272,6 +291,8 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     from replicate.sim.scenes import write_scene_set
     from replicate.sim.world import World
     from replicate.task.episodes import load_episodes
+    from replicate.io import atomic_write_json
+    from replicate.train import launch
     from replicate.train.trainer import train as train_run
 
     configs = Path(__file__).resolve().parent.parent / "paper_configs" / "mini"
@@ -290,12 +311,16 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     if not (pre_dir / "done.json").is_file():
         pre_sets = data + [f"train.max_minutes={0.4 * minutes}"]
         pcfg = _cfg(configs / "pretrain.yaml", pre_sets)
-        bar, update = _progress(pcfg.train.total_frames, "[2/5] pretrain (GPS+Compass)")
+        resume = (pre_dir / "checkpoint.pt").is_file()
+        bar, update = _training_bar(pcfg, "[2/5] pretrain (GPS+Compass)")
         with bar:
-            train_run(pcfg, pre_dir, "pretrain", (pre_dir / "checkpoint.pt").is_file(), update)
+            if pcfg.train.workers > 1:
+                launch.run_training("pretrain", configs / "pretrain.yaml", pre_sets, pre_dir, pcfg, resume)
+            else:
+                train_run(pcfg, pre_dir, "pretrain", resume, update)
         from replicate.train.evaluate import evaluate
         summary = evaluate(pcfg, pre_dir / "checkpoint.pt", pre_dir)
-        (pre_dir / "done.json").write_text(json.dumps(summary))
+        atomic_write_json(pre_dir / "done.json", summary)
     pre = json.loads((pre_dir / "done.json").read_text())
     console.print(f"[2/5] pretrained GPS+Compass agent: val success {pre['success']['mean']:.2f}, "
                   f"spl {pre['spl']['mean']:.2f}")
@@ -303,7 +328,7 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     results = {}
     for k, name in enumerate(("aux_ib", "no_both")):
         vcfg = _cfg(configs / f"{name}.yaml", extra)
-        bar, update = _progress(vcfg.train.total_frames, f"[{3 + k}/5] {name}")
+        bar, update = _training_bar(vcfg, f"[{3 + k}/5] {name}")
         with bar:
             results[name] = run_variant(configs / f"{name}.yaml", extra, run_dir / name, update)
     write_table(results, run_dir / "table.md")
@@ -324,6 +349,10 @@ def main():
     except KitError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
+    except Exception as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already
+        if type(e).__name__ != "WorkersFailed":
+            raise
+        sys.exit(e.rc)
 
 
 if __name__ == "__main__":

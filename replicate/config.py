@@ -96,6 +96,7 @@ class TrainConfig:
     encoder_path: str = ""  # backbone for agent.encoder=pretrained (a pretrain run's encoder.pt)
     checkpoint_every: int = 250  # updates (the authors' YAML)
     threads: int = 1  # torch intra-op threads per worker
+    workers: int = 1  # DD-PPO worker processes `replicate pretrain|train` starts on this machine (ppo.num_envs each)
     sync_frac: float = 0.6  # DD-PPO straggler rule (paper.md §5)
     min_rollout_frac: float = 0.25
 

@@ -55,6 +55,9 @@ def main():
     p.add_argument("--every", type=int, default=100)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--goal", action="store_true", help="feed a constant pointgoal of 1-5 m per episode (as in RL)")
+    p.add_argument("--noisy-features", action="store_true",
+                   help="feed |N(0,1)| backbone maps instead of zeros (vision the heads must learn to ignore)")
     args = p.parse_args()
     if args.episode_steps % args.chunk_steps:
         p.error("--episode-steps must be a multiple of --chunk-steps")
@@ -69,12 +72,18 @@ def main():
     t0, update = time.time(), 0
     while update < args.updates:
         gps, compass, prev = episodes(args.episode_steps, N, g)
+        goal = torch.zeros(N, 2)
+        if args.goal:
+            r, a = 1 + 4 * torch.rand(N, generator=g), 2 * math.pi * torch.rand(N, generator=g)
+            goal = torch.stack([r * torch.cos(a), r * torch.sin(a)], -1)
         state = None
         for s in range(0, args.episode_steps, T):
             w = slice(s, s + T)
             obs = {"depth": torch.zeros(T, N, cfg.sim.height, cfg.sim.width, 1),
-                   "backbone_features": torch.zeros(T, N, *feat), "pointgoal": torch.zeros(T, N, 2),
-                   "gps": gps[w], "compass": compass[w], "pointgoal_with_gps": -gps[w]}
+                   "backbone_features": (torch.randn(T, N, *feat, generator=g).abs() if args.noisy_features
+                                         else torch.zeros(T, N, *feat)),
+                   "pointgoal": goal.expand(T, N, 2),
+                   "gps": gps[w], "compass": compass[w], "pointgoal_with_gps": goal - gps[w]}
             masks = torch.ones(T, N)
             masks[0] = 0.0 if s == 0 else 1.0
             out = policy(obs, prev[w], masks, state)

@@ -182,3 +182,41 @@ def test_beta_progress_is_the_larger_share_of_the_frame_and_minute_budgets():
     assert _beta(cfg, 500, 60.0) == pytest.approx(math.sqrt(0.01 * 10.0))  # frames: half the budget
     assert _beta(cfg, 100, 300.0) == pytest.approx(math.sqrt(0.01 * 10.0))  # minutes: half the budget
     assert _beta(cfg, 5000, 0.0) == pytest.approx(10.0)  # capped at the end of the ramp
+
+
+def _cli(*args):
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
+                          timeout=240)
+
+
+def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(data, tmp_path):
+    _, sets = data
+    args = [a for s in [*sets, "agent.encoder=scratch", "train.workers=2", "train.total_frames=64"]
+            for a in ("--set", s)]
+    r = _cli("train", *args, "--run-dir", str(tmp_path / "w"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    log = read_log(tmp_path / "w")
+    assert [rec["frames"] for rec in log] == [32, 64]  # 2 workers x 2 envs x 8 steps per update, rank 0 logs
+    assert (tmp_path / "w" / "checkpoint.pt").is_file()
+    # an error inside the workers (the config itself is fine): one line from rank 0, exit 2, no traceback
+    r = _cli("train", *args, "--set", f"data.episodes_dir={tmp_path / 'none'}", "--run-dir", str(tmp_path / "bad"))
+    assert r.returncode == 2, r.stderr[-3000:]
+    assert len([x for x in r.stderr.splitlines() if x.startswith("error:")]) == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    r = _cli("train", *args, "--set", "train.workers=0", "--run-dir", str(tmp_path / "zero"))
+    assert r.returncode == 2 and "train.workers" in r.stderr and not (tmp_path / "zero").exists()
+
+
+def test_linear_lr_decay_follows_the_budget_and_is_off_by_default(data, tmp_path):
+    _, sets = data
+    train(cfg_for(sets, "agent.encoder=scratch", "ppo.lr=0.001", "ppo.lr_decay=linear"), tmp_path / "d", "train")
+    # 64 frames at 2 envs x 8 steps = 16 per update: progress 1/4, 2/4, 3/4, 1 after updates 1..4
+    assert [r["lr"] for r in read_log(tmp_path / "d")] == pytest.approx([7.5e-4, 5e-4, 2.5e-4, 0.0])
+    train(cfg_for(sets, "agent.encoder=scratch", "ppo.lr=0.001"), tmp_path / "c", "train")
+    assert [r["lr"] for r in read_log(tmp_path / "c")] == pytest.approx([1e-3] * 4)
+    with pytest.raises(KitError, match="lr_decay"):
+        cfg_for(sets, "ppo.lr_decay=cosine")

@@ -27,13 +27,14 @@ agent:              # the mini agent: same architecture, narrower (paper.md §2 
   aux_hidden: 64
   trunk_dim: 64
 ppo:               # mini-scale PPO: 16 envs x 32 steps = 512 frames per update; lr 1e-3 instead of 2.5e-4
-  num_envs: 16      # (measured: success 0.10 vs 0.00 after 90k pretraining frames)
+  num_envs: 8       # per DD-PPO worker: 2 workers x 8 envs = 16 envs per update (one process: --set ppo.num_envs=16)
   num_steps: 32
   ppo_epochs: 2
   num_minibatches: 2
   lr: 1.0e-3
 train:
   checkpoint_every: 10
-  threads: 2
+  workers: 2        # two 1-thread DD-PPO processes (docs/ddppo.md); on this 2-core machine they give more frames/s
+  threads: 1        # than one process with 2 torch threads (measured in the issue-3 notes)
 eval:
   num_envs: 8

@@ -131,7 +131,8 @@ class VisualEncoder(nn.Module):
         self.frozen = cfg.encoder != "scratch"  # paper.md §2 "Pretrained, frozen encoder"; §11 row 20
         cb, h, w = backbone_shape(height, width, cfg)
         self.shape = feature_shape(height, width, cfg)
-        self.pool = nn.AvgPool2d(cfg.avg_pool)  # row 2: AvgPool2d(3), stride 3
+        # row 2: AvgPool2d(3), stride 3; a 1x1 pool is the identity (and AvgPool2d(1) costs ~2 ms per call on CPU)
+        self.pool = nn.AvgPool2d(cfg.avg_pool) if cfg.avg_pool > 1 else nn.Identity()
         self.backbone = Backbone(cfg.backbone_planes, cfg.backbone_groups)  # row 3
         self.compression = Compression(cb, self.shape[0])  # row 4
         if self.frozen:
@@ -152,7 +153,7 @@ class VisualEncoder(nn.Module):
         frame and pass it back as obs["backbone_features"] (the authors' code stores these features too)."""
         if depth.dim() != 4 or tuple(depth.shape[1:]) != (self.height, self.width, 1):
             raise KitError(f"depth must be (B, {self.height}, {self.width}, 1), got {tuple(depth.shape)}")
-        x = self.pool(depth.permute(0, 3, 1, 2).float())  # row 1: no further normalization
+        x = self.pool(depth.permute(0, 3, 1, 2).float().contiguous())  # row 1: no further normalization
         if self.frozen:
             with torch.no_grad():
                 return self.backbone(x)

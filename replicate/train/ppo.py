@@ -24,6 +24,9 @@ from replicate.agent.losses import ib_aux_loss
 from replicate.errors import KitError
 
 
+LR_DECAYS = ("none", "linear")
+
+
 @dataclass
 class PPOConfig:
     """PPO / DD-PPO hyperparameters (paper.md §5; §11 rows 2-3 for epochs and rollout size)."""
@@ -42,6 +45,7 @@ class PPOConfig:
     num_envs: int = 6  # envs per worker (paper; YAML)
     use_clipped_value_loss: bool = True
     normalize_advantages: bool = False  # off in the YAML
+    lr_decay: str = "none"  # "none" (the authors' YAML) | "linear": lr * (1 - budget progress), habitat-baselines'
 
     def __post_init__(self):
         for name in ("ppo_epochs", "num_minibatches", "num_steps", "num_envs"):
@@ -60,9 +64,18 @@ class PPOConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
                 raise KitError(f"ppo.{name} must be in [0, 1], got {v!r}")
+        if self.lr_decay not in LR_DECAYS:
+            raise KitError(f"ppo.lr_decay must be one of {LR_DECAYS}, got {self.lr_decay!r}")
         if self.num_envs % self.num_minibatches != 0:
             raise KitError(f"ppo.num_envs ({self.num_envs}) must be divisible by ppo.num_minibatches "
                            f"({self.num_minibatches}): minibatches are split by environment")
+
+
+def lr_at(cfg: PPOConfig, progress: float) -> float:
+    """The learning rate for the next update; progress in [0, 1] is the used share of the run's budget."""
+    if cfg.lr_decay == "linear":  # habitat-baselines use_linear_lr_decay: lr * (1 - progress)
+        return cfg.lr * max(0.0, 1.0 - progress)
+    return cfg.lr
 
 
 def make_optimizer(policy: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:

@@ -24,7 +24,7 @@ from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
 from replicate.task.episodes import load_episodes
 from replicate.train import ddppo
-from replicate.train.ppo import make_optimizer, ppo_update
+from replicate.train.ppo import lr_at, make_optimizer, ppo_update
 from replicate.train.rollouts import RolloutBuffer
 from replicate.train.runs import RunDir, load_checkpoint
 
@@ -66,12 +66,17 @@ def build_policy(cfg: Config) -> Policy:
     return policy
 
 
-def _beta(cfg: Config, frames: int, elapsed_s: float) -> float:
-    """beta for the next update; progress = the larger used share of the frame and minute budgets (capped at 1)."""
+def _progress(cfg: Config, frames: int, elapsed_s: float) -> float:
+    """The used share of the run's budget: the larger of frames / total_frames and minutes / max_minutes (<= 1)."""
     progress = frames / cfg.train.total_frames
     if cfg.train.max_minutes:
         progress = max(progress, elapsed_s / 60 / cfg.train.max_minutes)
-    return beta_at(frames, cfg.agent, min(1.0, progress))
+    return min(1.0, progress)
+
+
+def _beta(cfg: Config, frames: int, elapsed_s: float) -> float:
+    """beta for the next update (paper.md §7), over frames or, with agent.beta_unit=budget, the budget progress."""
+    return beta_at(frames, cfg.agent, _progress(cfg, frames, elapsed_s))
 
 
 def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None,
@@ -159,7 +164,11 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         buf.compute_returns(nxt["values"], cfg.ppo.gamma, cfg.ppo.gae_lambda, steps)
         frames_here = steps * env.num_envs
         frames += int(ddppo.allreduce_mean(torch.tensor(float(frames_here))).item() * dist.world_size)
-        beta = _beta(cfg, frames, time.time() - t_start)
+        elapsed = float(ddppo.allreduce_mean(torch.tensor(time.time() - t_start, dtype=torch.float64)))
+        beta = _beta(cfg, frames, elapsed)  # every rank the same beta and lr: the mean elapsed time
+        lr = lr_at(cfg.ppo, _progress(cfg, frames, elapsed))
+        for group in optimizer.param_groups:
+            group["lr"] = lr
         if on_rollout is not None:
             on_rollout(buf, steps, policy)
         policy.train()
@@ -173,7 +182,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         window = (window + finished)[-100:]
         record = {"update": update, "frames": frames, "fps": round(frames_here * dist.world_size / total, 1),
                   "time_sim": round(t_sim, 4), "time_forward": round(t_fwd, 4), "time_update": round(t_upd, 4),
-                  "episodes": len(finished), **{k: round(v, 6) for k, v in losses.items()}}
+                  "episodes": len(finished), "lr": lr, **{k: round(v, 6) for k, v in losses.items()}}
         for k in EPISODE_KEYS:  # training episodes finished during this update
             record[f"train_{k}"] = round(float(np.mean([e[k] for e in finished])), 4) if finished else None
             record[f"window_{k}"] = round(float(np.mean([e[k] for e in window])), 4) if window else None

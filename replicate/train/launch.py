@@ -1,0 +1,109 @@
+"""`train.workers = N > 1`: run a `replicate pretrain | train` command as N DD-PPO worker processes on this machine.
+
+What `torchrun --standalone --nproc_per_node N` does for one machine, without its elastic agent: each worker is
+the same `python -m replicate.cli ...` command with RANK, LOCAL_RANK, WORLD_SIZE, MASTER_ADDR=127.0.0.1 and a free
+MASTER_PORT in its environment, which `ddppo.init_distributed` reads (env://, gloo on CPU, NCCL on GPU). Rank 0
+keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a log file that is shown
+only when such a worker fails alone. When one worker exits with an error the others are stopped, so a failed run
+never hangs in a collective. Several machines: torchrun (docs/ddppo.md).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from replicate.errors import KitError
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def under_launcher() -> bool:
+    """True inside a worker that torchrun or run_workers started (it must not start workers itself)."""
+    return "RANK" in os.environ or "WORLD_SIZE" in os.environ
+
+
+def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2) -> int:
+    """Run `python -m replicate.cli *args` as `workers` DD-PPO ranks; returns the first non-zero exit code, or 0."""
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise KitError(f"train.workers must be an integer >= 1, got {workers!r}")
+    port = free_port()
+    logs = Path(tempfile.mkdtemp(prefix="replicate-workers-"))
+    procs, files = [], []
+    for rank in range(workers):
+        env = {**os.environ, "RANK": str(rank), "LOCAL_RANK": str(rank), "WORLD_SIZE": str(workers),
+               "LOCAL_WORLD_SIZE": str(workers), "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port),
+               "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", str(threads))}
+        env.setdefault("GLOO_SOCKET_IFNAME", "lo")  # one machine: gloo over loopback
+        out = None
+        if rank:
+            out = open(logs / f"rank{rank}.log", "w")
+            files.append(out)
+        procs.append(subprocess.Popen([sys.executable, "-m", "replicate.cli", *args], env=env,
+                                      stdout=out if rank else None, stderr=subprocess.STDOUT if rank else None))
+    rc = 0
+    try:
+        while True:
+            codes = [p.poll() for p in procs]
+            failed = [(r, c) for r, c in enumerate(codes) if c not in (None, 0)]
+            if failed:
+                rank, rc = failed[0]
+                break
+            if all(c == 0 for c in codes):
+                break
+            time.sleep(poll_s)
+    except KeyboardInterrupt:
+        rc, rank = 130, 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        for f in files:
+            f.close()
+    if rc and rank and procs[0].returncode in (None, 0, -15):  # rank 0 said nothing: show the worker's error line
+        text = (logs / f"rank{rank}.log").read_text(errors="replace").strip().splitlines()
+        errors = [line for line in text if line.startswith("error:")] or text[-1:]
+        print(f"worker {rank}: {errors[-1] if errors else f'exited with code {rc}'} (log: {logs})",
+              file=sys.stderr)
+    return rc
+
+
+def command_args(command: str, config, sets, run_dir, resume: bool = False, seed: int | None = None) -> list[str]:
+    """The `replicate.cli` arguments of a pretrain / train run, as each worker gets them."""
+    args = [command, "--run-dir", str(run_dir)]
+    if config is not None:
+        args += ["--config", str(config)]
+    for s in sets or []:
+        args += ["--set", s]
+    if seed is not None:
+        args += ["--seed", str(seed)]
+    return args + (["--resume"] if resume else [])
+
+
+class WorkersFailed(Exception):
+    """A worker run ended with a non-zero exit code; its error line is already on stderr (cli.main exits with rc)."""
+
+    def __init__(self, rc: int):
+        super().__init__(f"DD-PPO workers exited with code {rc}")
+        self.rc = rc
+
+
+def run_training(command: str, config, sets, run_dir, cfg, resume: bool = False, seed: int | None = None):
+    """`replicate <command>` as cfg.train.workers worker processes; raises WorkersFailed on a failed worker."""
+    rc = run_workers(command_args(command, config, sets, run_dir, resume, seed), cfg.train.workers, cfg.train.threads)
+    if rc:
+        raise WorkersFailed(rc)
