@@ -16,7 +16,8 @@
 # Measured with this file (15 min, 428,544 frames, 100 val episodes): val Success 0.00, SoftSPL 0.107; the
 # training Success peaks at 0.56 while the bottleneck is open and falls to 0 as it closes, because the
 # self-tracking error stays ~1 m at this budget (scripts/dead_reckoning.py: long episodes cut into 32-step
-# rollouts are what the heads fail to learn from).
+# rollouts are what the heads fail to learn from). With 2 DD-PPO workers (the mini default now): 507,392 frames in
+# 15 min, val Success 0.01 +- 0.02, SoftSPL 0.183; the same fall as the bottleneck closes.
 inherit: semi_idealized.yaml
 agent:
   use_aux: true
