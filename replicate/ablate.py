@@ -14,7 +14,6 @@ from replicate.io import atomic_write_json, atomic_write_text
 from replicate.train import launch
 from replicate.train.evaluate import evaluate
 from replicate.train.runs import read_log
-from replicate.train.trainer import train
 
 METRICS = ("success", "spl", "softspl", "distance_to_goal")
 
@@ -26,11 +25,8 @@ def run_variant(config_path, sets, run_dir, progress=None) -> dict:
     done = run_dir / "done.json"
     if done.is_file():
         return json.loads(done.read_text())
-    resume = (run_dir / "checkpoint.pt").is_file()
-    if cfg.train.workers > 1 and not launch.under_launcher():  # DD-PPO worker processes (train.workers)
-        launch.run_training("train", config_path, sets, run_dir, cfg, resume)
-    else:
-        train(cfg, run_dir, "train", resume=resume, progress=progress)
+    launch.train_here_or_in_workers("train", config_path, sets, run_dir, cfg, (run_dir / "checkpoint.pt").is_file(),
+                                    progress)
     summary = evaluate(cfg, run_dir / "checkpoint.pt", run_dir)
     summary["frames"] = read_log(run_dir)[-1]["frames"]
     atomic_write_json(done, summary)

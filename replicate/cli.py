@@ -4,6 +4,7 @@ ends with one line on stderr and exit code 2."""
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -15,6 +16,7 @@ from rich.console import Console
 
 from replicate.config import Config, dump_config, load_config
 from replicate.errors import KitError
+from replicate.train.launch import WorkersFailed
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
                   help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck")
@@ -155,7 +157,8 @@ def _training_bar(cfg: Config, label: str):
     import contextlib
 
     if cfg.train.workers > 1:
-        console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs")
+        console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
+                      f"{cfg.train.threads} thread(s) each")
         return contextlib.nullcontext(), None
     return _progress(cfg.train.total_frames, label)
 
@@ -163,24 +166,16 @@ def _training_bar(cfg: Config, label: str):
 def _run_training(command: str, config, sets, run_dir, seed, resume):
     from replicate.train import launch
     from replicate.train.runs import read_log
-    from replicate.train.trainer import train
 
     cfg = _cfg(config, sets)
     if seed is not None:
         cfg.seed = seed
-    if cfg.train.workers < 1:
-        raise KitError(f"train.workers must be >= 1 (worker processes on this machine), got {cfg.train.workers}")
-    if cfg.train.workers > 1 and not launch.under_launcher():  # DD-PPO on this machine: N worker processes
-        console.print(f"{command}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
-                      f"{cfg.train.threads} thread(s) each")
-        launch.run_training(command, config, sets, run_dir, cfg, resume, seed)
-        return read_log(run_dir)[-1]
-    import os
-    if os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
-        return train(cfg, run_dir, command, resume)
-    bar, update = _progress(cfg.train.total_frames, command)
+    if launch.under_launcher() and os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
+        return launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume)
+    bar, update = _training_bar(cfg, command)
     with bar:
-        rec = train(cfg, run_dir, command, resume, update)
+        rec = launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume, update, seed)
+    rec = rec or read_log(run_dir)[-1]  # the workers' run: its last record
     console.print(f"{command}: {rec.get('frames', 0):,} frames, window success {rec.get('window_success')}, "
                   f"spl {rec.get('window_spl')}; run in {run_dir}")
     return rec
@@ -293,7 +288,6 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     from replicate.task.episodes import load_episodes
     from replicate.io import atomic_write_json
     from replicate.train import launch
-    from replicate.train.trainer import train as train_run
 
     configs = Path(__file__).resolve().parent.parent / "paper_configs" / "mini"
     data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}",
@@ -317,10 +311,8 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
         resume = (pre_dir / "checkpoint.pt").is_file()
         bar, update = _training_bar(pcfg, "[2/5] pretrain (GPS+Compass)")
         with bar:
-            if pcfg.train.workers > 1:
-                launch.run_training("pretrain", configs / "pretrain.yaml", pre_sets, pre_dir, pcfg, resume)
-            else:
-                train_run(pcfg, pre_dir, "pretrain", resume, update)
+            launch.train_here_or_in_workers("pretrain", configs / "pretrain.yaml", pre_sets, pre_dir, pcfg, resume,
+                                            update)
         from replicate.train.evaluate import evaluate
         summary = evaluate(pcfg, pre_dir / "checkpoint.pt", pre_dir)
         atomic_write_json(pre_dir / "done.json", summary)
@@ -352,9 +344,7 @@ def main():
     except KitError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    except Exception as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already
-        if type(e).__name__ != "WorkersFailed":
-            raise
+    except WorkersFailed as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already
         sys.exit(e.rc)
 
 

@@ -5,7 +5,6 @@ each with a hard deadline, so they end by themselves.
 """
 
 import os
-import socket
 import time
 
 import pytest
@@ -17,6 +16,7 @@ import torch.nn.functional as F
 from replicate.agent.policy import AgentConfig, Policy
 from replicate.errors import KitError
 from replicate.train import ddppo
+from replicate.train.launch import free_port
 
 torch.set_num_threads(1)
 
@@ -30,12 +30,6 @@ DIST_ENV = ("WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT")
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run_workers(fn, world: int, *args, timeout: float = WORKER_TIMEOUT_S):
     """Spawn `world` processes running fn(rank, world, port, *args); kill them all at the deadline."""
     ctx = mp.start_processes(fn, args=(world, free_port(), *args), nprocs=world, join=False, start_method="spawn")

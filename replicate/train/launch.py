@@ -107,3 +107,17 @@ def run_training(command: str, config, sets, run_dir, cfg, resume: bool = False,
     rc = run_workers(command_args(command, config, sets, run_dir, resume, seed), cfg.train.workers, cfg.train.threads)
     if rc:
         raise WorkersFailed(rc)
+
+
+def train_here_or_in_workers(command: str, config, sets, run_dir, cfg, resume: bool = False, progress=None,
+                             seed: int | None = None):
+    """The one place that decides: cfg.train.workers > 1 (and not already a worker) starts the worker processes,
+    otherwise the run trains in this process (with `progress`, a callback per log record)."""
+    if cfg.train.workers < 1:
+        raise KitError(f"train.workers must be >= 1 (worker processes on this machine), got {cfg.train.workers}")
+    if cfg.train.workers > 1 and not under_launcher():
+        run_training(command, config, sets, run_dir, cfg, resume, seed)
+        return None
+    from replicate.train.trainer import train
+
+    return train(cfg, run_dir, command, resume, progress)
