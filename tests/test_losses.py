@@ -155,6 +155,22 @@ def test_aux_losses_by_hand():
     err = ((obs["pointgoal"] - gp) - obs["pointgoal_with_gps"]).norm(dim=-1).mean()  # = |gps - gps_pred|
     assert terms["egomotion_error"].item() == pytest.approx(err.item(), rel=1e-5)
     assert not terms["egomotion_error"].requires_grad
+    # the chance levels: the losses of predicting the start pose, over every element (not subsampled)
+    assert terms["gps_zero"].item() == pytest.approx((gt ** 2).mean().item(), rel=1e-6)
+    assert terms["compass_zero"].item() == pytest.approx(
+        sum(ad(0.0, ct[t, n, 0].item()) for t in range(3) for n in range(2)) / 6, rel=1e-5)
+
+
+def test_aux_chance_levels_of_a_start_pose_head():
+    """A head that predicts the start pose scores exactly gps_zero / compass_zero; the values by hand."""
+    gps = torch.tensor([[[3.0, 4.0]], [[0.0, 1.0]]])  # (T=2, N=1, 2): mean of 9, 16, 0, 1 = 6.5
+    compass = torch.tensor([[[math.pi / 2]], [[-math.pi / 4]]])
+    obs = {"gps": gps, "compass": compass, "pointgoal": torch.zeros(2, 1, 2), "pointgoal_with_gps": -gps}
+    out = {"gps_pred": torch.zeros(2, 1, 2), "compass_pred": torch.zeros(2, 1, 1), "delta_pred": torch.zeros(2, 1, 3)}
+    terms = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), AgentConfig(aux_reduction="mean"))
+    assert terms["gps_zero"].item() == pytest.approx(6.5) == pytest.approx(terms["gps"].item())
+    assert terms["compass_zero"].item() == pytest.approx(3 * math.pi / 8, rel=1e-6)  # (pi/2 + pi/4) / 2
+    assert terms["compass_zero"].item() == pytest.approx(terms["compass"].item(), rel=1e-6)
 
 
 def test_aux_losses_agent_frame_target():
@@ -186,7 +202,8 @@ def test_total_loss_composition():
     for use_aux in (True, False):
         cfg = AgentConfig(aux_reduction="mean", kl_reduction="sum", use_aux=use_aux)
         total, t = ib_aux_loss(out, obs, masks, cfg, beta=10.0)
-        assert set(t) == {"information", "gps", "compass", "delta_gps", "delta_compass", "egomotion_error", "beta"}
+        assert set(t) == {"information", "gps", "compass", "delta_gps", "delta_compass", "egomotion_error",
+                          "gps_zero", "compass_zero", "beta"}
         info = kl_standard_normal(out["mu"], out["sigma"]).sum(-1).mean()
         assert t["information"].item() == pytest.approx(info.item(), rel=1e-6)
         aux = t["gps"] + t["compass"] + t["delta_gps"] + t["delta_compass"]

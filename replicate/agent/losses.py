@@ -6,6 +6,7 @@
   delta_gps     = reduce( mean_xy (dxy_pred - target)^2 ), t >= 1, mask_t = 1     weight 1
   delta_compass = reduce( angdist(dtheta_pred, c_t - c_{t-1}) ), same steps       weight 1
   egomotion_error = mean |(pointgoal - GPS_pred) - pointgoal_with_gps|            logged only
+  gps_zero, compass_zero = the gps / compass loss of predicting the start pose (0), plain means   logged only
   A = sum weight * loss  (use_aux)   |   A = beta * information  (not use_aux)   (paper.md §4 "Total loss")
 
 `out` is Policy.forward's dict; `obs` the (T, N, ...) training observations; `masks` (T, N), 0 on an
@@ -22,7 +23,8 @@ from replicate.agent.policy import rotate
 from replicate.errors import KitError
 
 DELTA_TARGETS = ("agent", "code", "start_frame")  # paper.md §11 row 12
-AUX_WEIGHTS = {"gps": 1.0, "compass": 1.0, "delta_gps": 1.0, "delta_compass": 1.0, "egomotion_error": 0.0}  # §4
+AUX_WEIGHTS = {"gps": 1.0, "compass": 1.0, "delta_gps": 1.0, "delta_compass": 1.0, "egomotion_error": 0.0,
+               "gps_zero": 0.0, "compass_zero": 0.0}  # §4; weight 0 = logged only
 
 
 def subsampled_mean(x: torch.Tensor, frac: float = 0.2, generator: torch.Generator | None = None) -> torch.Tensor:
@@ -115,7 +117,8 @@ def _masks(masks: torch.Tensor, shape) -> torch.Tensor:
 
 
 def aux_losses(out: dict, obs: dict, masks: torch.Tensor, cfg, generator=None) -> dict:
-    """The separate aux terms (paper.md §4 table): gps, compass, delta_gps, delta_compass, egomotion_error."""
+    """The separate aux terms (paper.md §4 table): gps, compass, delta_gps, delta_compass, egomotion_error; and
+    gps_zero, compass_zero (logged only: the losses of a head that always predicts the start pose)."""
     for key in ("gps", "compass", "pointgoal", "pointgoal_with_gps"):
         if key not in obs:
             raise KitError(f"aux losses need the train-time observation '{key}' (have {sorted(obs)})")
@@ -137,14 +140,17 @@ def aux_losses(out: dict, obs: dict, masks: torch.Tensor, cfg, generator=None) -
     terms["delta_compass"] = _reduce(angdist(delta[1:, ..., 2], dtheta, clamp)[valid], cfg, generator)
     err = (obs["pointgoal"].float() - gps_pred) - obs["pointgoal_with_gps"].float()
     terms["egomotion_error"] = torch.linalg.vector_norm(err, dim=-1).mean().detach()  # logged only
+    # the chance level of the self-tracking heads: what a head that always predicts the start pose scores
+    terms["gps_zero"] = (gps ** 2).mean().detach()
+    terms["compass_zero"] = angdist(torch.zeros_like(compass), compass, clamp).mean().detach()
     return terms
 
 
 def ib_aux_loss(out: dict, obs: dict, masks: torch.Tensor, cfg, beta: float, generator=None):
     """A of paper.md §4 "Total loss": sum weight*loss with use_aux, else beta*information only.
 
-    Returns (A, terms); terms has information, gps, compass, delta_gps, delta_compass, egomotion_error
-    (the aux terms detached when use_aux is False, for logging) and beta.
+    Returns (A, terms); terms has information, gps, compass, delta_gps, delta_compass, egomotion_error,
+    gps_zero, compass_zero (the aux terms detached when use_aux is False, for logging) and beta.
     """
     if not (isinstance(beta, (int, float)) and math.isfinite(beta) and beta >= 0):
         raise KitError(f"beta must be a finite number >= 0, got {beta!r}")
