@@ -74,7 +74,8 @@ def make_episodes(cfg: Config, scenes_dir: Path, out: Path, splits=("train", "va
             mesh = load_scene_mesh(path, cfg.sim.up_axis)
             grid = navgrid_for(mesh, cfg.sim, s["file"], path.read_bytes() + cfg.sim.up_axis.encode())
             rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
-            eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps))
+            eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
+                                     upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)
         if eps:
             save_episodes(Path(out) / split / f"{split}.json.gz", eps)
         counts[split] = len(eps)
@@ -135,20 +136,25 @@ def bench_sim_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] 
         console.print(res)
 
 
-def _progress(total_frames: int, label: str):
-    """A rich progress bar over frames, showing fps and the latest training-episode metrics."""
+def _progress(cfg: Config, label: str):
+    """A rich progress bar over the run's budget (frames, or minutes when train.max_minutes ends it first, so the
+    remaining time is right for both), showing frames, fps and the latest training-episode metrics."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
-                   TextColumn("{task.fields[stats]}"), TimeElapsedColumn(), TimeRemainingColumn(), console=console)
-    task = bar.add_task(label, total=total_frames, stats="")
+    total_frames, max_minutes = cfg.train.total_frames, cfg.train.max_minutes
+    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
+                   TimeElapsedColumn(), TimeRemainingColumn(), console=console)
+    task = bar.add_task(label, total=1000, stats="")
 
     def update(rec):
-        stats = f"{rec['fps']:.0f} fps"
+        done = rec["frames"] / total_frames
+        if max_minutes:
+            done = max(done, rec.get("elapsed_s", 0.0) / 60 / max_minutes)
+        stats = f"{rec['frames']:,}/{total_frames:,} frames {rec['fps']:.0f} fps"
         for k in ("window_success", "window_spl"):
             if rec.get(k) is not None:
                 stats += f" {k[7:]} {rec[k]:.2f}"
-        bar.update(task, completed=min(rec["frames"], total_frames), stats=stats)
+        bar.update(task, completed=1000 * min(1.0, done), stats=stats)
     return bar, update
 
 
@@ -160,7 +166,7 @@ def _training_bar(cfg: Config, label: str):
         console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
                       f"{cfg.train.threads} thread(s) each")
         return contextlib.nullcontext(), None
-    return _progress(cfg.train.total_frames, label)
+    return _progress(cfg, label)
 
 
 def _run_training(command: str, config, sets, run_dir, seed, resume):

@@ -37,6 +37,8 @@ class SimConfig:
     max_climb: float = 0.2
     cell_size: float = 0.05
     geodesic_upsample: int = 2  # FMM on cells subdivided this many times (accuracy, see navgrid.py)
+    goal_field_cache: bool = False  # keep each goal's distance field on disk ($REPLICATE_CACHE/fields): fresh
+    #   processes start warm (mini: ~0.15 MB per goal; off at paper scale, where fields are large and goals many)
     forward_step: float = 0.25
     turn_angle: float = 30.0
     allow_sliding: bool = True

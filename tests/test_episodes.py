@@ -426,3 +426,26 @@ def test_resolve_scene(tmp_path):
         resolve_scene("Cantwell.glb", tmp_path / "no_such_dir")
     with pytest.raises(KitError):
         resolve_scene("Cantwell.glb", None)
+
+
+def test_generation_fills_the_goal_field_cache_with_the_kept_targets_only(rooms, tmp_path, monkeypatch):
+    """field_cache=True writes the field of each kept episode's target (not of rejected targets), exactly as the
+    env would compute it from the saved goal position; the episodes are the same as without the cache."""
+    import copy
+
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path))
+    grid = copy.copy(rooms)
+    grid.cache_key = "rooms-key"
+    calls = []
+    compute = grid.distance_field
+    grid.distance_field = lambda *a, **k: calls.append(1) or compute(*a, **k)
+    eps = generate_episodes(grid, "rooms", 6, np.random.default_rng(5), field_cache=True)
+    assert len(calls) > 6  # some targets were rejected: their fields must not be cached
+    assert [e.to_habitat() for e in eps] == [e.to_habitat() for e in
+                                             generate_episodes(rooms, "rooms", 6, np.random.default_rng(5))]
+    files = sorted((tmp_path / "fields" / "rooms-key").iterdir())
+    goals = {tuple(e.goal_position) for e in eps}
+    assert len(files) == len(goals) == 6
+    for e in eps:
+        path = grid.field_path(np.asarray(e.goal_position), 2)  # the float64 goal read back from the dataset
+        np.testing.assert_array_equal(np.load(path)["field"], rooms.distance_field(np.asarray(e.goal_position)).field)

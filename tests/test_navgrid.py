@@ -100,3 +100,48 @@ def test_sample_navigable_is_uniform_over_area():
     pts = grid.sample_navigable(np.random.default_rng(0), 20000)
     assert grid.is_navigable(pts).all()
     assert np.mean(pts[:, 0] < 1.0) == pytest.approx(0.25, abs=0.015)  # a quarter of the area
+
+
+def test_goal_field_disk_cache_round_trips_exactly(tmp_path, monkeypatch):
+    """sim.goal_field_cache: the first call computes and writes the field, the next reads it back bit for bit
+    (no FMM run); a damaged entry is computed again; a grid without a cache key never touches the disk."""
+    import replicate.sim.navgrid as navgrid
+
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path))
+    w, dpt, rects, s, g = LAYOUTS[0]
+    grid = NavGrid.from_mask(mask_from_rects(w, dpt, rects))
+    fresh = grid.distance_field(p3(g), 2)
+    assert grid.distance_field(p3(g), 2, cache=True).field is not None and not (tmp_path / "fields").exists()
+    grid.cache_key = "k1"
+    first = grid.distance_field(p3(g), 2, cache=True)
+    path = grid.field_path(p3(g), 2)
+    assert path.is_file() and path.parent == tmp_path / "fields" / "k1"
+    np.testing.assert_array_equal(first.field, fresh.field)
+
+    def no_fmm(*a, **k):
+        raise AssertionError("the cached field should have been read")
+
+    monkeypatch.setattr(navgrid.skfmm, "distance", no_fmm)
+    again = grid.distance_field(p3(g), 2, cache=True)
+    np.testing.assert_array_equal(again.field, fresh.field)
+    assert again.distance(p3(s)) == fresh.distance(p3(s)) and again.island == fresh.island
+    assert grid.field_path(p3(g), 1) != path  # the upsampling is part of the key
+    monkeypatch.undo()
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path))
+    path.write_bytes(b"not an npz")
+    repaired = grid.distance_field(p3(g), 2, cache=True)
+    np.testing.assert_array_equal(repaired.field, fresh.field)
+    assert np.load(path)["field"].shape == fresh.field.shape  # rewritten
+
+
+def test_unreachable_goal_field_is_cached_as_unreachable(tmp_path, monkeypatch):
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path))
+    grid = NavGrid.from_mask(mask_from_rects(8, 4, [(3.9, 0.0, 4.1, 4.0)]), name="split")
+    grid.cache_key = "k2"
+    goal = p3((4.0, 2.0))  # inside the wall: on no island
+    grid.distance_field(goal, 2, cache=True)
+    import replicate.sim.navgrid as navgrid
+
+    monkeypatch.setattr(navgrid.DistanceField, "save", lambda *a: pytest.fail("the entry should be read"))
+    cached = grid.distance_field(goal, 2, cache=True)  # a damaged or mismatched entry would be written again
+    assert cached.island == 0 and math.isinf(cached.distance(p3((1, 1))))

@@ -19,7 +19,7 @@ TINY = ["sim.width=16", "sim.height=16", "agent.backbone_planes=4", "agent.backb
         "agent.hidden=16", "agent.aux_hidden=8", "agent.trunk_dim=16", "agent.ib_hidden=16", "ppo.num_envs=2",
         "ppo.num_steps=8", "ppo.ppo_epochs=1", "train.checkpoint_every=2", "train.total_frames=64",
         "episodes.per_scene={train: 4, val: 3, test: 3}", "scenes.count=3"]
-TIMING = {"fps", "time_sim", "time_forward", "time_update"}
+TIMING = {"fps", "time_sim", "time_forward", "time_update", "elapsed_s"}
 
 
 @pytest.fixture(scope="module")
@@ -184,11 +184,13 @@ def test_beta_progress_is_the_larger_share_of_the_frame_and_minute_budgets():
     assert _beta(cfg, 5000, 0.0) == pytest.approx(10.0)  # capped at the end of the ramp
 
 
-def _cli(*args):
+def _cli(*args, tmpdir=None):
     import os
     import subprocess
     import sys
     env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    if tmpdir is not None:
+        env["TMPDIR"] = str(tmpdir)  # where the launcher puts the worker logs
     return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
                           timeout=240)
 
@@ -197,14 +199,18 @@ def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(dat
     _, sets = data
     args = [a for s in [*sets, "agent.encoder=scratch", "train.workers=2", "train.total_frames=64"]
             for a in ("--set", s)]
-    r = _cli("train", *args, "--run-dir", str(tmp_path / "w"))
+    (tmp_path / "tmp").mkdir()
+    r = _cli("train", *args, "--run-dir", str(tmp_path / "w"), tmpdir=tmp_path / "tmp")
     assert r.returncode == 0, r.stderr[-3000:]
+    assert not list((tmp_path / "tmp").glob("replicate-workers-*"))  # the worker log is removed after success
     log = read_log(tmp_path / "w")
     assert [rec["frames"] for rec in log] == [32, 64]  # 2 workers x 2 envs x 8 steps per update, rank 0 logs
     assert (tmp_path / "w" / "checkpoint.pt").is_file()
     # an error inside the workers (the config itself is fine): one line from rank 0, exit 2, no traceback
-    r = _cli("train", *args, "--set", f"data.episodes_dir={tmp_path / 'none'}", "--run-dir", str(tmp_path / "bad"))
+    r = _cli("train", *args, "--set", f"data.episodes_dir={tmp_path / 'none'}", "--run-dir", str(tmp_path / "bad"),
+             tmpdir=tmp_path / "tmp")
     assert r.returncode == 2, r.stderr[-3000:]
+    assert len(list((tmp_path / "tmp").glob("replicate-workers-*/rank1.log"))) == 1  # kept for the failed run
     assert len([x for x in r.stderr.splitlines() if x.startswith("error:")]) == 1, r.stderr
     assert "Traceback" not in r.stderr
     r = _cli("train", *args, "--set", "train.workers=0", "--run-dir", str(tmp_path / "zero"))

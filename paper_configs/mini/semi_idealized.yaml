@@ -4,6 +4,7 @@ inherit: ../semi_idealized.yaml
 sim:
   width: 64
   height: 64
+  goal_field_cache: true   # the goals' distance fields on disk (~0.15 MB each): every new process starts warm
 scenes:
   preset: mini
   count: 12

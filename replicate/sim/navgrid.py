@@ -17,8 +17,11 @@ x in [x0 + c*cell, x0 + (c+1)*cell) and z in [z0 + r*cell, z0 + (r+1)*cell).
 
 from __future__ import annotations
 
+import hashlib
+import io
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import skfmm
@@ -38,6 +41,7 @@ class NavGrid:
     islands: np.ndarray = None  # int32 labels, 0 = not navigable
     island_radius: np.ndarray = None  # float per label (index 0 unused)
     name: str = "scene"
+    cache_key: str | None = None  # set by world.navgrid_for: names this grid's goal fields in the disk cache
 
     def __post_init__(self):
         self.navigable = np.asarray(self.navigable, dtype=bool)
@@ -196,8 +200,27 @@ class NavGrid:
         return float(self.navigable.sum()) * self.cell ** 2
 
     # ------------------------------------------------------------------ geodesic distance
-    def distance_field(self, goal, upsample: int = 2) -> "DistanceField":
-        return DistanceField(self, goal, upsample)
+    def distance_field(self, goal, upsample: int = 2, cache: bool = False) -> "DistanceField":
+        """The goal's DistanceField; with cache (and a cache_key) read from / written to the disk cache."""
+        if not (cache and self.cache_key):
+            return DistanceField(self, goal, upsample)
+        path = self.field_path(goal, upsample)
+        if path.is_file():
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    return DistanceField(self, goal, upsample, field=z["field"])
+            except (OSError, ValueError, KeyError):
+                pass  # a damaged entry is computed again
+        f = DistanceField(self, goal, upsample)
+        f.save(path)
+        return f
+
+    def field_path(self, goal, upsample: int) -> Path:
+        """$REPLICATE_CACHE/fields/<grid key>/u<upsample>-<goal hash>.npz (the goal's exact float64 bytes)."""
+        from replicate.sim.world import cache_dir
+
+        g = hashlib.sha1(np.asarray(goal, dtype=np.float64).tobytes()).hexdigest()[:20]
+        return cache_dir() / "fields" / str(self.cache_key) / f"u{int(upsample)}-{g}.npz"
 
     def geodesic_distance(self, a, b) -> float:
         return float(self.distance_field(b).distance(a))
@@ -214,28 +237,47 @@ class DistanceField:
     """Geodesic distance from every navigable point to one goal: scikit-fmm (2nd order) on the navigable cells,
     subdivided `upsample` times (FMM loses accuracy next to obstacles; 2x keeps it within ~0.5 % on corners)."""
 
-    def __init__(self, grid: NavGrid, goal, upsample: int = 2):
+    def __init__(self, grid: NavGrid, goal, upsample: int = 2, field: np.ndarray | None = None):
+        """field: a stored result of this computation (NavGrid.distance_field's disk cache), used as it is."""
         self.grid, self.goal = grid, np.asarray(goal, dtype=np.float64)
         self.island = int(grid.island_of(self.goal))
         k = int(upsample)
         self.cell = grid.cell / k
+        self.r0 = 1.5 * self.cell  # the zero level set: a small circle around the exact goal point
+        if field is not None:
+            if field.shape != (grid.shape[0] * k, grid.shape[1] * k) or field.dtype != np.float32:
+                raise ValueError("stored field does not match the grid")
+            self.field = field
+            if not np.isfinite(field).any():
+                self.island = 0
+            return
         domain = grid.islands == self.island if self.island > 0 else np.zeros(grid.shape, bool)
         domain = np.kron(domain, np.ones((k, k), bool))
         rows, cols = domain.shape
         xs = grid.origin[0] + (np.arange(cols) + 0.5) * self.cell
         zs = grid.origin[1] + (np.arange(rows) + 0.5) * self.cell
         euclid = np.hypot(xs[None, :] - self.goal[0], zs[:, None] - self.goal[2])
-        self.r0 = 1.5 * self.cell  # the zero level set: a small circle around the exact goal point
         phi = euclid - self.r0
         if not (domain & (phi < 0)).any():
             self.island = 0
-            self.field = np.full(domain.shape, np.inf)
+            self.field = np.full(domain.shape, np.inf, dtype=np.float32)
             return
         d = skfmm.distance(np.ma.MaskedArray(phi, ~domain), dx=self.cell, order=2)
         self.field = np.where(np.ma.getmaskarray(d), np.inf, np.ma.getdata(d) + self.r0)
         near = domain & (euclid < 2 * self.r0)  # next to the goal the distance is Euclidean
         self.field[near] = euclid[near]
         self.field = self.field.astype(np.float32)  # halves the memory of cached fields
+
+    def save(self, path):
+        """Write the field atomically (compressed .npz); an unwritable cache only costs time."""
+        from replicate.io import atomic_write_bytes
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, field=self.field)
+        try:
+            atomic_write_bytes(path, buf.getvalue())
+        except OSError:
+            pass
 
     def distance(self, points) -> np.ndarray:
         """Geodesic distance (m) from world points (..., 3) to the goal; inf off the goal's island."""

@@ -36,11 +36,13 @@ def navgrid_for(mesh, sim, name: str, key_bytes: bytes | None = None) -> NavGrid
     if path.is_file():
         try:
             z = np.load(path, allow_pickle=False)
-            return NavGrid(z["navigable"], z["floor_height"], tuple(z["origin"]), float(z["cell"]), name=name)
+            return NavGrid(z["navigable"], z["floor_height"], tuple(z["origin"]), float(z["cell"]), name=name,
+                           cache_key=key)
         except (OSError, ValueError, KeyError):
             pass  # a damaged cache entry is rebuilt
     grid = NavGrid.from_mesh(mesh, sim.agent_radius, sim.agent_height, sim.max_climb, sim.cell_size, sim.floor_y,
                              name=name)
+    grid.cache_key = key
     buf = io.BytesIO()
     np.savez_compressed(buf, navigable=grid.navigable, floor_height=grid.floor_height,
                         origin=np.array(grid.origin), cell=np.array(grid.cell))

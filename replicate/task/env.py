@@ -118,7 +118,8 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         if key in self._fields:
             self._fields.move_to_end(key)
             return self._fields[key]
-        f = scene.grid.distance_field(np.asarray(ep.goal_position), self.sim.geodesic_upsample)
+        f = scene.grid.distance_field(np.asarray(ep.goal_position), self.sim.geodesic_upsample,
+                                      cache=self.sim.goal_field_cache)
         self._fields[key] = f
         if len(self._fields) > self._field_cache:
             self._fields.popitem(last=False)

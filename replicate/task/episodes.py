@@ -74,8 +74,12 @@ def _is_compatible_source(grid, field_to_target, s, t, cfg: GeneratorConfig, rng
 
 
 def generate_episodes(grid, scene_id: str, count: int, rng: np.random.Generator,
-                      cfg: GeneratorConfig | None = None, id_offset: int = 0) -> list[Episode]:
-    """`count` episodes on one scene by habitat's rules: target first, then up to N sources per target."""
+                      cfg: GeneratorConfig | None = None, id_offset: int = 0, upsample: int = 2,
+                      field_cache: bool = False) -> list[Episode]:
+    """`count` episodes on one scene by habitat's rules: target first, then up to N sources per target.
+
+    field_cache: the distance field of every kept target goes to the disk cache (sim.goal_field_cache), so that
+    training starts with its goals' fields computed."""
     cfg = cfg or GeneratorConfig()
     episodes: list[Episode] = []
     for _ in range(cfg.max_targets):
@@ -84,7 +88,7 @@ def generate_episodes(grid, scene_id: str, count: int, rng: np.random.Generator,
         t = grid.sample_navigable(rng, 1)[0]
         if grid.radius_of_island(t) < cfg.island_radius_limit:
             continue
-        field_t = grid.distance_field(t)
+        field_t = grid.distance_field(t, upsample)
         chosen = None
         for _retry in range(cfg.number_retries_per_target):
             s = grid.sample_navigable(rng, 1)[0]
@@ -97,6 +101,8 @@ def generate_episodes(grid, scene_id: str, count: int, rng: np.random.Generator,
         if chosen is None:
             continue
         s, d = chosen
+        if field_cache and grid.cache_key:
+            field_t.save(grid.field_path(t, upsample))
         yaw = rng.uniform(0.0, 2.0 * math.pi)  # uniform start heading (§5 step 3)
         episodes.append(Episode(str(id_offset + len(episodes)), scene_id, s.tolist(), yaw_to_quaternion(yaw),
                                 t.tolist(), d))

@@ -3,14 +3,15 @@
 What `torchrun --standalone --nproc_per_node N` does for one machine, without its elastic agent: each worker is
 the same `python -m replicate.cli ...` command with RANK, LOCAL_RANK, WORLD_SIZE, MASTER_ADDR=127.0.0.1 and a free
 MASTER_PORT in its environment, which `ddppo.init_distributed` reads (env://, gloo on CPU, NCCL on GPU). Rank 0
-keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a log file that is shown
-only when such a worker fails alone. When one worker exits with an error the others are stopped, so a failed run
+keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a temporary log file that is
+shown only when such a worker fails alone, and removed after a run without errors. When one worker exits with an error the others are stopped, so a failed run
 never hangs in a collective. Several machines: torchrun (docs/ddppo.md).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -79,6 +80,8 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
         errors = [line for line in text if line.startswith("error:")] or text[-1:]
         print(f"worker {rank}: {errors[-1] if errors else f'exited with code {rc}'} (log: {logs})",
               file=sys.stderr)
+    if rc == 0:
+        shutil.rmtree(logs, ignore_errors=True)  # kept only when a run failed, for its error
     return rc
 
 

@@ -182,6 +182,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         window = (window + finished)[-100:]
         record = {"update": update, "frames": frames, "fps": round(frames_here * dist.world_size / total, 1),
                   "time_sim": round(t_sim, 4), "time_forward": round(t_fwd, 4), "time_update": round(t_upd, 4),
+                  "elapsed_s": round(elapsed, 1),
                   "episodes": len(finished), "lr": lr, **{k: round(v, 6) for k, v in losses.items()}}
         for k in EPISODE_KEYS:  # training episodes finished during this update
             record[f"train_{k}"] = round(float(np.mean([e[k] for e in finished])), 4) if finished else None
