@@ -10,6 +10,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import EngFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 
 from replicate.errors import KitError  # noqa: E402
@@ -34,6 +35,7 @@ def plot_curves(runs: dict[str, Path], metrics: list[str], out, window: int = 20
             y = smooth(np.array([r[metric] for r in log], float), window)
             ax.plot(x[len(x) - len(y):], y, label=label)
         ax.set_xlabel("frames")
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 250k, 1M: no overlapping tick labels
         ax.set_ylabel(metric)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
