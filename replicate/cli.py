@@ -298,8 +298,8 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     configs = Path(__file__).resolve().parent.parent / "paper_configs" / "mini"
     data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}",
             "episodes.per_scene.val=25",  # 50 val episodes keep the demo's evals short
-            # one process for the demo's short runs: its goal-field cache, warm from pretraining, carries over to
-            # AUX+IB and No Both (2 fresh workers spent their 4.5 min mostly on cold resets: 38k AUX+IB frames)
+            # one process for the demo's short runs (17.2 min in all from a fresh clone). 2 workers were measured
+            # only before the disk goal-field cache (sim.goal_field_cache): 38k AUX+IB frames, mostly cold resets
             "train.workers=1", "ppo.num_envs=16"] + list(sets or [])
     cfg = _cfg(configs / "semi_idealized.yaml", data)
     t0 = time.time()
