@@ -141,20 +141,20 @@ def _progress(cfg: Config, label: str):
     remaining time is right for both), showing frames, fps and the latest training-episode metrics."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    total_frames, max_minutes = cfg.train.total_frames, cfg.train.max_minutes
+    from replicate.train.trainer import budget_progress
+
+    total_frames = cfg.train.total_frames
     bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
                    TimeElapsedColumn(), TimeRemainingColumn(), console=console)
     task = bar.add_task(label, total=1000, stats="")
 
     def update(rec):
-        done = rec["frames"] / total_frames
-        if max_minutes:
-            done = max(done, rec.get("elapsed_s", 0.0) / 60 / max_minutes)
+        done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
         stats = f"{rec['frames']:,}/{total_frames:,} frames {rec['fps']:.0f} fps"
         for k in ("window_success", "window_spl"):
             if rec.get(k) is not None:
                 stats += f" {k[7:]} {rec[k]:.2f}"
-        bar.update(task, completed=1000 * min(1.0, done), stats=stats)
+        bar.update(task, completed=1000 * done, stats=stats)
     return bar, update
 
 

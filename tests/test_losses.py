@@ -168,7 +168,8 @@ def test_aux_chance_levels_of_a_start_pose_head():
     obs = {"gps": gps, "compass": compass, "pointgoal": torch.zeros(2, 1, 2), "pointgoal_with_gps": -gps}
     out = {"gps_pred": torch.zeros(2, 1, 2), "compass_pred": torch.zeros(2, 1, 1), "delta_pred": torch.zeros(2, 1, 3)}
     terms = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), AgentConfig(aux_reduction="mean"))
-    assert terms["gps_zero"].item() == pytest.approx(6.5) == pytest.approx(terms["gps"].item())
+    assert terms["gps_zero"].item() == pytest.approx(6.5)
+    assert terms["gps"].item() == pytest.approx(6.5)  # the start-pose head scores exactly its chance level
     assert terms["compass_zero"].item() == pytest.approx(3 * math.pi / 8, rel=1e-6)  # (pi/2 + pi/4) / 2
     assert terms["compass_zero"].item() == pytest.approx(terms["compass"].item(), rel=1e-6)
 

@@ -4,8 +4,9 @@ What `torchrun --standalone --nproc_per_node N` does for one machine, without it
 the same `python -m replicate.cli ...` command with RANK, LOCAL_RANK, WORLD_SIZE, MASTER_ADDR=127.0.0.1 and a free
 MASTER_PORT in its environment, which `ddppo.init_distributed` reads (env://, gloo on CPU, NCCL on GPU). Rank 0
 keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a temporary log file that is
-shown only when such a worker fails alone, and removed after a run without errors. When one worker exits with an error the others are stopped, so a failed run
-never hangs in a collective. Several machines: torchrun (docs/ddppo.md).
+shown only when such a worker fails alone, and removed after a run without errors. When one worker exits with an
+error the others are stopped, so a failed run never hangs in a collective. Several machines: torchrun
+(docs/ddppo.md).
 """
 
 from __future__ import annotations
@@ -34,9 +35,8 @@ def under_launcher() -> bool:
 
 
 def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2) -> int:
-    """Run `python -m replicate.cli *args` as `workers` DD-PPO ranks; returns the first non-zero exit code, or 0."""
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise KitError(f"train.workers must be an integer >= 1, got {workers!r}")
+    """Run `python -m replicate.cli *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1);
+    returns the first non-zero exit code, or 0."""
     port = free_port()
     logs = Path(tempfile.mkdtemp(prefix="replicate-workers-"))
     procs, files = [], []

@@ -66,7 +66,7 @@ def build_policy(cfg: Config) -> Policy:
     return policy
 
 
-def _progress(cfg: Config, frames: int, elapsed_s: float) -> float:
+def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
     """The used share of the run's budget: the larger of frames / total_frames and minutes / max_minutes (<= 1)."""
     progress = frames / cfg.train.total_frames
     if cfg.train.max_minutes:
@@ -76,7 +76,7 @@ def _progress(cfg: Config, frames: int, elapsed_s: float) -> float:
 
 def _beta(cfg: Config, frames: int, elapsed_s: float) -> float:
     """beta for the next update (paper.md §7), over frames or, with agent.beta_unit=budget, the budget progress."""
-    return beta_at(frames, cfg.agent, _progress(cfg, frames, elapsed_s))
+    return beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed_s))
 
 
 def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None,
@@ -166,7 +166,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         frames += int(ddppo.allreduce_mean(torch.tensor(float(frames_here))).item() * dist.world_size)
         elapsed = float(ddppo.allreduce_mean(torch.tensor(time.time() - t_start, dtype=torch.float64)))
         beta = _beta(cfg, frames, elapsed)  # every rank the same beta and lr: the mean elapsed time
-        lr = lr_at(cfg.ppo, _progress(cfg, frames, elapsed))
+        lr = lr_at(cfg.ppo, budget_progress(cfg, frames, elapsed))
         for group in optimizer.param_groups:
             group["lr"] = lr
         if on_rollout is not None:
