@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -146,11 +147,16 @@ def _yaml_load(text: str):
 def _check(value, tp, where: str):
     """Return `value` converted to the annotated type `tp`, or raise a one-line KitError naming the key."""
     origin = typing.get_origin(tp)
-    if origin is typing.Union:
+    if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if value is None:
+        if value is None and len(args) < len(typing.get_args(tp)):
             return None
-        return _check(value, args[0], where)
+        for a in args[:-1]:  # e.g. `str | int`: the first type the value fits
+            try:
+                return _check(value, a, where)
+            except KitError:
+                pass
+        return _check(value, args[-1], where)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise KitError(f"{where}: expected a mapping of {tp.__name__} fields, got {value!r}")

@@ -120,6 +120,16 @@ def test_set_optional_back_to_null(tmp_path):
     assert load_config(p, ["sim.floor_y=null"]).sim.floor_y is None
 
 
+def test_set_int_or_string_field():
+    """agent.compression_channels is `str | int`: a bare number from the shell works, "auto" stays a string."""
+    assert load_config(None, ["agent.compression_channels=64"]).agent.compression_channels == "64"
+    assert load_config(None, []).agent.compression_channels == "auto"
+    with pytest.raises(KitError, match="agent.compression_channels"):
+        load_config(None, ["agent.compression_channels=[64]"])
+    with pytest.raises(KitError, match="agent.compression_channels"):
+        load_config(None, ["agent.compression_channels=null"])  # not Optional: null is refused
+
+
 @pytest.mark.parametrize("text", ["sim.width", "sim.width.x=3", "sim=3"])
 def test_bad_set_is_a_kit_error(text):
     with pytest.raises(KitError):

@@ -57,7 +57,7 @@ class AgentConfig:
     backbone_planes: int = 32  # row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
     backbone_groups: int = 16  # row 3: GroupNorm groups (fewer when the channels do not divide)
     avg_pool: int = 3  # row 2
-    compression_channels: str = "auto"  # row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73; or "85"
+    compression_channels: str | int = "auto"  # row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73; or "85"
     compression_flat: int = 2048  # row 4: the flattened size "auto" aims at
     visual_dim: int = 384  # row 5: E_v
     flow_hidden: int = 256  # row 6: E_f hidden
