@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from replicate.agent.losses import angdist
 from replicate.config import load_config
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
@@ -51,9 +52,9 @@ def main():
     state, prev, masks = policy.initial_state(n), torch.zeros(n, dtype=torch.long), torch.zeros(n)
     gen = torch.Generator().manual_seed(args.seed)
     t_in, collided = np.zeros(n, int), np.zeros(n, bool)
-    by_step = defaultdict(lambda: np.zeros(5))  # count, compass err, compass of the start pose, gps err, |gps|
-    growth, steps = defaultdict(list), []  # steps: (true length, ego head length, gps head move, collided)
-    last_err = last_gps = last_pred = None
+    by_step = np.zeros((10, 5))  # per 10-step bin: count, compass err, start-pose compass err, GPS err, |GPS|
+    growth, steps = defaultdict(list), []  # steps: (true length, ego head length, GPS head move, collided)
+    last_err, last_gps, last_pred = np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2))
     for _ in range(args.steps):
         o = observe(obs, policy)
         with torch.no_grad():
@@ -61,19 +62,21 @@ def main():
                          state, gen)
         state = out["state"]
         gps, pred = o["gps"].numpy(), out["gps_pred"][0].numpy()
-        c, cp = o["compass"][:, 0].numpy(), out["compass_pred"][0, :, 0].numpy()
+        c = o["compass"][:, 0]
+        cerr = angdist(out["compass_pred"][0, :, 0], c, 1.0).numpy()  # unclamped angular distance (rad)
+        czero = angdist(torch.zeros_like(c), c, 1.0).numpy()
         err = np.linalg.norm(pred - gps, axis=-1)
-        for i in range(n):
-            row = by_step[min(t_in[i] // 10, 9)]
-            row += (1, np.arccos(np.clip(np.cos(cp[i] - c[i]), -1, 1)), np.arccos(np.clip(np.cos(c[i]), -1, 1)),
-                    err[i], np.linalg.norm(gps[i]))
-            if t_in[i] > 0:
-                key = NAMES[int(prev[i])] + ("*" if collided[i] else "")
-                growth[key].append(err[i] - last_err[i])
-                if prev[i] == 1:
-                    steps.append((np.linalg.norm(gps[i] - last_gps[i]),
-                                  float(out["delta_pred"][0, i, :2].norm()),
-                                  np.linalg.norm(pred[i] - last_pred[i]), collided[i]))
+        np.add.at(by_step, np.minimum(t_in // 10, 9),
+                  np.stack([np.ones(n), cerr, czero, err, np.linalg.norm(gps, axis=-1)], -1))
+        cont = t_in > 0  # envs whose previous step is in the same episode
+        for a in range(4):
+            for flag in (False, True):
+                sel = cont & (prev.numpy() == a) & (collided == flag)
+                growth[NAMES[a] + ("*" if flag else "")] += list(err[sel] - last_err[sel])
+        fwd = cont & (prev.numpy() == 1)
+        steps += zip(np.linalg.norm(gps - last_gps, axis=-1)[fwd],
+                     out["delta_pred"][0, :, :2].norm(dim=-1).numpy()[fwd],
+                     np.linalg.norm(pred - last_pred, axis=-1)[fwd], collided[fwd])
         last_err, last_gps, last_pred = err, gps.copy(), pred.copy()
         logp = torch.log_softmax(out["logits"][0], -1)
         a = torch.multinomial(logp.exp(), 1, generator=gen).squeeze(-1)
@@ -83,19 +86,19 @@ def main():
         prev, masks, t_in = a, torch.from_numpy(~done).float(), np.where(done, 0, t_in + 1)
 
     print("steps in episode | n | compass err rad (start pose) | GPS err m (|GPS|)")
-    for b in sorted(by_step):
-        k, ce, cz, ge, gz = by_step[b]
-        print(f"{b * 10:3d}-{b * 10 + 9:<3d} | {int(k):5d} | {ce / k:.3f} ({cz / k:.3f}) | {ge / k:.3f} ({gz / k:.3f})")
+    for b, (k, ce, cz, ge, gz) in enumerate(by_step):
+        if k:
+            print(f"{b * 10:3d}-{b * 10 + 9:<3d} | {int(k):5d} | {ce / k:.3f} ({cz / k:.3f}) | {ge / k:.3f} ({gz / k:.3f})")
     print("previous action | n | mean GPS error growth m")
     for key, v in sorted(growth.items()):
-        print(f"{key:3s} | {len(v):5d} | {np.mean(v):+.3f}")
-    s = np.array(steps, float)
+        if v:
+            print(f"{key:3s} | {len(v):5d} | {np.mean(v):+.3f}")
+    s = np.array(steps, float).reshape(-1, 4)
     for flag, name in ((0, "clean"), (1, "collided")):
-        d = s[s[:, 3] == flag] if len(s) else s
+        d = s[s[:, 3] == flag]
         if len(d):
             print(f"forward steps, {name}: n {len(d)}, true {d[:, 0].mean():.3f} m, ego head {d[:, 1].mean():.3f} m, "
                   f"GPS head moved {d[:, 2].mean():.3f} m")
-
 
 if __name__ == "__main__":
     main()

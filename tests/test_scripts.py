@@ -1,0 +1,62 @@
+"""The diagnostic scripts under scripts/: the true-goal replacement by hand values, self_tracking on a tiny run."""
+
+import importlib.util
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from replicate.errors import KitError
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_oracle_goal_is_the_true_goal_in_the_agent_frame():
+    """A goal 1 m ahead of the start; after a 90-degree left turn (compass +pi/2) it lies 1 m to the right:
+    [forward, right] = (0, 1). With compass 0 the start-frame vector is returned unchanged."""
+    og = load("oracle_goal")
+    og._last_obs["obs"] = {"pointgoal_with_gps": torch.tensor([[1.0, 0.0], [2.0, -1.0]]),
+                           "compass": torch.tensor([[math.pi / 2], [0.0]])}
+    pg = og.true_goal(None, torch.zeros(2, 2), torch.zeros(2, 2), torch.zeros(2, 1))
+    torch.testing.assert_close(pg, torch.tensor([[0.0, 1.0], [2.0, -1.0]]), atol=1e-6, rtol=0)
+    og._last_obs["obs"] = {"pointgoal_with_gps": torch.zeros(1, 2)}  # eval-time input: no compass
+    with pytest.raises(KitError, match="privileged"):
+        og.true_goal(None, torch.zeros(1, 2), torch.zeros(1, 2), torch.zeros(1, 1))
+
+
+def test_self_tracking_reports_exact_clean_steps(tmp_path, monkeypatch):
+    """On a tiny trained run: every table is printed, and a clean forward step is exactly 0.25 m long
+    (noise-free actuation, habitat.md §3)."""
+    from replicate.cli import make_episodes
+    from replicate.config import dump_config, load_config
+    from replicate.sim.scenes import write_scene_set
+    from replicate.train.trainer import train
+
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
+    sets = ["sim.width=16", "sim.height=16", "agent.backbone_planes=4", "agent.backbone_groups=2",
+            'agent.compression_channels="4"', "agent.visual_dim=16", "agent.flow_hidden=16", "agent.flow_dim=8",
+            "agent.hidden=16", "agent.aux_hidden=8", "agent.trunk_dim=16", "agent.ib_hidden=16", "ppo.num_envs=2",
+            "ppo.num_steps=8", "ppo.ppo_epochs=1", "train.total_frames=16", "agent.encoder=scratch",
+            "episodes.per_scene={train: 4, val: 3, test: 3}",
+            f"data.scenes_dir={tmp_path / 'scenes'}", f"data.episodes_dir={tmp_path / 'episodes'}"]
+    cfg = load_config(None, sets)
+    write_scene_set(tmp_path / "scenes", "mini", 3, 0)
+    make_episodes(cfg, tmp_path / "scenes", tmp_path / "episodes")
+    train(cfg, tmp_path / "run")
+    assert (tmp_path / "run" / "config.yaml").read_text() == dump_config(cfg)
+    r = subprocess.run([sys.executable, str(SCRIPTS / "self_tracking.py"), str(tmp_path / "run"), "--steps", "40",
+                        "--envs", "2"], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "steps in episode" in r.stdout and "previous action" in r.stdout
+    clean = [line for line in r.stdout.splitlines() if line.startswith("forward steps, clean")]
+    assert clean and "true 0.250 m" in clean[0], r.stdout
