@@ -226,3 +226,32 @@ def test_invalid_value_caught_by_a_section_is_a_kit_error_naming_the_file(tmp_pa
     p = write(tmp_path / "r.yaml", "task:\n  reward:\n    stop_step: sometimes\n")
     with pytest.raises(KitError, match="r.yaml"):
         load_config(p)
+
+
+# ---------------------------------------------------------------------------------------------- shipped YAML
+SHIPPED = sorted((REPO / "paper_configs").rglob("*.yaml"))
+KEPT_SIM = ("forward_step", "turn_angle", "agent_radius", "agent_height", "sensor_height", "hfov", "allow_sliding",
+            "actuation", "noise_robot", "noise_controller", "noise_multiplier", "redwood", "redwood_multiplier",
+            "min_depth", "max_depth", "max_climb")
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(REPO / "paper_configs")))
+def test_every_shipped_config_loads(path):
+    """A typo in a shipped YAML (an unknown key, a wrong type, a bad inherit path) fails here, not in a user's run."""
+    c = load_config(path)
+    assert isinstance(c, Config)
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "paper_configs" / "mini").glob("*.yaml")), ids=lambda p: p.name)
+def test_mini_twins_keep_the_task_semantics(path):
+    """The issue's rule for the mini scale: it may change resolution, widths, scenes, episode distances and budget;
+    it keeps actions, step sizes, agent size, success distance, reward and noise models of its paper-scale setting."""
+    mini = load_config(path)
+    setting = "realistic.yaml" if path.name == "realistic.yaml" else "semi_idealized.yaml"
+    paper = load_config(REPO / "paper_configs" / setting)
+    for key in KEPT_SIM:
+        assert getattr(mini.sim, key) == getattr(paper.sim, key), f"{path.name}: sim.{key} differs from {setting}"
+    assert mini.task.success_distance == paper.task.success_distance == 0.36
+    assert (mini.task.success_cmp, mini.task.goal_coords) == (paper.task.success_cmp, paper.task.goal_coords)
+    assert mini.task.reward == paper.task.reward
+    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # habitat.md §3 (independent of the YAML)
