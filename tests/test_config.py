@@ -242,7 +242,8 @@ def test_every_shipped_config_loads(path):
     assert isinstance(c, Config)
 
 
-@pytest.mark.parametrize("path", sorted((REPO / "paper_configs" / "mini").glob("*.yaml")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted((REPO / "paper_configs" / "mini").rglob("*.yaml")),
+                         ids=lambda p: str(p.relative_to(REPO / "paper_configs")))
 def test_mini_twins_keep_the_task_semantics(path):
     """The issue's rule for the mini scale: it may change resolution, widths, scenes, episode distances and budget;
     it keeps actions, step sizes, agent size, success distance, reward and noise models of its paper-scale setting."""
@@ -255,3 +256,35 @@ def test_mini_twins_keep_the_task_semantics(path):
     assert (mini.task.success_cmp, mini.task.goal_coords) == (paper.task.success_cmp, paper.task.goal_coords)
     assert mini.task.reward == paper.task.reward
     assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # habitat.md §3 (independent of the YAML)
+
+
+def _flat(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) and k != "per_scene" else {f"{prefix}{k}": v})
+    return out
+
+
+@pytest.mark.parametrize("folder", ["mini", "mini/short", "."])
+def test_ablation_variants_differ_only_in_the_method_switches(folder):
+    """paper.md §8: the four agents of Table 1 differ in use_aux / use_ib only (same data, budget, sizes, PPO)."""
+    import dataclasses
+
+    base = REPO / "paper_configs" / folder
+    flat = {n: _flat(dataclasses.asdict(load_config(base / f"{n}.yaml")))
+            for n in ("aux_ib", "no_info_bot", "no_aux", "no_both")}
+    switches = {"no_info_bot": {"agent.use_ib"}, "no_aux": {"agent.use_aux"},
+                "no_both": {"agent.use_aux", "agent.use_ib"}}
+    for name, keys in switches.items():
+        differ = {k for k in flat["aux_ib"] if flat["aux_ib"][k] != flat[name][k]}
+        assert differ == keys, f"{folder}/{name}.yaml differs from aux_ib.yaml in {sorted(differ)}"
+
+
+def test_short_mini_setting_is_the_measured_one():
+    """The overrides of the issue-3 short-episode runs (figures/README.md) are what mini/short/aux_ib.yaml holds."""
+    c = load_config(REPO / "paper_configs" / "mini" / "short" / "aux_ib.yaml")
+    assert (c.episodes.generator.furthest_dist_limit, c.task.max_episode_steps) == (3.0, 50)
+    assert (c.agent.goal_update, c.agent.beta_schedule, c.agent.beta) == ("pose", "constant", 10.0)
+    assert (c.agent.aux_reduction, c.ppo.lr_decay) == ("mean", "linear")
+    assert (c.sim.width, c.sim.height, c.train.workers, c.ppo.num_envs, c.train.max_minutes) == (64, 64, 2, 8, 15)
+    assert c.data.episodes_dir == "data/episodes/mini3" and c.data.scenes_dir == "data/scenes/mini"

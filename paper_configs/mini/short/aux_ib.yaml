@@ -1,0 +1,20 @@
+# Mini AUX+IB on short episodes: the setting in which AUX+IB came closest to No Both in issue 3 (figures/README.md,
+# mini_sequential_15min.png and mini_short_seeds.png). Same agent, encoder and budget as ../aux_ib.yaml, except:
+#  * episodes of 1-3 m geodesic (paper: 1-30 m) with a 50-step limit, in their own folder:
+#      replicate episodes --config paper_configs/mini/short/aux_ib.yaml
+#  * the paper's train.sh bottleneck: a constant beta = 10 from the first update (paper.md §7), and the goal
+#    updated with the predicted GPS and compass as the paper's text says (agent.goal_update: pose, §11 row 11);
+#  * the aux losses as a plain mean (agent.aux_reduction: mean; the 20 % subsample only adds noise at 512 frames
+#    per update) and the learning rate decayed linearly over the run's budget, as in ../pretrain.yaml.
+# The encoder is the one of ../pretrain.yaml (1-5 m episodes): --set train.encoder_path=RUN/encoder.pt
+# The variants: no_both.yaml, no_info_bot.yaml, no_aux.yaml (`replicate ablate --config-dir paper_configs/mini/short`).
+inherit: ../aux_ib.yaml
+data: {episodes_dir: data/episodes/mini3}
+episodes: {generator: {furthest_dist_limit: 3.0}}
+task: {max_episode_steps: 50}
+agent:
+  goal_update: pose
+  beta_schedule: constant
+  beta: 10.0
+  aux_reduction: mean
+ppo: {lr_decay: linear}
