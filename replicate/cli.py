@@ -253,6 +253,42 @@ def figures(runs: List[str] = typer.Argument(..., help="run directories, optiona
 
 
 @app.command()
+def compare(evals: List[Path] = typer.Argument(..., help="A B [A2 B2 ...]: eval record files (or their folders), "
+                                                      "one pair per seed"),
+            metric: str = typer.Option("success", help="success | spl | softspl | distance_to_goal"),
+            split: str = typer.Option("val", help="the split of the records in a folder"),
+            as_json: bool = typer.Option(False, "--json", help="print the result as one JSON line, last")):
+    """Paired comparison of two agents on the same episodes: mean A - B and its 95 % CI, per pair and across pairs."""
+    from rich.table import Table
+
+    from replicate.analysis.compare import METRICS, across_seeds, load_records, paired
+
+    if metric not in METRICS:
+        raise KitError(f"compare: --metric must be one of {METRICS}, got {metric!r}")
+    if len(evals) % 2:
+        raise KitError(f"compare: give the evals in pairs A B [A2 B2 ...], got {len(evals)} path(s)")
+    rows = []
+    for a, b in zip(evals[::2], evals[1::2]):
+        rows.append({"a_path": str(a), "b_path": str(b),
+                     **paired(load_records(a, split), load_records(b, split), metric)})
+    table = Table(title=f"paired {metric}: A - B on the shared episodes (95 % CI)")
+    for col in ("A", "B", "episodes", "mean A", "mean B", "A - B", "only A", "only B"):
+        table.add_column(col, no_wrap=col == "A - B")
+    for r in rows:
+        short = lambda p: "/".join(Path(p).parts[-2:])  # noqa: E731  (RUN/eval folder)
+        table.add_row(short(r["a_path"]), short(r["b_path"]), str(r["episodes"]), f"{r['a']:.3f}", f"{r['b']:.3f}",
+                      f"{r['diff']:+.3f} ± {r['ci95']:.3f}", str(r["only_a"]), str(r["only_b"]))
+    console.print(table)
+    result = {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows])}
+    if len(rows) > 1:
+        s = result["across"]
+        console.print(f"{s['pairs']} pairs: mean A - B {s['mean_diff']:+.3f}, sd across pairs {s['sd']:.3f}, "
+                      f"A ahead in {s['a_ahead']}")
+    if as_json:
+        print(json.dumps(result))
+
+
+@app.command()
 def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (frozen in every variant)"),
            variants: str = typer.Option("aux_ib,no_info_bot,no_aux,no_both", help="comma-separated config names"),
            config_dir: Path = typer.Option(Path("paper_configs/mini"), help="where the variants' YAML files are"),

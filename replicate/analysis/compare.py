@@ -1,0 +1,63 @@
+"""Paired comparison of two agents evaluated on the same episodes (`replicate compare`).
+
+Two eval runs on one episode split share their episodes, so the per-episode difference A_i - B_i removes the
+episodes' own difficulty from the comparison: its mean is the gap, and its 95 % half-width (normal approximation,
+1.96 sd / sqrt(n)) is usually much narrower than the two runs' separate CIs suggest. With several pairs (one per
+seed) the gaps' spread across seeds is the variance of training, which one pair cannot show.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from replicate.errors import KitError
+
+METRICS = ("success", "spl", "softspl", "distance_to_goal")
+
+
+def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
+    """Per-episode records of `replicate eval`, keyed by (scene_id, episode_id); `path` is the .jsonl or its folder."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / f"eval_{split}_episodes.jsonl"
+    if not path.is_file():
+        raise KitError(f"{path}: no eval records; run `replicate eval RUN/checkpoint.pt --out DIR` first")
+    out = {}
+    for k, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            d = json.loads(line)
+            key = (str(d["scene_id"]), str(d["episode_id"]))
+            out[key] = {m: float(d[m]) for m in METRICS}
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+            raise KitError(f"{path}:{k}: not an eval record ({type(e).__name__}: {e})") from None
+    if not out:
+        raise KitError(f"{path}: holds no episode records")
+    return out
+
+
+def paired(a: dict, b: dict, metric: str = "success") -> dict:
+    """Mean of A_i - B_i over the shared episodes, its 95 % half-width, and the episodes where only one succeeds."""
+    keys = sorted(set(a) & set(b))
+    if len(keys) < 2:
+        raise KitError(f"the two evals share {len(keys)} episode(s); evaluate both on the same split")
+    d = [a[k][metric] - b[k][metric] for k in keys]
+    n = len(d)
+    mean = sum(d) / n
+    sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1))
+    return {"episodes": n, "unshared": len(set(a) ^ set(b)),
+            "a": round(sum(a[k][metric] for k in keys) / n, 4), "b": round(sum(b[k][metric] for k in keys) / n, 4),
+            "diff": round(mean, 4), "ci95": round(1.96 * sd / math.sqrt(n), 4),
+            "only_a": sum(x > 0 for x in d), "only_b": sum(x < 0 for x in d)}
+
+
+def across_seeds(diffs: list[float]) -> dict:
+    """The pairs' gaps: mean, sd across pairs (training variance), and how many favour A."""
+    n = len(diffs)
+    mean = sum(diffs) / n
+    sd = math.sqrt(sum((x - mean) ** 2 for x in diffs) / (n - 1)) if n > 1 else float("nan")
+    return {"pairs": n, "mean_diff": round(mean, 4), "sd": round(sd, 4) if n > 1 else None,
+            "a_ahead": sum(x > 0 for x in diffs)}

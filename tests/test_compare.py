@@ -1,0 +1,72 @@
+"""`replicate compare`: paired A - B over shared episodes, by hand-computed values, and its one-line errors."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from replicate.analysis.compare import across_seeds, load_records, paired
+from replicate.errors import KitError
+
+
+def records(path, successes, scene="val/s.glb", start=0):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [json.dumps({"success": float(s), "spl": 0.5 * s, "softspl": 0.25, "distance_to_goal": 1.0 - s,
+                         "episode_id": str(start + i), "scene_id": scene, "steps": 10}) for i, s in enumerate(successes)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_paired_difference_by_hand(tmp_path):
+    a = load_records(records(tmp_path / "a" / "eval_val_episodes.jsonl", [1, 0, 1, 1]).parent)  # the folder form
+    b = load_records(records(tmp_path / "b.jsonl", [0, 0, 1, 0]))
+    r = paired(a, b)
+    # d = (1, 0, 0, 1): mean 0.5, sd = sqrt(4 * 0.25 / 3) = 0.57735, half-width 1.96 * 0.57735 / 2 = 0.5658
+    assert (r["episodes"], r["a"], r["b"], r["diff"]) == (4, 0.75, 0.25, 0.5)
+    assert r["ci95"] == pytest.approx(1.96 * math.sqrt(1 / 3) / 2, abs=1e-4)
+    assert (r["only_a"], r["only_b"], r["unshared"]) == (2, 0, 0)
+    assert paired(a, b, "spl")["diff"] == 0.25  # spl = success / 2 here
+
+
+def test_episodes_are_matched_by_id_not_by_order(tmp_path):
+    a = load_records(records(tmp_path / "a.jsonl", [1, 1, 0]))  # episodes 0, 1, 2
+    b_path = tmp_path / "b.jsonl"
+    recs = [json.loads(x) for x in records(b_path, [0, 1, 0, 1], start=1).read_text().splitlines()]  # ids 1..4
+    b_path.write_text("\n".join(json.dumps(x) for x in reversed(recs)))
+    r = paired(a, load_records(b_path))
+    # shared ids 1, 2: A (1, 0), B (0, 1) -> d = (1, -1), mean 0; unshared: A's 0, B's 3 and 4
+    assert (r["episodes"], r["diff"], r["only_a"], r["only_b"], r["unshared"]) == (2, 0.0, 1, 1, 3)
+
+
+def test_across_seeds():
+    s = across_seeds([0.02, 0.07, -0.01])
+    assert s["mean_diff"] == pytest.approx(0.0267, abs=1e-4) and s["a_ahead"] == 2
+    assert s["sd"] == pytest.approx(0.0404, abs=1e-4)  # sd(0.02, 0.07, -0.01), ddof 1
+
+
+def test_bad_records_are_one_line_errors(tmp_path):
+    with pytest.raises(KitError, match="no eval records"):
+        load_records(tmp_path / "missing")
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"success": 1.0}\n')
+    with pytest.raises(KitError, match=r"bad.jsonl:1: not an eval record"):
+        load_records(bad)
+    a = load_records(records(tmp_path / "a.jsonl", [1, 0]))
+    c = load_records(records(tmp_path / "c.jsonl", [1, 0], scene="val/other.glb"))
+    with pytest.raises(KitError, match="share 0 episode"):
+        paired(a, c)
+
+
+def test_cli_pairs_and_json(tmp_path):
+    paths = [records(tmp_path / f"{n}.jsonl", s) for n, s in
+             (("a1", [1, 0, 1, 1]), ("b1", [0, 0, 1, 0]), ("a2", [0, 1, 0, 0]), ("b2", [0, 0, 0, 0]))]
+    cmd = [sys.executable, "-m", "replicate.cli", "compare", *map(str, paths), "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert [p["diff"] for p in res["pairs"]] == [0.5, 0.25]
+    assert res["across"]["mean_diff"] == 0.375 and res["across"]["a_ahead"] == 2
+    odd = subprocess.run(cmd[:-2], capture_output=True, text=True)
+    assert odd.returncode == 2 and odd.stderr.strip().splitlines() == [
+        "error: compare: give the evals in pairs A B [A2 B2 ...], got 3 path(s)"]
