@@ -8,8 +8,8 @@
 #    per update) and the learning rate decayed linearly over the run's budget, as in ../pretrain.yaml.
 # The encoder is the one of ../pretrain.yaml (1-5 m episodes): --set train.encoder_path=RUN/encoder.pt
 # Measured (2-core CPU, 15 min each, one run at a time; fresh 500-episode val set; figures/mini_short_seeds.png):
-# val Success 0.214 / 0.264 / 0.234 over seeds 0-2, No Both at the same frames 0.192 / 0.190 / 0.194; paired
-# (`replicate compare`) +0.045 on average, sd 0.026 across seeds. At 96x96 depth (a 3x3 backbone map, encoder
+# val Success 0.214 / 0.264 / 0.234 / 0.158 over seeds 0-3, No Both at the same frames 0.192 / 0.190 / 0.194 / 0.130;
+# paired (`replicate compare`) +0.041 on average, sd 0.023 across seeds. At 96x96 depth (a 3x3 backbone map, encoder
 # re-pretrained at 96x96: val 0.79 in 30 min) AUX+IB 0.186 vs No Both 0.166: the finer map did not help.
 # The variants: no_both.yaml, no_info_bot.yaml, no_aux.yaml (`replicate ablate --config-dir paper_configs/mini/short`).
 inherit: ../aux_ib.yaml
