@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 from replicate.errors import KitError
+from replicate.train.evaluate import mean_ci
 
 METRICS = ("success", "spl", "softspl", "distance_to_goal")
 
@@ -45,12 +46,10 @@ def paired(a: dict, b: dict, metric: str = "success") -> dict:
     if len(keys) < 2:
         raise KitError(f"the two evals share {len(keys)} episode(s); evaluate both on the same split")
     d = [a[k][metric] - b[k][metric] for k in keys]
-    n = len(d)
-    mean = sum(d) / n
-    sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1))
-    return {"episodes": n, "unshared": len(set(a) ^ set(b)),
-            "a": round(sum(a[k][metric] for k in keys) / n, 4), "b": round(sum(b[k][metric] for k in keys) / n, 4),
-            "diff": round(mean, 4), "ci95": round(1.96 * sd / math.sqrt(n), 4),
+    gap = mean_ci(d)  # the eval summary's own mean and 95 % half-width, on the per-episode differences
+    return {"episodes": len(keys), "unshared": len(set(a) ^ set(b)),
+            "a": mean_ci([a[k][metric] for k in keys])["mean"], "b": mean_ci([b[k][metric] for k in keys])["mean"],
+            "diff": gap["mean"], "ci95": gap["ci95"],
             "only_a": sum(x > 0 for x in d), "only_b": sum(x < 0 for x in d)}
 
 
