@@ -285,6 +285,6 @@ def test_short_mini_setting_is_the_measured_one():
     c = load_config(REPO / "paper_configs" / "mini" / "short" / "aux_ib.yaml")
     assert (c.episodes.generator.furthest_dist_limit, c.task.max_episode_steps) == (3.0, 50)
     assert (c.agent.goal_update, c.agent.beta_schedule, c.agent.beta) == ("pose", "constant", 10.0)
-    assert (c.agent.aux_reduction, c.ppo.lr_decay) == ("mean", "linear")
+    assert (c.agent.aux_reduction, c.ppo.lr_decay, c.ppo.ppo_epochs) == ("mean", "linear", 4)
     assert (c.sim.width, c.sim.height, c.train.workers, c.ppo.num_envs, c.train.max_minutes) == (64, 64, 2, 8, 15)
     assert c.data.episodes_dir == "data/episodes/mini3" and c.data.scenes_dir == "data/scenes/mini"

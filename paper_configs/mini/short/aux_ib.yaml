@@ -5,7 +5,9 @@
 #  * the paper's train.sh bottleneck: a constant beta = 10 from the first update (paper.md §7), and the goal
 #    updated with the predicted GPS and compass as the paper's text says (agent.goal_update: pose, §11 row 11);
 #  * the aux losses as a plain mean (agent.aux_reduction: mean; the 20 % subsample only adds noise at 512 frames
-#    per update) and the learning rate decayed linearly over the run's budget, as in ../pretrain.yaml.
+#    per update) and the learning rate decayed linearly over the run's budget, as in ../pretrain.yaml;
+#  * 4 PPO epochs per update, the authors' YAML value (paper.md §5; the paper's text says 2): every rollout feeds
+#    the aux heads twice as many gradient steps, at ~15 % fewer frames in 15 min.
 # The encoder is the one of ../pretrain.yaml (1-5 m episodes): --set train.encoder_path=RUN/encoder.pt
 # Measured (2-core CPU, 15 min each, one run at a time; fresh 500-episode val set; figures/mini_short_seeds.png):
 # val Success 0.214 / 0.264 / 0.234 / 0.158 over seeds 0-3, No Both at the same frames 0.192 / 0.190 / 0.194 / 0.130;
@@ -21,4 +23,4 @@ agent:
   beta_schedule: constant
   beta: 10.0
   aux_reduction: mean
-ppo: {lr_decay: linear}
+ppo: {lr_decay: linear, ppo_epochs: 4}
