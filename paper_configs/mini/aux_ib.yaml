@@ -18,7 +18,7 @@
 # self-tracking error stays ~1 m at this budget (scripts/dead_reckoning.py: long episodes cut into 32-step
 # rollouts are what the heads fail to learn from). With 2 DD-PPO workers (the mini default now): 507,392 frames in
 # 15 min, val Success 0.01 +- 0.02, SoftSPL 0.183; the same fall as the bottleneck closes.
-# On 1-3 m episodes with the paper's constant beta = 10 (short/aux_ib.yaml) AUX+IB is ahead of No Both in every seed.
+# On 1-3 m episodes with the paper's constant beta = 10 and 4 PPO epochs (short/aux_ib.yaml) AUX+IB beats No Both.
 inherit: semi_idealized.yaml
 agent:
   use_aux: true
