@@ -14,7 +14,8 @@
 # val Success 0.340 / 0.296 / 0.280 / 0.318 over seeds 0-3, No Both 0.154 / 0.184 / 0.214 / 0.174; paired
 # (`replicate compare`) +0.186 / +0.112 / +0.066 / +0.144, each outside its 95 % CI. With 2 PPO epochs
 # (figures/mini_short_seeds.png) the same pairs gave 0.214 / 0.264 / 0.234 / 0.158 against 0.192 / 0.190 / 0.194 /
-# 0.130 (+0.041 on average). At 96x96 depth (2 epochs; a 3x3 backbone map, encoder re-pretrained at 96x96: val 0.79 in 30 min) AUX+IB 0.186 vs No Both 0.166.
+# 0.130 (+0.041 on average). At 96x96 depth (2 epochs; a 3x3 backbone map, encoder re-pretrained at 96x96: val
+# 0.79 in 30 min) AUX+IB 0.186 vs No Both 0.166.
 # The variants: no_both.yaml, no_info_bot.yaml, no_aux.yaml (`replicate ablate --config-dir paper_configs/mini/short`).
 inherit: ../aux_ib.yaml
 data: {episodes_dir: data/episodes/mini3}
