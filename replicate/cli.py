@@ -272,14 +272,14 @@ def compare(evals: List[Path] = typer.Argument(..., help="A B [A2 B2 ...]: eval 
         rows.append({"a_path": str(a), "b_path": str(b),
                      **paired(load_records(a, split), load_records(b, split), metric)})
     table = Table(title=f"paired {metric}: A - B on the shared episodes (95 % CI)")
-    for col in ("A", "B", "episodes", "mean A", "mean B", "A - B", "only A", "only B"):
+    for col in ("A", "B", "episodes", "mean A", "mean B", "A - B", "A > B", "A < B"):
         table.add_column(col, no_wrap=col == "A - B")
+    short = lambda p: "/".join(Path(p).parts[-2:])  # noqa: E731  (RUN/eval folder)
     for r in rows:
-        short = lambda p: "/".join(Path(p).parts[-2:])  # noqa: E731  (RUN/eval folder)
         table.add_row(short(r["a_path"]), short(r["b_path"]), str(r["episodes"]), f"{r['a']:.3f}", f"{r['b']:.3f}",
                       f"{r['diff']:+.3f} ± {r['ci95']:.3f}", str(r["only_a"]), str(r["only_b"]))
     console.print(table)
-    result = {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows])}
+    result = {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows], metric)}
     if len(rows) > 1:
         s = result["across"]
         console.print(f"{s['pairs']} pairs: mean A - B {s['mean_diff']:+.3f}, sd across pairs {s['sd']:.3f}, "

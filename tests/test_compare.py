@@ -44,6 +44,8 @@ def test_across_seeds():
     s = across_seeds([0.02, 0.07, -0.01])
     assert s["mean_diff"] == pytest.approx(0.0267, abs=1e-4) and s["a_ahead"] == 2
     assert s["sd"] == pytest.approx(0.0404, abs=1e-4)  # sd(0.02, 0.07, -0.01), ddof 1
+    # DistanceToGoal: a negative A - B is A ending closer, so A is ahead in the two negative pairs
+    assert across_seeds([0.02, -0.07, -0.01], "distance_to_goal")["a_ahead"] == 2
 
 
 def test_bad_records_are_one_line_errors(tmp_path):

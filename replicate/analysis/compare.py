@@ -9,13 +9,14 @@ seed) the gaps' spread across seeds is the variance of training, which one pair 
 from __future__ import annotations
 
 import json
-import math
+import statistics
 from pathlib import Path
 
 from replicate.errors import KitError
 from replicate.train.evaluate import mean_ci
 
 METRICS = ("success", "spl", "softspl", "distance_to_goal")
+LOWER_IS_BETTER = {"distance_to_goal"}
 
 
 def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
@@ -41,7 +42,8 @@ def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
 
 
 def paired(a: dict, b: dict, metric: str = "success") -> dict:
-    """Mean of A_i - B_i over the shared episodes, its 95 % half-width, and the episodes where only one succeeds."""
+    """Mean of A_i - B_i over the shared episodes, its 95 % half-width, and the episodes where A_i > B_i or A_i < B_i
+    (for success: the episodes only A or only B solves)."""
     keys = sorted(set(a) & set(b))
     if len(keys) < 2:
         raise KitError(f"the two evals share {len(keys)} episode(s); evaluate both on the same split")
@@ -53,10 +55,9 @@ def paired(a: dict, b: dict, metric: str = "success") -> dict:
             "only_a": sum(x > 0 for x in d), "only_b": sum(x < 0 for x in d)}
 
 
-def across_seeds(diffs: list[float]) -> dict:
-    """The pairs' gaps: mean, sd across pairs (training variance), and how many favour A."""
-    n = len(diffs)
-    mean = sum(diffs) / n
-    sd = math.sqrt(sum((x - mean) ** 2 for x in diffs) / (n - 1)) if n > 1 else float("nan")
-    return {"pairs": n, "mean_diff": round(mean, 4), "sd": round(sd, 4) if n > 1 else None,
-            "a_ahead": sum(x > 0 for x in diffs)}
+def across_seeds(diffs: list[float], metric: str = "success") -> dict:
+    """The pairs' gaps: mean, sd across pairs (training variance), and how many favour A (a lower distance is better)."""
+    sign = -1 if metric in LOWER_IS_BETTER else 1
+    return {"pairs": len(diffs), "mean_diff": round(statistics.fmean(diffs), 4),
+            "sd": round(statistics.stdev(diffs), 4) if len(diffs) > 1 else None,
+            "a_ahead": sum(sign * x > 0 for x in diffs)}
