@@ -9,7 +9,6 @@ STOP would end most episodes within a few steps and the benchmark would mostly t
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -84,7 +83,9 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
     from replicate.train import ddppo
     from replicate.train.ppo import make_optimizer, ppo_update
     from replicate.train.runs import read_log
-    from replicate.train.trainer import observe, split_episodes, train
+    from replicate.task.episodes import split_episodes
+    from replicate.train.rollouts import observe
+    from replicate.train.trainer import train
 
     n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
     torch.set_num_threads(max(1, cfg.train.threads))
@@ -111,7 +112,7 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
 
     # sim alone: the same actions from the same reset in a fresh env (its goal-field cache cold, as in the run)
     seed = ddppo.worker_seed(cfg.seed, 0, n)
-    env = VectorPointNavEnv(cfg, split_episodes(cfg, cfg.train.split), n, seed, World(cfg.sim, cfg.data.scenes_dir),
+    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, seed, World(cfg.sim, cfg.data.scenes_dir),
                             privileged=True, goal_sensor=cfg.train.goal_sensor)
     env.reset(seed=seed)
     sim_s, resets = 0.0, 0

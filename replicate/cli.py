@@ -4,17 +4,15 @@ ends with one line on stderr and exit code 2."""
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from pathlib import Path
 from typing import List, Optional
 
-import numpy as np
 import typer
 from rich.console import Console
 
-from replicate.config import Config, dump_config, load_config
+from replicate.config import SHIPPED_CONFIGS, Config, load_config
 from replicate.errors import KitError
 from replicate.train.launch import WorkersFailed
 
@@ -51,37 +49,6 @@ def scenes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOp
     console.print(f"wrote {len(manifest['scenes'])} scenes to {out} ({per})")
 
 
-def make_episodes(cfg: Config, scenes_dir: Path, out: Path, splits=("train", "val", "test")) -> dict:
-    """Episodes for every scene of a scene set (its manifest.json), one habitat json.gz per split."""
-    from replicate.sim.scenes import load_scene_mesh
-    from replicate.sim.world import navgrid_for
-    from replicate.task.episodes import generate_episodes, save_episodes
-
-    manifest_path = Path(scenes_dir) / "manifest.json"
-    if not manifest_path.is_file():
-        raise KitError(f"{manifest_path} not found: make scenes first with `replicate scenes --out {scenes_dir}`")
-    try:
-        manifest = json.loads(manifest_path.read_text())
-        entries = manifest["scenes"]
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise KitError(f"{manifest_path}: not a scene-set manifest ({e})") from None
-    counts = {}
-    for split in splits:
-        n = cfg.episodes.per_scene.get(split, 0)
-        eps = []
-        for k, s in enumerate(e for e in entries if e["split"] == split):
-            path = Path(scenes_dir) / s["file"]
-            mesh = load_scene_mesh(path, cfg.sim.up_axis)
-            grid = navgrid_for(mesh, cfg.sim, s["file"], path.read_bytes() + cfg.sim.up_axis.encode())
-            rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
-            eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
-                                     upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)
-        if eps:
-            save_episodes(Path(out) / split / f"{split}.json.gz", eps)
-        counts[split] = len(eps)
-    return counts
-
-
 @app.command()
 def episodes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
              scenes_dir: Optional[Path] = typer.Option(None, "--scenes", help="scene set (default: data.scenes_dir)"),
@@ -90,6 +57,8 @@ def episodes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = Set
     cfg = _cfg(config, sets)
     scenes_dir = scenes_dir or Path(cfg.data.scenes_dir)
     out = out or Path(cfg.data.episodes_dir)
+    from replicate.task.episodes import make_episodes
+
     t0 = time.time()
     counts = make_episodes(cfg, scenes_dir, out)
     console.print(f"wrote episodes {counts} to {out} in {time.time() - t0:.1f} s")
@@ -136,57 +105,6 @@ def bench_sim_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] 
         console.print(res)
 
 
-def _progress(cfg: Config, label: str):
-    """A rich progress bar over the run's budget (frames, or minutes when train.max_minutes ends it first, so the
-    remaining time is right for both), showing frames, fps and the latest training-episode metrics."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    from replicate.train.trainer import budget_progress
-
-    total_frames = cfg.train.total_frames
-    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
-                   TimeElapsedColumn(), TimeRemainingColumn(), console=console)
-    task = bar.add_task(label, total=1000, stats="")
-
-    def update(rec):
-        done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
-        stats = f"{rec['frames']:,}/{total_frames:,} frames {rec['fps']:.0f} fps"
-        for k in ("window_success", "window_spl"):
-            if rec.get(k) is not None:
-                stats += f" {k[7:]} {rec[k]:.2f}"
-        bar.update(task, completed=1000 * done, stats=stats)
-    return bar, update
-
-
-def _training_bar(cfg: Config, label: str):
-    """(context, progress callback) for an in-process run; with train.workers > 1, rank 0 shows its own bar."""
-    import contextlib
-
-    if cfg.train.workers > 1:
-        console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
-                      f"{cfg.train.threads} thread(s) each")
-        return contextlib.nullcontext(), None
-    return _progress(cfg, label)
-
-
-def _run_training(command: str, config, sets, run_dir, seed, resume):
-    from replicate.train import launch
-    from replicate.train.runs import read_log
-
-    cfg = _cfg(config, sets)
-    if seed is not None:
-        cfg.seed = seed
-    if launch.under_launcher() and os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
-        return launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume)
-    bar, update = _training_bar(cfg, command)
-    with bar:
-        rec = launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume, update, seed)
-    rec = rec or read_log(run_dir)[-1]  # the workers' run: its last record
-    console.print(f"{command}: {rec.get('frames', 0):,} frames, window success {rec.get('window_success')}, "
-                  f"spl {rec.get('window_spl')}; run in {run_dir}")
-    return rec
-
-
 RunDirOpt = typer.Option(..., "--run-dir", help="the run directory (config, log.jsonl, tb/, checkpoints)")
 SeedOpt = typer.Option(None, "--seed", help="overrides the config's seed")
 ResumeOpt = typer.Option(False, "--resume", help="continue the run in --run-dir from its last checkpoint")
@@ -196,14 +114,18 @@ ResumeOpt = typer.Option(False, "--resume", help="continue the run in --run-dir 
 def pretrain(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt, run_dir: Path = RunDirOpt,
              seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt):
     """Train the GPS+Compass PointNav agent (no IB, no aux) and save its visual encoder (RUN/encoder.pt)."""
-    _run_training("pretrain", config, sets, run_dir, seed, resume)
+    from replicate.experiments import train_command
+
+    train_command("pretrain", config, sets, run_dir, seed, resume, console)
 
 
 @app.command()
 def train(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt, run_dir: Path = RunDirOpt,
           seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt):
     """Train the IB + aux agent (or an ablation variant) with the pretrained encoder frozen (or from scratch)."""
-    _run_training("train", config, sets, run_dir, seed, resume)
+    from replicate.experiments import train_command
+
+    train_command("train", config, sets, run_dir, seed, resume, console)
 
 
 @app.command("eval")
@@ -234,7 +156,7 @@ def bench_train_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]
     """Training frames/s split into sim / forward / update, and ratio = fps / bound from the measured costs."""
     from replicate.bench import bench_train
 
-    cfg = _cfg(config or Path(__file__).resolve().parent.parent / "paper_configs" / "mini" / "aux_ib.yaml", sets)
+    cfg = _cfg(config or SHIPPED_CONFIGS / "mini" / "aux_ib.yaml", sets)
     res = bench_train(cfg, updates)
     print(json.dumps(res)) if as_json else console.print(res)
 
@@ -259,28 +181,11 @@ def compare(evals: List[Path] = typer.Argument(..., help="A B [A2 B2 ...]: eval 
             split: str = typer.Option("val", help="the split of the records in a folder"),
             as_json: bool = typer.Option(False, "--json", help="print the result as one JSON line, last")):
     """Paired comparison of two agents on the same episodes: mean A - B and its 95 % CI, per pair and across pairs."""
-    from rich.table import Table
+    from replicate.analysis.compare import compare, compare_table
 
-    from replicate.analysis.compare import METRICS, across_seeds, load_records, paired
-
-    if metric not in METRICS:
-        raise KitError(f"compare: --metric must be one of {METRICS}, got {metric!r}")
-    if len(evals) % 2:
-        raise KitError(f"compare: give the evals in pairs A B [A2 B2 ...], got {len(evals)} path(s)")
-    rows = []
-    for a, b in zip(evals[::2], evals[1::2]):
-        rows.append({"a_path": str(a), "b_path": str(b),
-                     **paired(load_records(a, split), load_records(b, split), metric)})
-    table = Table(title=f"paired {metric}: A - B on the shared episodes (95 % CI)")
-    for col in ("A", "B", "episodes", "mean A", "mean B", "A - B", "A > B", "A < B"):
-        table.add_column(col, no_wrap=col == "A - B")
-    short = lambda p: "/".join(Path(p).parts[-2:])  # noqa: E731  (RUN/eval folder)
-    for r in rows:
-        table.add_row(short(r["a_path"]), short(r["b_path"]), str(r["episodes"]), f"{r['a']:.3f}", f"{r['b']:.3f}",
-                      f"{r['diff']:+.3f} ± {r['ci95']:.3f}", str(r["only_a"]), str(r["only_b"]))
-    console.print(table)
-    result = {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows], metric)}
-    if len(rows) > 1:
+    result = compare(evals, metric, split)
+    console.print(compare_table(result))
+    if len(result["pairs"]) > 1:
         s = result["across"]
         console.print(f"{s['pairs']} pairs: mean A - B {s['mean_diff']:+.3f}, sd across pairs {s['sd']:.3f}, "
                       f"A ahead in {s['a_ahead']}")
@@ -297,21 +202,10 @@ def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (
            sets: Optional[List[str]] = SetOpt,
            as_json: bool = typer.Option(False, "--json", help="print the results as one JSON line, last")):
     """Train each variant on the frozen encoder, evaluate without GPS+Compass, compare with the paper's Table 1."""
-    from replicate.ablate import run_variant, table, write_table
+    from replicate.experiments import ablate as run_ablate
 
     names = [v.strip() for v in variants.split(",") if v.strip()]
-    extra = [f"train.encoder_path={encoder}"] + ([f"train.max_minutes={minutes}"] if minutes else []) + list(sets or [])
-    results = {}
-    for name in names:
-        path = config_dir / f"{name}.yaml"
-        if not path.is_file():
-            raise KitError(f"ablate: no config {path} for variant '{name}'")
-        cfg = _cfg(path, extra)
-        bar, update = _training_bar(cfg, name)
-        with bar:
-            results[name] = run_variant(path, extra, run_root / name, update)
-    write_table(results, run_root / "table.md")
-    console.print(table(results, "Semi-idealized ablation (kit mini vs. paper Table 1, %)"))
+    results = run_ablate(encoder, names, config_dir, run_root, minutes, sets or [], console)
     if as_json:
         print(json.dumps(results))
 
@@ -323,54 +217,9 @@ def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo wr
     """The short end-to-end replication on the mini scale: scenes -> episodes -> pretrain the GPS+Compass encoder
     -> AUX+IB and No Both on it -> eval without GPS+Compass -> a table next to the paper's. Resumable: rerun the
     same command to continue."""
-    from replicate.ablate import run_variant, table, write_table
-    from replicate.analysis.view import render_view
-    from replicate.sim.scenes import write_scene_set
-    from replicate.sim.world import World
-    from replicate.task.episodes import load_episodes
-    from replicate.io import atomic_write_json
-    from replicate.train import launch
+    from replicate.experiments import demo as run_demo
 
-    configs = Path(__file__).resolve().parent.parent / "paper_configs" / "mini"
-    data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}",
-            "episodes.per_scene.val=25",  # 50 val episodes keep the demo's evals short
-            # one process for the demo's short runs (17.2 min in all from a fresh clone). 2 workers were measured
-            # only before the disk goal-field cache (sim.goal_field_cache): 38k AUX+IB frames, mostly cold resets
-            "train.workers=1", "ppo.num_envs=16"] + list(sets or [])
-    cfg = _cfg(configs / "semi_idealized.yaml", data)
-    t0 = time.time()
-    if not (run_dir / "episodes" / "val").exists():
-        write_scene_set(run_dir / "scenes", cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed,
-                        tuple(cfg.scenes.splits))
-        counts = make_episodes(cfg, run_dir / "scenes", run_dir / "episodes")
-        console.print(f"[1/5] {cfg.scenes.count} mini scenes, episodes {counts} ({time.time() - t0:.0f} s)")
-        render_view(cfg, World(cfg.sim, cfg.data.scenes_dir),
-                    load_episodes(run_dir / "episodes" / "val" / "val.json.gz")[0], run_dir / "view.png")
-    pre_dir = run_dir / "pretrain"
-    if not (pre_dir / "done.json").is_file():
-        pre_sets = data + [f"train.max_minutes={0.4 * minutes}"]
-        pcfg = _cfg(configs / "pretrain.yaml", pre_sets)
-        resume = (pre_dir / "checkpoint.pt").is_file()
-        bar, update = _training_bar(pcfg, "[2/5] pretrain (GPS+Compass)")
-        with bar:
-            launch.train_here_or_in_workers("pretrain", configs / "pretrain.yaml", pre_sets, pre_dir, pcfg, resume,
-                                            update)
-        from replicate.train.evaluate import evaluate
-        summary = evaluate(pcfg, pre_dir / "checkpoint.pt", pre_dir)
-        atomic_write_json(pre_dir / "done.json", summary)
-    pre = json.loads((pre_dir / "done.json").read_text())
-    console.print(f"[2/5] pretrained GPS+Compass agent: val success {pre['success']['mean']:.2f}, "
-                  f"spl {pre['spl']['mean']:.2f}")
-    extra = data + [f"train.encoder_path={pre_dir / 'encoder.pt'}", f"train.max_minutes={0.3 * minutes}"]
-    results = {}
-    for k, name in enumerate(("aux_ib", "no_both")):
-        vcfg = _cfg(configs / f"{name}.yaml", extra)
-        bar, update = _training_bar(vcfg, f"[{3 + k}/5] {name}")
-        with bar:
-            results[name] = run_variant(configs / f"{name}.yaml", extra, run_dir / name, update)
-    write_table(results, run_dir / "table.md")
-    console.print(table(results, "[5/5] mini semi-idealized, val, no GPS+Compass (kit) vs. paper Table 1 (%)"))
-    console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; runs, logs and table.md in {run_dir}")
+    run_demo(run_dir, minutes, sets or [], console)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

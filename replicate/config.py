@@ -1,13 +1,17 @@
-"""Typed configuration: dataclasses, loaded from YAML (a safe loader with YAML 1.2 booleans and floats: `off` is a
+"""Typed configuration: every section of a run as a dataclass, loaded from YAML (a safe loader with YAML 1.2 booleans and floats: `off` is a
 string, `1e-3` a number), with `--set a.b=c` overrides.
 
 A YAML file may name a parent with `inherit: other.yaml` (relative to itself); its keys then override the parent's.
-Unknown keys and wrong types are one-line `KitError`s naming the file and the key.
+Unknown keys, wrong types, values out of range and renamed option values are one-line `KitError`s naming the file
+and the key: validation happens here, at the boundary, and the code below trusts its config. This module imports
+nothing else of the kit but `errors`, so every layer (sim < task < agent < train < analysis < cli) may import it.
+The paper-vs-code switches and their values: docs/agent.md §11.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import types
 import typing
@@ -17,10 +21,33 @@ from pathlib import Path
 import yaml
 
 from replicate.errors import KitError
-from replicate.agent.policy import AgentConfig
-from replicate.task.episodes import GeneratorConfig
-from replicate.task.reward import RewardConfig
-from replicate.train.ppo import PPOConfig
+
+
+def _positive_ints(section: str, obj, names):
+    for name in names:
+        v = getattr(obj, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise KitError(f"{section}.{name} must be a positive integer, got {v!r}")
+
+
+def _one_of(section: str, obj, choices: dict):
+    for name, options in choices.items():
+        if getattr(obj, name) not in options:
+            raise KitError(f"{section}.{name} must be one of {options}, got {getattr(obj, name)!r}")
+
+
+# Option values that named an origin ("code", "paper") instead of a behaviour, and their new names: an old name
+# is rejected with one line naming the new one (checked while loading, see from_dict).
+RENAMED = {
+    "agent.no_ib": {"standard": "unit_prior", "code": "softplus_prior"},
+    "agent.privileged": {"code": "magnitude_direction"},
+    "agent.no_aux_goal": {"code": "subtract_gps"},
+    "agent.goal_update": {"code": "subtract_gps", "pose": "gps_and_compass"},
+    "agent.delta_target": {"agent": "agent_frame", "code": "opposite_rotation"},
+    "agent.flow_reset": {"code": "embed_zero"},
+    "task.reward.stop_step": {"code": "full_reward", "paper": "bonus_only"},
+    "sim.redwood": {"paper": "v017_cuda"},
+}
 
 
 @dataclass
@@ -43,15 +70,33 @@ class SimConfig:
     forward_step: float = 0.25
     turn_angle: float = 30.0
     allow_sliding: bool = True
-    actuation: str = "none"  # "none" (habitat v0 actions) or "pyrobot" (pyrobotnoisy, §3)
+    actuation: str = "none"  # "none" (habitat v0 actions) or "pyrobot" (pyrobotnoisy, habitat.md §3)
     noise_robot: str = "LoCoBot"
     noise_controller: str = "Proportional"
     noise_multiplier: float = 0.5
-    redwood: str = "off"  # off | fixed | v017_cpu | v017_cuda (§2.3)
+    redwood: str = "off"  # off | fixed | v017_cpu | v017_cuda (habitat.md §2.3; v017_cuda: what the paper most
+    #   likely trained and evaluated with)
     redwood_multiplier: float = 1.0
     redwood_table: str = ""  # path to redwood-depth-dist-model.npy; else $REPLICATE_REDWOOD_TABLE
     up_axis: str = "y"  # of user meshes: habitat .glb files are y-up
     floor_y: typing.Optional[float] = None  # floor level to navigate on; None = detect
+
+    def __post_init__(self):
+        _one_of("sim", self, {"actuation": ("none", "pyrobot"), "redwood": ("off", "fixed", "v017_cpu", "v017_cuda")})
+
+
+@dataclass
+class RewardConfig:
+    """Reward settings (paper.md §6, §11 rows 1 and 16)."""
+
+    slack: float = -0.001  # paper.md §11 row 1: the authors' code -0.001; the paper's lambda = 0.01 is slack = -0.01
+    success_reward: float = 2.5  # habitat.md §4.2: SUCCESS_REWARD (habitat-lab >= 0.1.7, HC2020, the paper)
+    dsr: bool = False  # paper.md §6: bonus success_reward * exp((R - d) / R), R = success distance
+    stop_step: str = "full_reward"  # paper.md §11 row 16: "full_reward" slack + progress + bonus on the STOP step
+    #   (the authors' code) | "bonus_only" the success term alone (the paper's text)
+
+    def __post_init__(self):
+        _one_of("task.reward", self, {"stop_step": ("full_reward", "bonus_only")})
 
 
 @dataclass
@@ -64,6 +109,9 @@ class TaskConfig:
     softspl_clamp: bool = True
     reward: RewardConfig = field(default_factory=RewardConfig)
 
+    def __post_init__(self):
+        _one_of("task", self, {"goal_coords": ("cartesian", "polar"), "success_cmp": ("lt", "le")})
+
 
 @dataclass
 class ScenesConfig:
@@ -73,6 +121,19 @@ class ScenesConfig:
     seed: int = 0
     splits: list[float] = field(default_factory=lambda: [0.7, 0.15, 0.15])
     format: str = "glb"
+
+
+@dataclass
+class GeneratorConfig:
+    """habitat-lab `pointnav_generator.py` defaults (habitat.md §5); the mini scale narrows the distance range."""
+    closest_dist_limit: float = 1.0
+    furthest_dist_limit: float = 30.0
+    geodesic_to_euclid_min_ratio: float = 1.1
+    number_retries_per_target: int = 10
+    island_radius_limit: float = 1.5
+    same_floor_tolerance: float = 0.5
+    legacy_retry_bug: bool = False  # habitat-lab <= 0.1.6: only the last retry counts (fixed in #560)
+    max_targets: int = 100000  # give up after this many target draws
 
 
 @dataclass
@@ -87,6 +148,145 @@ class EpisodesConfig:
 class DataConfig:
     scenes_dir: str = "data/scenes/mini"
     episodes_dir: str = "data/episodes/mini"
+
+
+AGENT_CHOICES = {  # paper.md §11: each named option is a string field (first = kit default)
+    "no_ib": ("unit_prior", "softplus_prior", "zeros"),  # row 8
+    "eval_z": ("prior", "zero"),  # row 19
+    "no_aux_goal": ("subtract_gps", "raw"),  # row 9
+    "privileged": ("magnitude_direction", "gps_compass"),  # row 10
+    "goal_update": ("subtract_gps", "gps_and_compass"),  # row 11
+    "delta_target": ("agent_frame", "opposite_rotation", "start_frame"),  # row 12
+    "flow_reset": ("embed_zero", "zero_embedding"),  # row 14
+    "ego_head": ("linear", "mlp2"),  # row 15
+    "kl_reduction": ("mean", "sum"),  # row 6
+    "aux_reduction": ("subsampled", "mean"),  # row 7
+    "beta_schedule": ("constant", "loglinear"),  # row 5, §7
+    "beta_unit": ("frames", "budget"),  # kit option: §7's s0, D in frames, or as fractions of the run's budget
+}
+ENCODERS = ("pretrained", "scratch")  # row 20; "file:<path>" = frozen, loaded from <path> by the trainer
+
+
+@dataclass
+class AgentConfig:
+    """Every switch of the agent (paper.md §2 sizes; §11 named options, defaults = "Kit default")."""
+
+    # sizes (paper.md §2)
+    backbone_planes: int = 32  # row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
+    backbone_groups: int = 16  # row 3: GroupNorm groups (fewer when the channels do not divide)
+    avg_pool: int = 3  # row 2
+    compression_channels: str | int = "auto"  # row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73; or "85"
+    compression_flat: int = 2048  # row 4: the flattened size "auto" aims at
+    visual_dim: int = 384  # row 5: E_v
+    flow_hidden: int = 256  # row 6: E_f hidden
+    flow_dim: int = 128  # row 6: E_f
+    hidden: int = 512  # row 9: LSTM hidden
+    lstm_layers: int = 2  # row 9
+    aux_hidden: int = 256  # row 10: GPS / compass head hidden
+    goal_embed_dim: int = 32  # rows 11-12: g_t and the predicted-goal embedding
+    ib_hidden: int = 128  # row 11
+    latent_dim: int = 32  # row 11: z
+    combine_dim: int = 32  # row 13
+    trunk_dim: int = 256  # row 14
+    # information bottleneck (paper.md §3; §11 rows 8, 10, 19)
+    use_ib: bool = True
+    no_ib: str = "unit_prior"  # use_ib=False: "unit_prior" z ~ N(0, I) (the paper's text) | "softplus_prior"
+    #   mu = 0, raw sigma = 1, so sigma = softplus(1) (the authors' code) | "zeros" z = 0
+    eval_z: str = "prior"  # "prior" fresh z ~ N(0, I) every step | "zero"
+    privileged: str = "magnitude_direction"  # the IB's goal input: "magnitude_direction" [|v|, v^] of
+    #   pointgoal_with_gps, the start frame (the authors' code) | "gps_compass" the agent-frame goal (the paper's text)
+    # auxiliary losses and their use (paper.md §4; §11 rows 9, 11-15)
+    use_aux: bool = True
+    no_aux_goal: str = "subtract_gps"  # use_aux=False: "subtract_gps" pointgoal - GPS_pred (the authors' code) |
+    #   "raw" pointgoal
+    goal_update: str = "subtract_gps"  # "subtract_gps" pointgoal - GPS_pred (the authors' code) | "gps_and_compass"
+    #   also rotated into the predicted agent frame by the predicted compass (the paper's text, §4.2)
+    delta_target: str = "agent_frame"  # "agent_frame" M(-c)dgps (kit) | "opposite_rotation" M(+c)dgps (the authors'
+    #   code, likely a sign slip) | "start_frame" dgps (the paper's text)
+    angular_clamp: float = 0.99  # angdist clamp (floor arccos 0.99 = 0.1415 rad)
+    flow_reset: str = "embed_zero"  # "embed_zero" E_f = MLP(0) at t=0 (the authors' code) | "zero_embedding" E_f = 0
+    ego_head: str = "linear"  # "linear" Linear(128->3) | "mlp2" Linear-ReLU-Linear
+    # loss reductions and beta (paper.md §4, §7; §11 rows 5-7)
+    kl_reduction: str = "mean"  # "mean" subsampled mean of elements | "sum" over dims, mean over samples
+    aux_reduction: str = "subsampled"  # "subsampled" | "mean"
+    subsample_frac: float = 0.2
+    beta_schedule: str = "constant"  # "constant" beta | "loglinear" beta_start -> beta_final
+    beta: float = 10.0
+    beta_start: float = 0.01
+    beta_final: float = 10.0
+    beta_decay_start: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
+    beta_decay_steps: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
+    beta_unit: str = "frames"  # "budget": progress = max(frames / total_frames, minutes / max_minutes)
+    # encoder (paper.md §11 row 20)
+    encoder: str = "pretrained"  # "pretrained" frozen | "scratch" trainable | "file:<path>" frozen
+    eps: float = 1e-6  # [|v|, v^] guard (paper.md §2: the division needs one)
+
+    def __post_init__(self):
+        _one_of("agent", self, AGENT_CHOICES)
+        if not (self.encoder in ENCODERS or (self.encoder.startswith("file:") and len(self.encoder) > 5)):
+            raise KitError(f"agent.encoder must be 'pretrained', 'scratch' or 'file:<path>', got {self.encoder!r}")
+        if isinstance(self.compression_channels, int) and not isinstance(self.compression_channels, bool):
+            self.compression_channels = str(self.compression_channels)
+        cc = self.compression_channels
+        if not (cc == "auto" or (isinstance(cc, str) and cc.isdigit() and int(cc) > 0)):
+            raise KitError(f"agent.compression_channels must be 'auto' or a positive integer, got {cc!r}")
+        _positive_ints("agent", self, ("backbone_planes", "backbone_groups", "avg_pool", "compression_flat",
+                                       "visual_dim", "flow_hidden", "flow_dim", "hidden", "lstm_layers", "aux_hidden",
+                                       "goal_embed_dim", "ib_hidden", "latent_dim", "combine_dim", "trunk_dim"))
+        if not 0.0 < self.angular_clamp < 1.0:
+            raise KitError(f"agent.angular_clamp must be in (0, 1), got {self.angular_clamp!r}")
+        if not 0.0 < self.subsample_frac <= 1.0:
+            raise KitError(f"agent.subsample_frac must be in (0, 1], got {self.subsample_frac!r}")
+        if self.beta < 0 or self.beta_start <= 0 or self.beta_final <= 0:
+            raise KitError("agent.beta must be >= 0 and beta_start, beta_final > 0 (the log-linear ramp)")
+        if self.beta_decay_start < 0 or self.beta_decay_steps <= 0:
+            raise KitError("agent.beta_decay_start must be >= 0 and beta_decay_steps > 0")
+        if self.beta_unit == "budget" and not (self.beta_decay_start <= 1 and self.beta_decay_steps <= 1):
+            raise KitError("agent.beta_unit=budget needs beta_decay_start and beta_decay_steps as fractions in "
+                           f"[0, 1] of the run's budget, got {self.beta_decay_start} and {self.beta_decay_steps}")
+        if not self.eps > 0:
+            raise KitError(f"agent.eps must be > 0, got {self.eps!r}")
+
+    @property
+    def frozen_encoder(self) -> bool:
+        return self.encoder != "scratch"
+
+
+@dataclass
+class PPOConfig:
+    """PPO / DD-PPO hyperparameters (paper.md §5; §11 rows 2-3 for epochs and rollout size)."""
+
+    lr: float = 2.5e-4  # Adam
+    eps: float = 1e-5  # Adam eps (YAML)
+    gamma: float = 0.99  # discount
+    gae_lambda: float = 0.95  # GAE lambda
+    clip: float = 0.2  # surrogate and value clip
+    ppo_epochs: int = 4  # the authors' YAML; the paper's text says 2 (§11 row 2)
+    num_minibatches: int = 2  # split by environment
+    value_coef: float = 0.5  # applied to 0.5 * (V - R)^2: effective weight 0.25
+    entropy_coef: float = 0.01
+    max_grad_norm: float = 0.5
+    num_steps: int = 96  # rollout length (paper; train.sh)
+    num_envs: int = 6  # envs per worker (paper; YAML)
+    use_clipped_value_loss: bool = True
+    normalize_advantages: bool = False  # off in the YAML
+    lr_decay: str = "none"  # "none" (the authors' YAML) | "linear": lr * (1 - budget progress), habitat-baselines'
+
+    def __post_init__(self):
+        _positive_ints("ppo", self, ("ppo_epochs", "num_minibatches", "num_steps", "num_envs"))
+        for name in ("lr", "eps", "clip", "max_grad_norm"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise KitError(f"ppo.{name} must be a finite number > 0, got {getattr(self, name)!r}")
+        for name in ("value_coef", "entropy_coef"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise KitError(f"ppo.{name} must be a finite number >= 0, got {getattr(self, name)!r}")
+        for name in ("gamma", "gae_lambda"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise KitError(f"ppo.{name} must be in [0, 1], got {getattr(self, name)!r}")
+        _one_of("ppo", self, {"lr_decay": ("none", "linear")})
+        if self.num_envs % self.num_minibatches != 0:
+            raise KitError(f"ppo.num_envs ({self.num_envs}) must be divisible by ppo.num_minibatches "
+                           f"({self.num_minibatches}): minibatches are split by environment")
 
 
 @dataclass
@@ -160,7 +360,7 @@ def _check(value, tp, where: str):
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise KitError(f"{where}: expected a mapping of {tp.__name__} fields, got {value!r}")
-        return _from_dict(tp, value, where)
+        return from_dict(tp, value, where)
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
             raise KitError(f"{where}: expected a list, got {value!r}")
@@ -186,11 +386,14 @@ def _check(value, tp, where: str):
     if tp is str:
         if not isinstance(value, str):
             raise KitError(f"{where}: expected a string, got {value!r}")
+        if value in RENAMED.get(where, {}):
+            raise KitError(f"{where}: the value '{value}' was renamed '{RENAMED[where][value]}' (docs/agent.md §11)")
         return value
     return value
 
 
-def _from_dict(cls, data: dict, where: str):
+def from_dict(cls, data: dict, where: str = ""):
+    """A `cls` instance from a mapping (a YAML section, or a config saved in a checkpoint); KitError on bad input."""
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [k for k in data if k not in names]
@@ -218,8 +421,25 @@ def _merge(a: dict, b: dict) -> dict:
     return out
 
 
-def read_yaml(path: Path, _seen=()) -> dict:
+SHIPPED_CONFIGS = Path(__file__).resolve().parent / "paper_configs"  # package data; a clone links it at the top
+
+
+def resolve_config_path(path) -> Path | None:
+    """`path` as given, else a shipped config named `paper_configs/...` (so the README's commands work from any
+    folder and from a plain `pip install`); None if neither exists."""
     path = Path(path)
+    if path.is_file():
+        return path
+    parts = path.parts
+    if "paper_configs" in parts:
+        shipped = SHIPPED_CONFIGS.joinpath(*parts[parts.index("paper_configs") + 1:])
+        if shipped.is_file():
+            return shipped
+    return None
+
+
+def read_yaml(path: Path, _seen=()) -> dict:
+    path = resolve_config_path(path) or Path(path)
     if path.resolve() in _seen:  # resolved: `inherit: ../cfg/a.yaml` is the same file as a.yaml
         raise KitError(f"{path}: 'inherit' loops back to itself")
     if not path.is_file():
@@ -263,7 +483,7 @@ def load_config(path=None, overrides: typing.Sequence[str] = ()) -> Config:
     if overrides:
         source += " with --set " + " ".join(overrides)
     try:
-        return _from_dict(Config, data, "")
+        return from_dict(Config, data, "")
     except KitError as e:
         raise KitError(f"{source}: {e}") from None
 

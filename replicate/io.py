@@ -1,4 +1,5 @@
-"""Atomic file writes: a reader (or a crash) never sees a half-written file."""
+"""Files: atomic writes (a reader, or a crash, never sees a half-written file), the cache folder, and checkpoint
+loading with weights_only=True."""
 
 from __future__ import annotations
 
@@ -6,6 +7,13 @@ import json
 import os
 import tempfile
 from pathlib import Path
+
+from replicate.errors import KitError
+
+
+def cache_dir() -> Path:
+    """Where the kit caches navigable grids and goal fields: $REPLICATE_CACHE, else ~/.cache/replicate."""
+    return Path(os.environ.get("REPLICATE_CACHE", Path.home() / ".cache" / "replicate"))
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -35,3 +43,17 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def atomic_write_json(path: str | os.PathLike, obj, indent: int | None = 2) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=indent) + "\n")
+
+
+def load_checkpoint(path) -> dict:
+    """A checkpoint written by the kit, loaded with weights_only=True; one-line KitError when it cannot be."""
+    import torch  # only here: the sim and task layers use io.py without torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise KitError(f"checkpoint {path} not found")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises many types for foreign or damaged files
+        raise KitError(f"{path}: not a readable kit checkpoint ({e.__class__.__name__}: {str(e).splitlines()[0]})") \
+            from None

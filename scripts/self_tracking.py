@@ -22,11 +22,13 @@ import numpy as np
 import torch
 
 from replicate.agent.losses import angdist
+from replicate.agent.policy import build_policy
 from replicate.config import load_config
+from replicate.io import load_checkpoint
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
-from replicate.train.runs import load_checkpoint
-from replicate.train.trainer import build_policy, observe, split_episodes
+from replicate.task.episodes import split_episodes
+from replicate.train.rollouts import observe
 
 NAMES = ("S", "F", "L", "R")  # STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT
 
@@ -45,7 +47,7 @@ def main():
     policy.load_state_dict(load_checkpoint(args.run / "checkpoint.pt")["policy"])
     policy.eval()
     n = args.envs
-    env = VectorPointNavEnv(cfg, split_episodes(cfg, "train"), n, args.seed, World(cfg.sim, cfg.data.scenes_dir),
+    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, "train"), n, args.seed, World(cfg.sim, cfg.data.scenes_dir),
                             privileged=True, goal_sensor=cfg.train.goal_sensor)
     keys = ["depth", "pointgoal", "pointgoal_with_gps", "backbone_features", "compass"]
     obs, _ = env.reset(seed=args.seed)

@@ -7,7 +7,8 @@ import torch
 
 from replicate.agent.encoder import backbone_shape, feature_shape
 from replicate.agent.losses import ib_aux_loss, information_loss
-from replicate.agent.policy import AgentConfig, Policy, norm_dir
+from replicate.agent.policy import Policy, norm_dir
+from replicate.config import AgentConfig
 from replicate.errors import KitError
 
 torch.set_num_threads(1)
@@ -60,8 +61,8 @@ def test_config_defaults():
     assert (c.backbone_planes, c.avg_pool, c.compression_channels, c.visual_dim, c.flow_dim, c.hidden,
             c.lstm_layers, c.latent_dim, c.goal_embed_dim) == (32, 3, "auto", 384, 128, 512, 2, 32, 32)
     assert (c.use_ib, c.no_ib, c.use_aux, c.no_aux_goal, c.privileged, c.goal_update) == \
-        (True, "standard", True, "code", "code", "code")
-    assert (c.delta_target, c.angular_clamp, c.flow_reset, c.ego_head) == ("agent", 0.99, "code", "linear")
+        (True, "unit_prior", True, "subtract_gps", "magnitude_direction", "subtract_gps")
+    assert (c.delta_target, c.angular_clamp, c.flow_reset, c.ego_head) == ("agent_frame", 0.99, "embed_zero", "linear")
     assert (c.kl_reduction, c.aux_reduction, c.subsample_frac) == ("mean", "subsampled", 0.2)
     assert (c.beta_schedule, c.beta, c.beta_start, c.beta_final, c.beta_decay_start, c.beta_decay_steps) == \
         ("constant", 10.0, 0.01, 10.0, 2.5e7, 2.5e7)
@@ -192,7 +193,7 @@ def test_stored_backbone_features_replace_the_backbone():
     b["value"].sum().backward()  # the trainable compression still gets its gradient
     assert all(p.grad is not None for p in pol.encoder.compression.parameters())
     scratch = tiny(encoder="scratch")
-    with pytest.raises(KitError, match="frozen backbone"):
+    with pytest.raises(AssertionError, match="frozen backbone"):  # a programming error, not user input
         scratch(with_feats, prev_actions(T, N), torch.ones(T, N))
 
 
@@ -236,7 +237,7 @@ def test_masks_reset_state_and_flow():
     for key in ("logits", "value", "gps_pred", "delta_pred"):
         assert torch.allclose(both[key][T1:], fresh[key], atol=1e-5), key
         assert not torch.allclose(both[key][T1:], no_reset[key][T1:], atol=1e-4), key
-    # flow input is zero at an episode start: the ego head sees E_f(0) (flow_reset="code"), the same everywhere
+    # flow input is zero at an episode start: the ego head sees E_f(0) (flow_reset="embed_zero"), the same everywhere
     e0 = pol.ego_head(pol.flow_embed(torch.zeros(1, 8 * 2 * 2)))
     assert torch.allclose(both["delta_pred"][T1], e0.expand(N, 3), atol=1e-5)
 
@@ -316,7 +317,7 @@ def test_train_z_is_reparameterized_posterior():
 
 
 def test_no_info_bot_code_semantics():
-    pol = tiny(use_ib=False, no_ib="code", latent_dim=64)
+    pol = tiny(use_ib=False, no_ib="softplus_prior", latent_dim=64)
     assert not hasattr(pol, "ib") and not hasattr(pol, "priv_embed")
     T, N = 2, 128
     obs = make_obs(T, N)
@@ -350,13 +351,13 @@ def test_privileged_gps_compass_needs_compass():
     out = pol(obs, prev_actions(2, 2), torch.ones(2, 2))
     assert out["z"].shape == (2, 2, 8)
     obs.pop("compass")
-    with pytest.raises(KitError, match="compass"):
+    with pytest.raises(AssertionError, match="compass"):
         pol(obs, prev_actions(2, 2), torch.ones(2, 2))
 
 
 # ---------------------------------------------------------------------------------------------- goal
 def test_predicted_goal_is_detached():
-    for kw in (dict(), dict(goal_update="pose")):
+    for kw in (dict(), dict(goal_update="gps_and_compass")):
         pol = tiny(**kw)
         obs = make_obs(2, 3)
         out = pol(obs, prev_actions(2, 3), torch.ones(2, 3))
@@ -390,11 +391,11 @@ def test_norm_dir_epsilon():
 def test_bad_inputs():
     pol = tiny()
     obs = make_obs(2, 2, train=False)
-    with pytest.raises(KitError):
+    with pytest.raises((AssertionError, KeyError, RuntimeError)):  # caller errors: asserts
         pol({"depth": obs["depth"]}, prev_actions(2, 2), torch.ones(2, 2))
-    with pytest.raises(KitError):
+    with pytest.raises((AssertionError, KeyError, RuntimeError)):  # caller errors: asserts
         pol({**obs, "depth": obs["depth"][:, :, :32]}, prev_actions(2, 2), torch.ones(2, 2))
-    with pytest.raises(KitError):
+    with pytest.raises((AssertionError, KeyError, RuntimeError)):  # caller errors: asserts
         pol(obs, torch.full((2, 2), 4), torch.ones(2, 2))
-    with pytest.raises(KitError):
+    with pytest.raises((AssertionError, KeyError, RuntimeError)):  # caller errors: asserts
         pol(obs, prev_actions(2, 2), torch.ones(3, 2))

@@ -72,16 +72,19 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle):
 def test_progress_bar_counts_the_budget_that_ends_the_run():
     """The bar's share is max(frames / total_frames, minutes / max_minutes): a minute-limited run shows 50 %
     after half its minutes even with few frames, so the remaining-time column is right."""
-    from replicate.cli import _progress
-    from replicate.config import load_config
+    from rich.console import Console
 
-    cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=2"])
+    from replicate.config import load_config
+    from replicate.experiments import progress_bar
+
+    _progress = lambda cfg, label: progress_bar(cfg, label, Console(stderr=True))  # noqa: E731
+    cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=2", "train.workers=1"])
     bar, update = _progress(cfg, "t")
     update({"frames": 100, "fps": 10.0, "elapsed_s": 60.0})  # 10 % of the frames, 50 % of the minutes
     assert bar.tasks[0].completed == pytest.approx(500) and bar.tasks[0].total == 1000
     update({"frames": 800, "fps": 10.0, "elapsed_s": 66.0})  # now the frames lead: 80 %
     assert bar.tasks[0].completed == pytest.approx(800)
-    cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=0"])  # no minute limit
+    cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=0", "train.workers=1"])  # no minute limit
     bar, update = _progress(cfg, "t")
     update({"frames": 250, "fps": 10.0, "elapsed_s": 600.0})
     assert bar.tasks[0].completed == pytest.approx(250)

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from replicate.config import Config, load_config
+from replicate.config import RENAMED, Config, load_config
 from replicate.errors import KitError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -284,7 +284,29 @@ def test_short_mini_setting_is_the_measured_one():
     """The overrides of the issue-3 short-episode runs (figures/README.md) are what mini/short/aux_ib.yaml holds."""
     c = load_config(REPO / "paper_configs" / "mini" / "short" / "aux_ib.yaml")
     assert (c.episodes.generator.furthest_dist_limit, c.task.max_episode_steps) == (3.0, 50)
-    assert (c.agent.goal_update, c.agent.beta_schedule, c.agent.beta) == ("pose", "constant", 10.0)
+    assert (c.agent.goal_update, c.agent.beta_schedule, c.agent.beta) == ("gps_and_compass", "constant", 10.0)
     assert (c.agent.aux_reduction, c.ppo.lr_decay, c.ppo.ppo_epochs) == ("mean", "linear", 4)
     assert (c.sim.width, c.sim.height, c.train.workers, c.ppo.num_envs, c.train.max_minutes) == (64, 64, 2, 8, 15)
     assert c.data.episodes_dir == "data/episodes/mini3" and c.data.scenes_dir == "data/scenes/mini"
+
+
+@pytest.mark.parametrize("key,old", [(k, o) for k, names in RENAMED.items() for o in names])
+def test_an_old_option_value_is_one_line_naming_the_new_one(key, old):
+    new = RENAMED[key][old]
+    with pytest.raises(KitError, match=rf"{key}: the value '{old}' was renamed '{new}'") as e:
+        load_config(None, [f"{key}={old}"])
+    assert "\n" not in str(e.value)
+    node = load_config(None, [f"{key}={new}"])  # the new name loads
+    for part in key.split("."):
+        node = getattr(node, part)
+    assert node == new
+
+
+def test_renamed_values_are_the_only_choices_left():
+    """No shipped choice still carries an origin's name: the old names are not valid values anywhere."""
+    from replicate.config import AGENT_CHOICES
+
+    for key, names in RENAMED.items():
+        if key.startswith("agent."):
+            assert not set(names) & set(AGENT_CHOICES[key.split(".")[1]]), key
+            assert set(names.values()) <= set(AGENT_CHOICES[key.split(".")[1]]), key

@@ -13,7 +13,8 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 import torch.nn.functional as F
 
-from replicate.agent.policy import AgentConfig, Policy
+from replicate.agent.policy import Policy
+from replicate.config import AgentConfig
 from replicate.errors import KitError
 from replicate.train import ddppo
 from replicate.train.launch import free_port

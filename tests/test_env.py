@@ -78,7 +78,8 @@ def ahead(dist, yaw=0.4, start=(3.0, 0.0, 3.0)):
 # ---------------------------------------------------------------------------------------------- Gymnasium API
 def test_check_env_on_a_mini_apartment(tmp_path):
     from replicate.sim.scenes import generate_apartment
-    from replicate.task.episodes import GeneratorConfig, generate_episodes
+    from replicate.config import GeneratorConfig
+    from replicate.task.episodes import generate_episodes
 
     cfg = load_config(None, SMALL)
     w = World(cfg.sim)

@@ -12,8 +12,9 @@ from scipy.spatial.transform import Rotation
 from geometry import exact_shortest_path, mask_from_rects
 from replicate.errors import KitError
 from replicate.sim.navgrid import NavGrid
-from replicate.task.episodes import (Episode, GeneratorConfig, generate_episodes, load_episodes, resolve_scene,
-                                     save_episodes)
+from replicate.config import GeneratorConfig
+from replicate.sim.scenes import resolve_scene
+from replicate.task.episodes import Episode, generate_episodes, load_episodes, save_episodes
 
 
 @pytest.fixture(autouse=True)

@@ -7,7 +7,7 @@ import torch
 
 from replicate.agent.losses import (angdist, aux_losses, beta_at, delta_gps_target, ib_aux_loss, information_loss,
                                     kl_standard_normal, subsampled_mean)
-from replicate.agent.policy import AgentConfig
+from replicate.config import AgentConfig
 from replicate.errors import KitError
 
 torch.set_num_threads(1)
@@ -61,13 +61,13 @@ def test_delta_target_paper_example():
     gps_prev = torch.tensor([[1.0, -2.0]])
     gps_t = gps_prev + dgps
     comp = torch.tensor([[c]])
-    coded = delta_gps_target(gps_t, gps_prev, comp, "code")
+    coded = delta_gps_target(gps_t, gps_prev, comp, "opposite_rotation")
     assert torch.allclose(coded, torch.tensor([[0.212, -0.167]]), atol=1e-3)
     assert torch.allclose(coded, (M(2 * c) @ fr)[None], atol=1e-6)  # = M(2c)(f, r)
-    assert torch.allclose(delta_gps_target(gps_t, gps_prev, comp, "agent"), fr[None], atol=1e-6)
-    assert torch.allclose(delta_gps_target(gps_t, gps_prev, comp[:, 0], "agent"), fr[None], atol=1e-6)
+    assert torch.allclose(delta_gps_target(gps_t, gps_prev, comp, "agent_frame"), fr[None], atol=1e-6)
+    assert torch.allclose(delta_gps_target(gps_t, gps_prev, comp[:, 0], "agent_frame"), fr[None], atol=1e-6)
     assert torch.allclose(delta_gps_target(gps_t, gps_prev, comp, "start_frame"), dgps[None], atol=1e-6)
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):  # config.AgentConfig rejects the value; here it is a caller error
         delta_gps_target(gps_t, gps_prev, comp, "world")
 
 
@@ -185,7 +185,7 @@ def test_aux_losses_agent_frame_target():
     terms = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), cfg)
     assert terms["delta_gps"].item() == pytest.approx(0.0, abs=1e-10)  # perfect agent-frame prediction
     assert terms["delta_compass"].item() == pytest.approx(math.acos(0.99), abs=1e-6)  # the floor
-    code = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), AgentConfig(aux_reduction="mean", delta_target="code"))
+    code = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), AgentConfig(aux_reduction="mean", delta_target="opposite_rotation"))
     assert code["delta_gps"].item() == pytest.approx(((0.25 - 0.2116) ** 2 + (0.10 + 0.1665) ** 2) / 2, abs=1e-3)
 
 

@@ -5,9 +5,10 @@ import math
 import pytest
 import torch
 
-from replicate.agent.policy import AgentConfig, Policy
+from replicate.agent.policy import Policy
+from replicate.config import AgentConfig, PPOConfig
 from replicate.errors import KitError
-from replicate.train.ppo import PPOConfig, make_optimizer, ppo_losses, ppo_update
+from replicate.train.ppo import make_optimizer, ppo_losses, ppo_update
 from replicate.train.rollouts import RolloutBuffer
 
 torch.set_num_threads(1)

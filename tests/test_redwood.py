@@ -360,13 +360,6 @@ def test_real_table_constant_planes():
             assert abs(out[out > 0].std() - std) <= half_unit + 0.03 * std, (mode, d, out[out > 0].std())
 
 
-def test_paper_mode_is_the_v017_cuda_behaviour():
-    table = np.ones((80, 400), np.float32)
-    depth = np.linspace(0.5, 9.5, 24 * 32, dtype=np.float32).reshape(1, 24, 32)
-    paper = RedwoodNoise("paper", table, 1.0, num_envs=1, seed=5)
-    cuda = RedwoodNoise("v017_cuda", table, 1.0, num_envs=1, seed=5)
-    fixed = RedwoodNoise("fixed", table, 1.0, num_envs=1, seed=5)
-    rng = np.random.default_rng(0)
-    out = paper(depth, rng)
-    np.testing.assert_array_equal(out, cuda(depth, rng))
-    assert not np.array_equal(out, fixed(depth, rng))
+def test_the_old_paper_alias_is_gone():
+    with pytest.raises(KitError, match="v017_cuda"):
+        RedwoodNoise("paper", np.ones((80, 400), np.float32), 1.0, num_envs=1, seed=5)

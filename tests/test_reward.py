@@ -4,15 +4,16 @@ import math
 
 import pytest
 
+from replicate.config import RewardConfig
 from replicate.errors import KitError
-from replicate.task.reward import SLACK_PAPER, RewardConfig, step_reward
+from replicate.task.reward import SLACK_PAPER, step_reward
 
 R = 0.36
 
 
 def test_defaults():
     cfg = RewardConfig()
-    assert (cfg.slack, cfg.success_reward, cfg.dsr, cfg.stop_step) == (-0.001, 2.5, False, "code")
+    assert (cfg.slack, cfg.success_reward, cfg.dsr, cfg.stop_step) == (-0.001, 2.5, False, "full_reward")
     assert SLACK_PAPER == -0.01
     assert step_reward(cfg, R, 1.0, 1.0, False, False) == pytest.approx(-0.001)  # a turn: slack only
 
@@ -38,11 +39,11 @@ def test_dsr_bonus_values():
 
 
 def test_paper_stop_step():
-    cfg = RewardConfig(stop_step="paper", slack=SLACK_PAPER)
+    cfg = RewardConfig(stop_step="bonus_only", slack=SLACK_PAPER)
     assert step_reward(cfg, R, 1.0, 0.75, False, False) == pytest.approx(0.24)  # non-STOP: slack + progress
     assert step_reward(cfg, R, 0.3, 0.3, True, True) == 2.5  # STOP: only the success term
     assert step_reward(cfg, R, 0.5, 0.5, False, True) == 0.0
-    cfg = RewardConfig(stop_step="paper", dsr=True)
+    cfg = RewardConfig(stop_step="bonus_only", dsr=True)
     assert round(step_reward(cfg, R, 0.18, 0.18, True, True), 2) == 4.12
 
 
@@ -60,7 +61,7 @@ def test_trajectory_sum():
     assert total(RewardConfig(dsr=True)) == pytest.approx(0.696 - 0.001 + 2.5 * math.exp(1 / 6))
     assert total(RewardConfig(dsr=True)) == pytest.approx(3.648401, abs=1e-6)
     # paper, lambda = 0.01: 0.24 - 0.01 + 0.24 + 0.19 + 2.5
-    assert total(RewardConfig(slack=-0.01, stop_step="paper")) == pytest.approx(3.16)
+    assert total(RewardConfig(slack=-0.01, stop_step="bonus_only")) == pytest.approx(3.16)
 
 
 def test_errors():

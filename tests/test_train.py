@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from replicate.cli import make_episodes
+from replicate.task.episodes import make_episodes
 from replicate.config import load_config
 from replicate.errors import KitError
 from replicate.sim.scenes import write_scene_set
@@ -127,7 +127,7 @@ def test_bad_inputs_are_clear_errors(data, tmp_path):
 
 
 def test_ablate_trains_evaluates_and_tabulates_against_the_paper(data, tmp_path):
-    from replicate.ablate import run_variant, write_table
+    from replicate.experiments import run_variant, write_table
 
     _, sets = data
     pre = cfg_for(sets, "agent.encoder=scratch", "train.total_frames=16")

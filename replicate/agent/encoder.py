@@ -151,8 +151,8 @@ class VisualEncoder(nn.Module):
     def features(self, depth: torch.Tensor) -> torch.Tensor:
         """Rows 1-3: the backbone map (B, 8p, h, w). Frozen: no gradient, so a trainer may compute it once per
         frame and pass it back as obs["backbone_features"] (the authors' code stores these features too)."""
-        if depth.dim() != 4 or tuple(depth.shape[1:]) != (self.height, self.width, 1):
-            raise KitError(f"depth must be (B, {self.height}, {self.width}, 1), got {tuple(depth.shape)}")
+        assert depth.dim() == 4 and tuple(depth.shape[1:]) == (self.height, self.width, 1), \
+            f"depth must be (B, {self.height}, {self.width}, 1), got {tuple(depth.shape)}"
         x = self.pool(depth.permute(0, 3, 1, 2).float().contiguous())  # row 1: no further normalization
         if self.frozen:
             with torch.no_grad():

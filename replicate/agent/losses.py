@@ -22,7 +22,6 @@ import torch
 from replicate.agent.policy import rotate
 from replicate.errors import KitError
 
-DELTA_TARGETS = ("agent", "code", "start_frame")  # paper.md §11 row 12
 AUX_WEIGHTS = {"gps": 1.0, "compass": 1.0, "delta_gps": 1.0, "delta_compass": 1.0, "egomotion_error": 0.0,
                "gps_zero": 0.0, "compass_zero": 0.0}  # §4; weight 0 = logged only
 
@@ -60,20 +59,20 @@ def kl_standard_normal(mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
 
 
 def delta_gps_target(gps_t: torch.Tensor, gps_prev: torch.Tensor, compass_prev: torch.Tensor,
-                     mode: str = "agent") -> torch.Tensor:
+                     mode: str = "agent_frame") -> torch.Tensor:
     """Delta-xy target (paper.md §4, §11 row 12), M(c) = [[cos c, sin c], [-sin c, cos c]], c = compass_{t-1}.
 
-    "agent": M(-c)·dgps (the agent frame at t-1, kit default) | "code": M(+c)·dgps (the authors' likely sign
-    bug, = M(2c)·[f, r]) | "start_frame": dgps (the paper's text).
+    "agent_frame": M(-c)·dgps (the agent frame at t-1, kit default) | "opposite_rotation": M(+c)·dgps (the authors'
+    code, likely a sign slip, = M(2c)·[f, r]) | "start_frame": dgps (the paper's text).
     """
     d = gps_t - gps_prev
-    if mode == "agent":
+    if mode == "agent_frame":
         return rotate(d, -compass_prev)
-    if mode == "code":
+    if mode == "opposite_rotation":
         return rotate(d, compass_prev)
     if mode == "start_frame":
         return d
-    raise KitError(f"delta_target must be one of {DELTA_TARGETS}, got {mode!r}")
+    raise AssertionError(f"delta_target {mode!r}")  # config.AgentConfig checks the value
 
 
 def beta_at(frames: float, cfg, progress: float | None = None) -> float:

@@ -1,4 +1,4 @@
-"""The paper's agent: AgentConfig and Policy (paper.md §2 rows 1-15, §3, §11).
+"""The paper's agent: Policy, configured by config.AgentConfig (paper.md §2 rows 1-15, §3, §11).
 
 Policy.forward runs a time-major rollout chunk:
   obs["depth"] (T, N, H, W, 1) in [0, 1], obs["pointgoal"] (T, N, 2) [forward, right] in the start frame,
@@ -19,120 +19,18 @@ instead and recompresses them (paper.md §2 "Pretrained, frozen encoder").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from replicate.agent.encoder import VisualEncoder, feature_shape
+from replicate.config import AgentConfig
 from replicate.errors import KitError
+from replicate.io import load_checkpoint
 
 ACTIONS = ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")  # paper.md §1
 NUM_ACTIONS = len(ACTIONS)
 SOFTPLUS_1 = math.log1p(math.e)  # softplus(1) = 1.3133: paper.md §3 "No Info Bot" sigma
-
-CHOICES = {  # paper.md §11: each named option is a string field (first = kit default)
-    "no_ib": ("standard", "code", "zeros"),  # row 8
-    "eval_z": ("prior", "zero"),  # row 19
-    "no_aux_goal": ("code", "raw"),  # row 9
-    "privileged": ("code", "gps_compass"),  # row 10
-    "goal_update": ("code", "pose"),  # row 11
-    "delta_target": ("agent", "code", "start_frame"),  # row 12
-    "flow_reset": ("code", "zero_embedding"),  # row 14
-    "ego_head": ("linear", "mlp2"),  # row 15
-    "kl_reduction": ("mean", "sum"),  # row 6
-    "aux_reduction": ("subsampled", "mean"),  # row 7
-    "beta_schedule": ("constant", "loglinear"),  # row 5, §7
-    "beta_unit": ("frames", "budget"),  # kit option: §7's s0, D in frames, or as fractions of the run's budget
-}
-ENCODERS = ("pretrained", "scratch")  # row 20; "file:<path>" = frozen, loaded from <path> by the trainer
-
-
-@dataclass
-class AgentConfig:
-    """Every switch of the agent (paper.md §2 sizes; §11 named options, defaults = "Kit default")."""
-
-    # sizes (paper.md §2)
-    backbone_planes: int = 32  # row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
-    backbone_groups: int = 16  # row 3: GroupNorm groups (fewer when the channels do not divide)
-    avg_pool: int = 3  # row 2
-    compression_channels: str | int = "auto"  # row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73; or "85"
-    compression_flat: int = 2048  # row 4: the flattened size "auto" aims at
-    visual_dim: int = 384  # row 5: E_v
-    flow_hidden: int = 256  # row 6: E_f hidden
-    flow_dim: int = 128  # row 6: E_f
-    hidden: int = 512  # row 9: LSTM hidden
-    lstm_layers: int = 2  # row 9
-    aux_hidden: int = 256  # row 10: GPS / compass head hidden
-    goal_embed_dim: int = 32  # rows 11-12: g_t and the predicted-goal embedding
-    ib_hidden: int = 128  # row 11
-    latent_dim: int = 32  # row 11: z
-    combine_dim: int = 32  # row 13
-    trunk_dim: int = 256  # row 14
-    # information bottleneck (paper.md §3; §11 rows 8, 10, 19)
-    use_ib: bool = True
-    no_ib: str = "standard"  # use_ib=False: "standard" z~N(0,I) | "code" mu=0, raw sigma=1 | "zeros" z=0
-    eval_z: str = "prior"  # "prior" fresh z~N(0,I) every step | "zero"
-    privileged: str = "code"  # "code" [|v|, v^] of pointgoal_with_gps | "gps_compass" the agent-frame goal
-    # auxiliary losses and their use (paper.md §4; §11 rows 9, 11-15)
-    use_aux: bool = True
-    no_aux_goal: str = "code"  # use_aux=False: "code" pointgoal - GPS_pred | "raw" pointgoal
-    goal_update: str = "code"  # "code" pointgoal - GPS_pred | "pose" also rotated by the predicted compass
-    delta_target: str = "agent"  # "agent" M(-c)dgps | "code" M(+c)dgps | "start_frame" dgps
-    angular_clamp: float = 0.99  # angdist clamp (floor arccos 0.99 = 0.1415 rad)
-    flow_reset: str = "code"  # "code" E_f = MLP(0) at t=0 | "zero_embedding" E_f = 0
-    ego_head: str = "linear"  # "linear" Linear(128->3) | "mlp2" Linear-ReLU-Linear
-    # loss reductions and beta (paper.md §4, §7; §11 rows 5-7)
-    kl_reduction: str = "mean"  # "mean" subsampled mean of elements | "sum" over dims, mean over samples
-    aux_reduction: str = "subsampled"  # "subsampled" | "mean"
-    subsample_frac: float = 0.2
-    beta_schedule: str = "constant"  # "constant" beta | "loglinear" beta_start -> beta_final
-    beta: float = 10.0
-    beta_start: float = 0.01
-    beta_final: float = 10.0
-    beta_decay_start: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
-    beta_decay_steps: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
-    beta_unit: str = "frames"  # "budget": progress = max(frames / total_frames, minutes / max_minutes)
-    # encoder (paper.md §11 row 20)
-    encoder: str = "pretrained"  # "pretrained" frozen | "scratch" trainable | "file:<path>" frozen
-    eps: float = 1e-6  # [|v|, v^] guard (paper.md §2 "the kit should add one")
-
-    def __post_init__(self):
-        for name, options in CHOICES.items():
-            if getattr(self, name) not in options:
-                raise KitError(f"agent.{name} must be one of {options}, got {getattr(self, name)!r}")
-        if not (self.encoder in ENCODERS or (self.encoder.startswith("file:") and len(self.encoder) > 5)):
-            raise KitError(f"agent.encoder must be 'pretrained', 'scratch' or 'file:<path>', got {self.encoder!r}")
-        if isinstance(self.compression_channels, int) and not isinstance(self.compression_channels, bool):
-            self.compression_channels = str(self.compression_channels)
-        cc = self.compression_channels
-        if not (cc == "auto" or (isinstance(cc, str) and cc.isdigit() and int(cc) > 0)):
-            raise KitError(f"agent.compression_channels must be 'auto' or a positive integer, got {cc!r}")
-        for name in ("backbone_planes", "backbone_groups", "avg_pool", "compression_flat", "visual_dim",
-                     "flow_hidden", "flow_dim", "hidden", "lstm_layers", "aux_hidden", "goal_embed_dim",
-                     "ib_hidden", "latent_dim", "combine_dim", "trunk_dim"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise KitError(f"agent.{name} must be a positive integer, got {v!r}")
-        if not 0.0 < self.angular_clamp < 1.0:
-            raise KitError(f"agent.angular_clamp must be in (0, 1), got {self.angular_clamp!r}")
-        if not 0.0 < self.subsample_frac <= 1.0:
-            raise KitError(f"agent.subsample_frac must be in (0, 1], got {self.subsample_frac!r}")
-        if self.beta < 0 or self.beta_start <= 0 or self.beta_final <= 0:
-            raise KitError("agent.beta must be >= 0 and beta_start, beta_final > 0 (the log-linear ramp)")
-        if self.beta_decay_start < 0 or self.beta_decay_steps <= 0:
-            raise KitError("agent.beta_decay_start must be >= 0 and beta_decay_steps > 0")
-        if self.beta_unit == "budget" and not (self.beta_decay_start <= 1 and self.beta_decay_steps <= 1):
-            raise KitError("agent.beta_unit=budget needs beta_decay_start and beta_decay_steps as fractions in "
-                           f"[0, 1] of the run's budget, got {self.beta_decay_start} and {self.beta_decay_steps}")
-        if not self.eps > 0:
-            raise KitError(f"agent.eps must be > 0, got {self.eps!r}")
-
-    @property
-    def frozen_encoder(self) -> bool:
-        return self.encoder != "scratch"
-
 
 # ---------------------------------------------------------------------------------------------- helpers
 def rotate(v: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
@@ -248,15 +146,14 @@ class Policy(nn.Module):
         if cfg.use_ib and train:
             v = obs["pointgoal_with_gps"].float()  # §3: pointgoal - gps, start frame
             if cfg.privileged == "gps_compass":  # §11 row 10: goal in the current agent frame
-                if "compass" not in obs:
-                    raise KitError("privileged='gps_compass' needs obs['compass'] at train time")
+                assert "compass" in obs, "privileged='gps_compass' needs obs['compass'] at train time"
                 v = rotate(v, -obs["compass"].float())  # habitat.md §4.4: agent-frame goal = M(-c)(pg - gps)
             g = self.priv_embed(norm_dir(v, cfg.eps))  # row 11: g_t = Linear(3->32)([|v|, v^])
             mu, raw = self.ib(torch.cat([b, g], -1)).chunk(2, -1)  # row 11: IB posterior
             sigma = F.softplus(raw)
             return mu, sigma, mu + sigma * noise()  # reparameterized z ~ N(mu, sigma)
         mu = b.new_zeros(shape)
-        if not cfg.use_ib and cfg.no_ib == "code" and train:  # §3 "No Info Bot": mu=0, raw sigma=1
+        if not cfg.use_ib and cfg.no_ib == "softplus_prior" and train:  # §3 "No Info Bot": mu=0, raw sigma=1
             sigma = torch.full_like(mu, SOFTPLUS_1)
             return mu, sigma, sigma * noise()
         sigma = torch.ones_like(mu)  # the prior N(0, I)
@@ -269,7 +166,7 @@ class Policy(nn.Module):
         if not cfg.use_aux and cfg.no_aux_goal == "raw":
             return pointgoal
         pg = pointgoal - gps_pred.detach()
-        if cfg.goal_update == "pose":  # §11 row 11: into the predicted agent frame, M(-c_pred)(pg)
+        if cfg.goal_update == "gps_and_compass":  # §11 row 11: into the predicted agent frame, M(-c_pred)(pg)
             pg = rotate(pg, -compass_pred.detach())
         return pg
 
@@ -277,25 +174,17 @@ class Policy(nn.Module):
     def forward(self, obs: dict, prev_actions: torch.Tensor, masks: torch.Tensor, state: dict | None = None,
                 generator: torch.Generator | None = None) -> dict:
         cfg = self.cfg
-        for key in ("depth", "pointgoal"):
-            if key not in obs:
-                raise KitError(f"observations need '{key}' (have {sorted(obs)})")
         depth, pointgoal = obs["depth"], obs["pointgoal"].float()
-        if depth.dim() != 5:
-            raise KitError(f"depth must be time-major (T, N, H, W, 1), got {tuple(depth.shape)}")
+        assert depth.dim() == 5, f"depth must be time-major (T, N, H, W, 1), got {tuple(depth.shape)}"
         T, N = depth.shape[:2]
-        if tuple(pointgoal.shape) != (T, N, 2) or tuple(prev_actions.shape) != (T, N):
-            raise KitError(f"pointgoal must be ({T}, {N}, 2) and prev_actions ({T}, {N}), got "
-                           f"{tuple(pointgoal.shape)} and {tuple(prev_actions.shape)}")
-        masks = masks.reshape(T, N).to(pointgoal.dtype) if masks.numel() == T * N else None
-        if masks is None:
-            raise KitError(f"masks must be ({T}, {N})")
+        assert tuple(pointgoal.shape) == (T, N, 2) and tuple(prev_actions.shape) == (T, N), \
+            f"pointgoal must be ({T}, {N}, 2) and prev_actions ({T}, {N})"
+        masks = masks.reshape(T, N).to(pointgoal.dtype)
         state = self.initial_state(N, depth.device) if state is None else state
         m = masks.unsqueeze(-1)
 
         if "backbone_features" in obs:  # a frozen backbone's map, computed once per frame by the trainer
-            if not self.encoder.frozen:
-                raise KitError("obs['backbone_features'] is only valid with a frozen backbone (agent.encoder)")
+            assert self.encoder.frozen, "obs['backbone_features'] is only valid with a frozen backbone"
             f = obs["backbone_features"].float()
             v = self.encoder.compression(f.reshape(T * N, *f.shape[2:]))  # row 4
         else:
@@ -309,8 +198,7 @@ class Policy(nn.Module):
         delta_pred = self.ego_head(e_f)  # row 7: (dx, dy, dtheta)
 
         a = prev_actions.long()
-        if bool(((a < 0) | (a >= NUM_ACTIONS)).any()):
-            raise KitError(f"prev_actions must be in 0..{NUM_ACTIONS - 1}")
+        assert not bool(((a < 0) | (a >= NUM_ACTIONS)).any()), f"prev_actions must be in 0..{NUM_ACTIONS - 1}"
         a = (a + 1) * masks.long()  # row 8: 0 = no previous action
         x = torch.cat([e_v, e_f], -1) + self.prev_action_embed(a) + self.goal_embed(pointgoal)  # row 8
         b, h, c = self._lstm(x, masks, state["h"], state["c"])  # row 9: belief b_t
@@ -341,3 +229,16 @@ class Policy(nn.Module):
             actions = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
         return {"actions": actions, "log_probs": logp.gather(-1, actions[:, None]).squeeze(-1),
                 "values": out["value"][0], "state": out["state"]}
+
+
+def build_policy(cfg) -> Policy:
+    """The Policy of a run's config (a config.Config); with agent.encoder=pretrained its backbone comes from
+    train.encoder_path (a `replicate pretrain` run's encoder.pt)."""
+    policy = Policy(cfg.agent, cfg.sim.height, cfg.sim.width)
+    if cfg.agent.encoder == "pretrained":
+        if not cfg.train.encoder_path:
+            raise KitError("agent.encoder=pretrained needs train.encoder_path (run `replicate pretrain` first and "
+                           "pass --set train.encoder_path=RUN/encoder.pt, or use agent.encoder=scratch)")
+        state = load_checkpoint(cfg.train.encoder_path)
+        policy.load_backbone(state.get("backbone", state))
+    return policy

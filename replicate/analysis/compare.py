@@ -13,9 +13,8 @@ import statistics
 from pathlib import Path
 
 from replicate.errors import KitError
-from replicate.train.evaluate import mean_ci
+from replicate.task.metrics import EPISODE_KEYS as METRICS, mean_ci
 
-METRICS = ("success", "spl", "softspl", "distance_to_goal")
 LOWER_IS_BETTER = {"distance_to_goal"}
 
 
@@ -61,3 +60,28 @@ def across_seeds(diffs: list[float], metric: str = "success") -> dict:
     return {"pairs": len(diffs), "mean_diff": round(statistics.fmean(diffs), 4),
             "sd": round(statistics.stdev(diffs), 4) if len(diffs) > 1 else None,
             "a_ahead": sum(sign * x > 0 for x in diffs)}
+
+
+def compare(evals: list, metric: str = "success", split: str = "val") -> dict:
+    """`replicate compare A B [A2 B2 ...]`: the paired gap of each pair (one per seed) and across the pairs."""
+    if metric not in METRICS:
+        raise KitError(f"compare: --metric must be one of {METRICS}, got {metric!r}")
+    if len(evals) % 2:
+        raise KitError(f"compare: give the evals in pairs A B [A2 B2 ...], got {len(evals)} path(s)")
+    rows = [{"a_path": str(a), "b_path": str(b), **paired(load_records(a, split), load_records(b, split), metric)}
+            for a, b in zip(evals[::2], evals[1::2])]
+    return {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows], metric)}
+
+
+def compare_table(result: dict):
+    """The per-pair rows of compare() as a rich table."""
+    from rich.table import Table
+
+    table = Table(title=f"paired {result['metric']}: A - B on the shared episodes (95 % CI)")
+    for col in ("A", "B", "episodes", "mean A", "mean B", "A - B", "A > B", "A < B"):
+        table.add_column(col, no_wrap=col == "A - B")
+    short = lambda p: "/".join(Path(p).parts[-2:])  # noqa: E731  (RUN/eval folder)
+    for r in result["pairs"]:
+        table.add_row(short(r["a_path"]), short(r["b_path"]), str(r["episodes"]), f"{r['a']:.3f}", f"{r['b']:.3f}",
+                      f"{r['diff']:+.3f} ± {r['ci95']:.3f}", str(r["only_a"]), str(r["only_b"]))
+    return table

@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 
 from replicate.io import atomic_write_bytes  # noqa: E402
 from replicate.sim.camera import DepthCamera, postprocess_depth  # noqa: E402
-from replicate.task.env import make_redwood  # noqa: E402
+from replicate.sim.redwood import make_redwood  # noqa: E402
 
 
 def path_poses(path: np.ndarray, frames: int) -> list[tuple[np.ndarray, float]]:

@@ -126,3 +126,10 @@ class ActuationNoise:
         """Effective (forward_m, right_m, rotation_rad) of one noisy action (habitat.md §3.4)."""
         f, r, yaw = self.sample_batch(action, rng, 1, translate_amount, rotate_amount_deg)[0]
         return float(f), float(r), float(yaw)
+
+
+def make_actuation(sim) -> ActuationNoise | None:
+    """The actuation noise of `sim` (a config.SimConfig; sim.actuation is none or pyrobot), or None."""
+    if sim.actuation == "none":
+        return None
+    return ActuationNoise(sim.noise_robot, sim.noise_controller, sim.noise_multiplier)

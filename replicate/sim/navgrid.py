@@ -28,6 +28,7 @@ import skfmm
 from scipy import ndimage
 
 from replicate.errors import KitError
+from replicate.io import atomic_write_bytes, cache_dir
 
 COS_MAX_SLOPE = math.cos(math.radians(45.0))  # Recast maxSlope 45 deg (habitat.md §6)
 
@@ -217,7 +218,6 @@ class NavGrid:
 
     def field_path(self, goal, upsample: int) -> Path:
         """$REPLICATE_CACHE/fields/<grid key>/u<upsample>-<goal hash>.npz (the goal's exact float64 bytes)."""
-        from replicate.sim.world import cache_dir
 
         g = hashlib.sha1(np.asarray(goal, dtype=np.float64).tobytes()).hexdigest()[:20]
         return cache_dir() / "fields" / str(self.cache_key) / f"u{int(upsample)}-{g}.npz"
@@ -270,7 +270,6 @@ class DistanceField:
 
     def save(self, path):
         """Write the field atomically (compressed .npz); an unwritable cache only costs time."""
-        from replicate.io import atomic_write_bytes
 
         buf = io.BytesIO()
         np.savez_compressed(buf, field=self.field)

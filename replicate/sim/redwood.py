@@ -40,7 +40,6 @@ import numpy as np
 from replicate.errors import KitError
 
 MODES = ("off", "fixed", "v017_cpu", "v017_cuda")
-ALIASES = {"paper": "v017_cuda"}  # the habitat-sim 0.1.7 CUDA behaviour the paper most likely ran (habitat.md §2.3)
 REDWOOD_ENV_VAR = "REPLICATE_REDWOOD_TABLE"
 TABLE_SHAPE = (80, 400)  # habitat.md §2.1: float32, C order, (80, 400) = T[80, 80, 5]
 N_BINS = 5  # habitat.md §2.1: bins centred at 1, 3, 5, 7, 9 m
@@ -120,10 +119,8 @@ class RedwoodNoise:
 
     def __init__(self, mode: str, table: np.ndarray | None, multiplier: float = 1.0,
                  num_envs: int = 1, seed: int = 0):
-        mode = ALIASES.get(mode, mode)
         if mode not in MODES:
-            raise KitError(f"Redwood noise: unknown mode {mode!r}; use one of {list(MODES) + list(ALIASES)} "
-                           f"(sim.redwood)")
+            raise KitError(f"Redwood noise: unknown mode {mode!r}; use one of {list(MODES)} (sim.redwood)")
         if not (isinstance(multiplier, (int, float)) and math.isfinite(multiplier) and multiplier >= 0):
             raise KitError(f"Redwood noise: multiplier must be a finite number >= 0, got {multiplier!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -264,3 +261,12 @@ class RedwoodNoise:
         if self.mode == "v017_cuda":
             return self._striped(depth)
         return self._iid(depth, rng)
+
+
+def make_redwood(sim, num_envs: int, seed: int) -> RedwoodNoise | None:
+    """The Redwood noise of `sim` (a config.SimConfig) for num_envs envs, or None with sim.redwood=off."""
+    if sim.redwood == "off":
+        return None
+    path = resolve_table_path(sim.redwood_table or None)
+    table = load_redwood_table(path) if path is not None else None
+    return RedwoodNoise(sim.redwood, table, sim.redwood_multiplier, num_envs=num_envs, seed=seed)

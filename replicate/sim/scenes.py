@@ -17,7 +17,6 @@ The layout is also attached as JSON-able metadata, `mesh.metadata["apartment"]` 
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -482,3 +481,20 @@ def write_scene_set(out_dir, preset: str = "mini", count: int = 12, seed: int = 
                 "seed_rule": "scene seed = seed * 1000 + index", "scenes": scenes}
     atomic_write_json(out_dir / "manifest.json", manifest)
     return manifest
+
+
+def resolve_scene(scene_id: str, scenes_dir, where: str = "episodes") -> Path:
+    """Map an episode's scene_id to a mesh file: as given, else by file name anywhere under scenes_dir."""
+    p = Path(scene_id)
+    if p.is_file():
+        return p
+    if scenes_dir is not None:
+        root = Path(scenes_dir)
+        cand = root / scene_id
+        if cand.is_file():
+            return cand
+        hits = sorted(root.rglob(p.name)) if root.is_dir() else []
+        if hits:
+            return hits[0]
+    raise KitError(f"{where}: unknown scene '{scene_id}' (looked for it as a path and by name under "
+                   f"{scenes_dir}); point data.scenes_dir at the folder holding the meshes")

@@ -10,19 +10,14 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from replicate.io import atomic_write_bytes
+from replicate.io import atomic_write_bytes, cache_dir
 from replicate.sim.navgrid import NavGrid
 from replicate.sim.raycast import SPACING, RayScene
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("REPLICATE_CACHE", Path.home() / ".cache" / "replicate"))
 
 
 def navgrid_for(mesh, sim, name: str, key_bytes: bytes | None = None) -> NavGrid:
@@ -80,8 +75,7 @@ class World:
     def get(self, scene_id: str) -> LoadedScene:
         if scene_id in self.scenes:
             return self.scenes[scene_id]
-        from replicate.sim.scenes import load_scene_mesh
-        from replicate.task.episodes import resolve_scene
+        from replicate.sim.scenes import load_scene_mesh, resolve_scene
 
         path = resolve_scene(scene_id, self.scenes_dir)
         mesh = load_scene_mesh(path, up_axis=self.sim.up_axis)

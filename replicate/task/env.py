@@ -19,10 +19,10 @@ import gymnasium as gym
 import numpy as np
 
 from replicate.errors import KitError
-from replicate.sim.actuation import ActuationNoise
+from replicate.sim.actuation import make_actuation
 from replicate.sim.camera import DepthCamera, postprocess_depth
 from replicate.sim.motion import STOP, apply_action
-from replicate.sim.redwood import RedwoodNoise, load_redwood_table, resolve_table_path
+from replicate.sim.redwood import make_redwood
 from replicate.sim.world import World
 from replicate.task import sensors
 from replicate.task.metrics import EpisodeMetrics
@@ -41,22 +41,6 @@ def observation_space(sim, privileged: bool) -> gym.spaces.Dict:
         spaces["compass"] = gym.spaces.Box(-np.pi, np.pi, (1,), f32)
         spaces["pointgoal_with_gps"] = gym.spaces.Box(-np.inf, np.inf, (2,), f32)
     return gym.spaces.Dict(spaces)
-
-
-def make_redwood(sim, num_envs: int, seed: int) -> RedwoodNoise | None:
-    if sim.redwood == "off":
-        return None
-    path = resolve_table_path(sim.redwood_table or None)
-    table = load_redwood_table(path) if path is not None else None
-    return RedwoodNoise(sim.redwood, table, sim.redwood_multiplier, num_envs=num_envs, seed=seed)
-
-
-def make_actuation(sim) -> ActuationNoise | None:
-    if sim.actuation == "none":
-        return None
-    if sim.actuation != "pyrobot":
-        raise KitError(f"sim.actuation: unknown value '{sim.actuation}' (use none or pyrobot)")
-    return ActuationNoise(sim.noise_robot, sim.noise_controller, sim.noise_multiplier)
 
 
 class VectorPointNavEnv(gym.vector.VectorEnv):

@@ -11,11 +11,12 @@ import gzip
 import json
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from replicate.config import GeneratorConfig
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes
 from replicate.task.sensors import quaternion_to_yaw, yaw_to_quaternion
@@ -42,19 +43,6 @@ class Episode:
                 "info": {"geodesic_distance": float(self.geodesic_distance)},
                 "goals": [{"position": [float(v) for v in self.goal_position], "radius": self.goal_radius}],
                 "shortest_paths": None, "start_room": None}
-
-
-@dataclass
-class GeneratorConfig:
-    """habitat-lab `pointnav_generator.py` defaults (§5); the mini scale narrows the distance range."""
-    closest_dist_limit: float = 1.0
-    furthest_dist_limit: float = 30.0
-    geodesic_to_euclid_min_ratio: float = 1.1
-    number_retries_per_target: int = 10
-    island_radius_limit: float = 1.5
-    same_floor_tolerance: float = 0.5
-    legacy_retry_bug: bool = False  # habitat-lab <= 0.1.6: only the last retry counts (fixed in #560)
-    max_targets: int = 100000  # give up after this many target draws
 
 
 def _is_compatible_source(grid, field_to_target, s, t, cfg: GeneratorConfig, rng) -> tuple[bool, float]:
@@ -158,18 +146,42 @@ def load_episodes(path) -> list[Episode]:
     return _parse(obj, str(path))
 
 
-def resolve_scene(scene_id: str, scenes_dir, where: str = "episodes") -> Path:
-    """Map an episode's scene_id to a mesh file: as given, else by file name anywhere under scenes_dir."""
-    p = Path(scene_id)
-    if p.is_file():
-        return p
-    if scenes_dir is not None:
-        root = Path(scenes_dir)
-        cand = root / scene_id
-        if cand.is_file():
-            return cand
-        hits = sorted(root.rglob(p.name)) if root.is_dir() else []
-        if hits:
-            return hits[0]
-    raise KitError(f"{where}: unknown scene '{scene_id}' (looked for it as a path and by name under "
-                   f"{scenes_dir}); point data.scenes_dir at the folder holding the meshes")
+def split_episodes(episodes_dir, split: str) -> list[Episode]:
+    """The episodes of one split of an episode set (`replicate episodes` writes EPISODES_DIR/SPLIT/SPLIT.json.gz)."""
+    path = Path(episodes_dir) / split
+    if not path.exists():
+        raise KitError(f"no '{split}' episodes under {episodes_dir} (make them with `replicate episodes`)")
+    eps = load_episodes(path)
+    if not eps:
+        raise KitError(f"{path}: the '{split}' split has no episodes (make them with `replicate episodes`)")
+    return eps
+
+
+def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "test")) -> dict:
+    """Episodes for every scene of a scene set (its manifest.json), one habitat json.gz per split."""
+    from replicate.sim.scenes import load_scene_mesh
+    from replicate.sim.world import navgrid_for
+
+    manifest_path = Path(scenes_dir) / "manifest.json"
+    if not manifest_path.is_file():
+        raise KitError(f"{manifest_path} not found: make scenes first with `replicate scenes --out {scenes_dir}`")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        entries = manifest["scenes"]
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise KitError(f"{manifest_path}: not a scene-set manifest ({e})") from None
+    counts = {}
+    for split in splits:
+        n = cfg.episodes.per_scene.get(split, 0)
+        eps = []
+        for k, s in enumerate(e for e in entries if e["split"] == split):
+            path = Path(scenes_dir) / s["file"]
+            mesh = load_scene_mesh(path, cfg.sim.up_axis)
+            grid = navgrid_for(mesh, cfg.sim, s["file"], path.read_bytes() + cfg.sim.up_axis.encode())
+            rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
+            eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
+                                     upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)
+        if eps:
+            save_episodes(Path(out) / split / f"{split}.json.gz", eps)
+        counts[split] = len(eps)
+    return counts

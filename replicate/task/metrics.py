@@ -15,6 +15,7 @@ import numpy as np
 from replicate.errors import KitError
 
 SUCCESS_CMPS = ("lt", "le")  # paper.md §11 row 17: habitat d < R (default) / paper d <= R
+EPISODE_KEYS = ("success", "spl", "softspl", "distance_to_goal")  # what every finished episode reports
 RECOMPUTE_EPS = 1e-4  # habitat.md §4.1: DistanceToGoal is recomputed only after moving > 1e-4 m
 
 
@@ -91,3 +92,11 @@ class EpisodeMetrics:
             "softspl": self._progress(d) * eff,
             "path_length": self.path_length,
         }
+
+
+def mean_ci(values) -> dict:
+    """Mean and normal-approximation 95 % confidence half-width (1.96 sd / sqrt(n)) of per-episode values."""
+    v = np.asarray(values, dtype=np.float64)
+    n = len(v)
+    half = 1.96 * v.std(ddof=1) / math.sqrt(n) if n > 1 else float("nan")
+    return {"mean": round(float(v.mean()), 4) if n else None, "ci95": round(float(half), 4) if n > 1 else None}

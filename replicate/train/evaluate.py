@@ -9,26 +9,26 @@ in the observations the IB latent is drawn from the prior at every step (paper.m
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from replicate.agent.policy import AgentConfig, Policy
-from replicate.config import _from_dict
+from replicate.agent.policy import Policy
+from replicate.config import AgentConfig, from_dict
 from replicate.errors import KitError
-from replicate.io import atomic_write_json, atomic_write_text
+from replicate.io import atomic_write_json, atomic_write_text, load_checkpoint
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
-from replicate.train.runs import load_checkpoint
-from replicate.train.trainer import EPISODE_KEYS, split_episodes, to_torch
+from replicate.task.episodes import split_episodes
+from replicate.task.metrics import EPISODE_KEYS, mean_ci
+from replicate.train.rollouts import to_torch
 
 
 def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
     saved = ckpt.get("config", {})
     try:
-        agent = _from_dict(AgentConfig, saved.get("agent", {}), "agent")
+        agent = from_dict(AgentConfig, saved.get("agent", {}), "agent")
     except KitError as e:
         raise KitError(f"{path}: incompatible checkpoint config ({e})") from None
     policy = Policy(agent, cfg.sim.height, cfg.sim.width)
@@ -41,14 +41,6 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
     return policy, goal_sensor
 
 
-def mean_ci(values) -> dict:
-    """Mean and normal-approximation 95 % confidence half-width."""
-    v = np.asarray(values, dtype=np.float64)
-    n = len(v)
-    half = 1.96 * v.std(ddof=1) / math.sqrt(n) if n > 1 else float("nan")
-    return {"mean": round(float(v.mean()), 4) if n else None, "ci95": round(float(half), 4) if n > 1 else None}
-
-
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None) -> dict:
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
@@ -56,7 +48,7 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     policy.to(device).eval()
-    episodes = split_episodes(cfg, split)
+    episodes = split_episodes(cfg.data.episodes_dir, split)
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
     if n:
         episodes = episodes[:n]

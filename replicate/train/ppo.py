@@ -14,61 +14,14 @@ DD-PPO (Wijmans et al. 2020) all-reduces gradients between backward and the opti
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.distributions import Categorical
 
 from replicate.agent.losses import ib_aux_loss
+from replicate.config import PPOConfig
 from replicate.errors import KitError
-
-
-LR_DECAYS = ("none", "linear")
-
-
-@dataclass
-class PPOConfig:
-    """PPO / DD-PPO hyperparameters (paper.md §5; §11 rows 2-3 for epochs and rollout size)."""
-
-    lr: float = 2.5e-4  # Adam
-    eps: float = 1e-5  # Adam eps (YAML)
-    gamma: float = 0.99  # discount
-    gae_lambda: float = 0.95  # GAE lambda
-    clip: float = 0.2  # surrogate and value clip
-    ppo_epochs: int = 4  # the code (YAML); the paper's text says 2 (§11 row 2)
-    num_minibatches: int = 2  # split by environment
-    value_coef: float = 0.5  # applied to 0.5 * (V - R)^2: effective weight 0.25
-    entropy_coef: float = 0.01
-    max_grad_norm: float = 0.5
-    num_steps: int = 96  # rollout length (paper; train.sh)
-    num_envs: int = 6  # envs per worker (paper; YAML)
-    use_clipped_value_loss: bool = True
-    normalize_advantages: bool = False  # off in the YAML
-    lr_decay: str = "none"  # "none" (the authors' YAML) | "linear": lr * (1 - budget progress), habitat-baselines'
-
-    def __post_init__(self):
-        for name in ("ppo_epochs", "num_minibatches", "num_steps", "num_envs"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise KitError(f"ppo.{name} must be a positive integer, got {v!r}")
-        for name in ("lr", "eps", "clip", "max_grad_norm"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise KitError(f"ppo.{name} must be a finite number > 0, got {v!r}")
-        for name in ("value_coef", "entropy_coef"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise KitError(f"ppo.{name} must be a finite number >= 0, got {v!r}")
-        for name in ("gamma", "gae_lambda"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
-                raise KitError(f"ppo.{name} must be in [0, 1], got {v!r}")
-        if self.lr_decay not in LR_DECAYS:
-            raise KitError(f"ppo.lr_decay must be one of {LR_DECAYS}, got {self.lr_decay!r}")
-        if self.num_envs % self.num_minibatches != 0:
-            raise KitError(f"ppo.num_envs ({self.num_envs}) must be divisible by ppo.num_minibatches "
-                           f"({self.num_minibatches}): minibatches are split by environment")
 
 
 def lr_at(cfg: PPOConfig, progress: float) -> float:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numbers
 
+import numpy as np
 import torch
 
 from replicate.errors import KitError
@@ -184,3 +185,17 @@ class RolloutBuffer:
         self.prev_actions[0].copy_(self.prev_actions[steps])
         self.masks[0].copy_(self.masks[steps])
         self.state0 = self._detached_state(last_state)
+
+
+def to_torch(obs: dict, device=None) -> dict:
+    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in obs.items()}
+
+
+def observe(obs: dict, policy, device=None) -> dict:
+    """The env's observations as tensors for `policy` (an agent.policy.Policy); with a frozen backbone also its map, computed once per frame here so
+    the PPO epochs do not run the backbone again (paper.md §2 "Pretrained, frozen encoder")."""
+    out = to_torch(obs, device)
+    if policy.encoder.frozen:
+        with torch.no_grad():
+            out["backbone_features"] = policy.encoder.features(out["depth"])
+    return out

@@ -78,18 +78,6 @@ class RunDir:
         atomic_write_bytes(self.path / name, buf.getvalue())
 
 
-def load_checkpoint(path) -> dict:
-    """A checkpoint written by the kit, loaded with weights_only=True; one-line KitError when it cannot be."""
-    path = Path(path)
-    if not path.is_file():
-        raise KitError(f"checkpoint {path} not found")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many types for foreign or damaged files
-        raise KitError(f"{path}: not a readable kit checkpoint ({e.__class__.__name__}: {str(e).splitlines()[0]})") \
-            from None
-
-
 def read_log(run_dir) -> list[dict]:
     """The records of a run directory's log.jsonl, one per update; KitError if there is none."""
     path = Path(run_dir) / "log.jsonl"

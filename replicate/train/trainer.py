@@ -17,53 +17,19 @@ import numpy as np
 import torch
 
 from replicate.agent.losses import beta_at
-from replicate.agent.policy import Policy
+from replicate.agent.policy import build_policy
 from replicate.config import Config, config_to_dict
 from replicate.errors import KitError
+from replicate.io import load_checkpoint
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
-from replicate.task.episodes import load_episodes
+from replicate.task.episodes import split_episodes
+from replicate.task.metrics import EPISODE_KEYS
 from replicate.train import ddppo
 from replicate.train.ppo import lr_at, make_optimizer, ppo_update
-from replicate.train.rollouts import RolloutBuffer
-from replicate.train.runs import RunDir, load_checkpoint
+from replicate.train.rollouts import RolloutBuffer, observe
+from replicate.train.runs import RunDir
 
-EPISODE_KEYS = ("success", "spl", "softspl", "distance_to_goal")
-
-
-def split_episodes(cfg: Config, split: str):
-    path = Path(cfg.data.episodes_dir) / split
-    if not path.exists():
-        raise KitError(f"no '{split}' episodes under {cfg.data.episodes_dir} (make them with `replicate episodes`)")
-    eps = load_episodes(path)
-    if not eps:
-        raise KitError(f"{path}: the '{split}' split has no episodes")
-    return eps
-
-
-def to_torch(obs: dict, device=None) -> dict:
-    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in obs.items()}
-
-
-def observe(obs: dict, policy: Policy, device=None) -> dict:
-    """The env's observations as tensors; with a frozen backbone also its map, computed once per frame here so
-    the PPO epochs do not run the backbone again (paper.md §2 "Pretrained, frozen encoder")."""
-    out = to_torch(obs, device)
-    if policy.encoder.frozen:
-        with torch.no_grad():
-            out["backbone_features"] = policy.encoder.features(out["depth"])
-    return out
-
-
-def build_policy(cfg: Config) -> Policy:
-    policy = Policy(cfg.agent, cfg.sim.height, cfg.sim.width)
-    if cfg.agent.encoder == "pretrained":
-        if not cfg.train.encoder_path:
-            raise KitError("agent.encoder=pretrained needs train.encoder_path (run `replicate pretrain` first and "
-                           "pass --set train.encoder_path=RUN/encoder.pt, or use agent.encoder=scratch)")
-        state = load_checkpoint(cfg.train.encoder_path)
-        policy.load_backbone(state.get("backbone", state))
-    return policy
 
 
 def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
@@ -94,7 +60,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     device = dist.device  # cuda:LOCAL_RANK when CUDA is there, else the CPU
     gen = torch.Generator(device=device).manual_seed(seed)
 
-    episodes = split_episodes(cfg, cfg.train.split)
+    episodes = split_episodes(cfg.data.episodes_dir, cfg.train.split)
     world = World(cfg.sim, cfg.data.scenes_dir)
     env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, world, privileged=True,
                             goal_sensor=cfg.train.goal_sensor)
