@@ -52,7 +52,7 @@ RENAMED = {
 
 @dataclass
 class SimConfig:
-    """The simulator: sensor, embodiment, actuation and depth noise (habitat.md §1-3, §6)."""
+    """The simulator: sensor, embodiment, actuation and depth noise (docs/simulator.md §1-3, §6)."""
     width: int = 640
     height: int = 360
     hfov: float = 70.0
@@ -70,11 +70,11 @@ class SimConfig:
     forward_step: float = 0.25
     turn_angle: float = 30.0
     allow_sliding: bool = True
-    actuation: str = "none"  # "none" (habitat v0 actions) or "pyrobot" (pyrobotnoisy, habitat.md §3)
+    actuation: str = "none"  # "none" (habitat v0 actions) or "pyrobot" (pyrobotnoisy, docs/simulator.md §3)
     noise_robot: str = "LoCoBot"
     noise_controller: str = "Proportional"
     noise_multiplier: float = 0.5
-    redwood: str = "off"  # off | fixed | v017_cpu | v017_cuda (habitat.md §2.3; v017_cuda: what the paper most
+    redwood: str = "off"  # off | fixed | v017_cpu | v017_cuda (docs/simulator.md §2.3; v017_cuda: what the paper most
     #   likely trained and evaluated with)
     redwood_multiplier: float = 1.0
     redwood_table: str = ""  # path to redwood-depth-dist-model.npy; else $REPLICATE_REDWOOD_TABLE
@@ -87,12 +87,12 @@ class SimConfig:
 
 @dataclass
 class RewardConfig:
-    """Reward settings (paper.md §6, §11 rows 1 and 16)."""
+    """Reward settings (docs/agent.md §6, §11 rows 1 and 16)."""
 
-    slack: float = -0.001  # paper.md §11 row 1: the authors' code -0.001; the paper's lambda = 0.01 is slack = -0.01
-    success_reward: float = 2.5  # habitat.md §4.2: SUCCESS_REWARD (habitat-lab >= 0.1.7, HC2020, the paper)
-    dsr: bool = False  # paper.md §6: bonus success_reward * exp((R - d) / R), R = success distance
-    stop_step: str = "full_reward"  # paper.md §11 row 16: "full_reward" slack + progress + bonus on the STOP step
+    slack: float = -0.001  # docs/agent.md §11 row 1: the authors' code -0.001; the paper's lambda = 0.01 is slack = -0.01
+    success_reward: float = 2.5  # docs/simulator.md §4.2: SUCCESS_REWARD (habitat-lab >= 0.1.7, HC2020, the paper)
+    dsr: bool = False  # docs/agent.md §6: bonus success_reward * exp((R - d) / R), R = success distance
+    stop_step: str = "full_reward"  # docs/agent.md §11 row 16: "full_reward" slack + progress + bonus on the STOP step
     #   (the authors' code) | "bonus_only" the success term alone (the paper's text)
 
     def __post_init__(self):
@@ -101,7 +101,7 @@ class RewardConfig:
 
 @dataclass
 class TaskConfig:
-    """PointNav task (habitat.md §4; paper.md §11 rows 16-18)."""
+    """PointNav task (docs/simulator.md §4; docs/agent.md §11 rows 16-18)."""
     success_distance: float = 0.36
     max_episode_steps: int = 500
     goal_coords: str = "cartesian"  # the paper's code; HC2020 uses polar
@@ -125,7 +125,7 @@ class ScenesConfig:
 
 @dataclass
 class GeneratorConfig:
-    """habitat-lab `pointnav_generator.py` defaults (habitat.md §5); the mini scale narrows the distance range."""
+    """habitat-lab `pointnav_generator.py` defaults (docs/simulator.md §5); the mini scale narrows the distance range."""
     closest_dist_limit: float = 1.0
     furthest_dist_limit: float = 30.0
     geodesic_to_euclid_min_ratio: float = 1.1
@@ -150,7 +150,7 @@ class DataConfig:
     episodes_dir: str = "data/episodes/mini"
 
 
-AGENT_CHOICES = {  # paper.md §11: each named option is a string field (first = kit default)
+AGENT_CHOICES = {  # docs/agent.md §11: each named option is a string field (first = kit default)
     "no_ib": ("unit_prior", "softplus_prior", "zeros"),  # row 8
     "eval_z": ("prior", "zero"),  # row 19
     "no_aux_goal": ("subtract_gps", "raw"),  # row 9
@@ -169,9 +169,9 @@ ENCODERS = ("pretrained", "scratch")  # row 20; "file:<path>" = frozen, loaded f
 
 @dataclass
 class AgentConfig:
-    """Every switch of the agent (paper.md §2 sizes; §11 named options, defaults = "Kit default")."""
+    """Every switch of the agent (docs/agent.md §2 sizes; §11 named options, defaults = "Kit default")."""
 
-    # sizes (paper.md §2)
+    # sizes (docs/agent.md §2)
     backbone_planes: int = 32  # row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
     backbone_groups: int = 16  # row 3: GroupNorm groups (fewer when the channels do not divide)
     avg_pool: int = 3  # row 2
@@ -188,14 +188,14 @@ class AgentConfig:
     latent_dim: int = 32  # row 11: z
     combine_dim: int = 32  # row 13
     trunk_dim: int = 256  # row 14
-    # information bottleneck (paper.md §3; §11 rows 8, 10, 19)
+    # information bottleneck (docs/agent.md §3; §11 rows 8, 10, 19)
     use_ib: bool = True
     no_ib: str = "unit_prior"  # use_ib=False: "unit_prior" z ~ N(0, I) (the paper's text) | "softplus_prior"
     #   mu = 0, raw sigma = 1, so sigma = softplus(1) (the authors' code) | "zeros" z = 0
     eval_z: str = "prior"  # "prior" fresh z ~ N(0, I) every step | "zero"
     privileged: str = "magnitude_direction"  # the IB's goal input: "magnitude_direction" [|v|, v^] of
     #   pointgoal_with_gps, the start frame (the authors' code) | "gps_compass" the agent-frame goal (the paper's text)
-    # auxiliary losses and their use (paper.md §4; §11 rows 9, 11-15)
+    # auxiliary losses and their use (docs/agent.md §4; §11 rows 9, 11-15)
     use_aux: bool = True
     no_aux_goal: str = "subtract_gps"  # use_aux=False: "subtract_gps" pointgoal - GPS_pred (the authors' code) |
     #   "raw" pointgoal
@@ -206,7 +206,7 @@ class AgentConfig:
     angular_clamp: float = 0.99  # angdist clamp (floor arccos 0.99 = 0.1415 rad)
     flow_reset: str = "embed_zero"  # "embed_zero" E_f = MLP(0) at t=0 (the authors' code) | "zero_embedding" E_f = 0
     ego_head: str = "linear"  # "linear" Linear(128->3) | "mlp2" Linear-ReLU-Linear
-    # loss reductions and beta (paper.md §4, §7; §11 rows 5-7)
+    # loss reductions and beta (docs/agent.md §4, §7; §11 rows 5-7)
     kl_reduction: str = "mean"  # "mean" subsampled mean of elements | "sum" over dims, mean over samples
     aux_reduction: str = "subsampled"  # "subsampled" | "mean"
     subsample_frac: float = 0.2
@@ -217,9 +217,9 @@ class AgentConfig:
     beta_decay_start: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
     beta_decay_steps: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
     beta_unit: str = "frames"  # "budget": progress = max(frames / total_frames, minutes / max_minutes)
-    # encoder (paper.md §11 row 20)
+    # encoder (docs/agent.md §11 row 20)
     encoder: str = "pretrained"  # "pretrained" frozen | "scratch" trainable | "file:<path>" frozen
-    eps: float = 1e-6  # [|v|, v^] guard (paper.md §2: the division needs one)
+    eps: float = 1e-6  # [|v|, v^] guard (docs/agent.md §2: the division needs one)
 
     def __post_init__(self):
         _one_of("agent", self, AGENT_CHOICES)
@@ -254,7 +254,7 @@ class AgentConfig:
 
 @dataclass
 class PPOConfig:
-    """PPO / DD-PPO hyperparameters (paper.md §5; §11 rows 2-3 for epochs and rollout size)."""
+    """PPO / DD-PPO hyperparameters (docs/agent.md §5; §11 rows 2-3 for epochs and rollout size)."""
 
     lr: float = 2.5e-4  # Adam
     eps: float = 1e-5  # Adam eps (YAML)
@@ -300,7 +300,7 @@ class TrainConfig:
     checkpoint_every: int = 250  # updates (the authors' YAML)
     threads: int = 1  # torch intra-op threads per worker
     workers: int = 1  # DD-PPO worker processes `replicate pretrain|train` starts on this machine (ppo.num_envs each)
-    sync_frac: float = 0.6  # DD-PPO straggler rule (paper.md §5)
+    sync_frac: float = 0.6  # DD-PPO straggler rule (docs/agent.md §5)
     min_rollout_frac: float = 0.25
 
 
@@ -309,7 +309,7 @@ class EvalConfig:
     split: str = "val"
     num_episodes: int = 0  # 0 = the whole split
     num_envs: int = 4
-    deterministic: bool = False  # the code samples actions (paper.md §11 row 19); true = greedy
+    deterministic: bool = False  # the code samples actions (docs/agent.md §11 row 19); true = greedy
 
 
 @dataclass

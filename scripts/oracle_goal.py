@@ -1,6 +1,6 @@
 """Upper bound for self-tracking: train with the true agent-frame goal in place of the predicted goal pg.
 
-A diagnostic, not a method variant. It runs `replicate train` with Policy._predicted_goal (paper.md §2 row 12)
+A diagnostic, not a method variant. It runs `replicate train` with Policy._predicted_goal (docs/agent.md §2 row 12)
 replaced by the goal that perfect GPS and compass heads would give, M(-compass)(pointgoal - gps), read from the
 privileged training observations. The training-episode metrics in log.jsonl then show how well the agent would
 navigate if its self-tracking were exact. `replicate eval` cannot run such a checkpoint honestly (eval has no
@@ -36,7 +36,7 @@ def true_goal(self, pointgoal, gps_pred, compass_pred):
     if "pointgoal_with_gps" not in obs or "compass" not in obs:
         raise KitError("scripts/oracle_goal.py needs the privileged pointgoal_with_gps and compass in every forward "
                        "call: train only, with agent.privileged=gps_compass")
-    return P.rotate(obs["pointgoal_with_gps"].float(), -obs["compass"].float())  # habitat.md §4.4 agent frame
+    return P.rotate(obs["pointgoal_with_gps"].float(), -obs["compass"].float())  # docs/simulator.md §4.4 agent frame
 
 
 def main():

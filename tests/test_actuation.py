@@ -1,4 +1,4 @@
-"""LoCoBot actuation noise (habitat.md §3) against the Monte-Carlo table of §3.4 and closed-form moments."""
+"""LoCoBot actuation noise (docs/simulator.md §3) against the Monte-Carlo table of §3.5 and closed-form moments."""
 
 import math
 
@@ -9,7 +9,7 @@ from replicate.errors import KitError
 from replicate.sim.actuation import ActuationNoise
 
 N = 20_000  # our draws per action
-N_TABLE = 4_000  # habitat.md §3.4: the table is itself a 4,000-draw Monte-Carlo estimate
+N_TABLE = 4_000  # docs/simulator.md §3.5: the table is itself a 4,000-draw Monte-Carlo estimate
 Z = 4.0  # standard errors allowed
 
 
@@ -18,7 +18,7 @@ def _draw(robot, controller, mult, action, seed=0, n=N):
     return s[:, 0], s[:, 1], np.degrees(s[:, 2])
 
 
-# habitat.md §3.4 table: (controller, mult, action) -> [(mean, std) forward m, right m, rotation deg]
+# docs/simulator.md §3.5 table: (controller, mult, action) -> [(mean, std) forward m, right m, rotation deg]
 MC_TABLE = [
     ("Proportional", 0.5, "move_forward", [(0.258, 0.041), (0.020, 0.076), (0.96, 4.56)]),
     ("Proportional", 0.5, "turn_left", [(0.001, 0.015), (0.003, 0.032), (31.30, 3.69)]),
@@ -64,7 +64,7 @@ def _truncated_moments(mean, var, lower=None):
     return mean + s * m, s * math.sqrt(v)
 
 
-# (robot, controller, mult, action, [(mean, var, lower bound)] for [fwd, perp, yaw]), habitat.md §3.2
+# (robot, controller, mult, action, [(mean, var, lower bound)] for [fwd, perp, yaw]), docs/simulator.md §3.2
 ANALYTIC = [
     ("LoCoBot", "Proportional", 0.5, "move_forward",
      [(0.017, 0.007, -0.2375), (0.042, 0.023, None), (0.031, 0.026, None)]),
@@ -82,7 +82,7 @@ def test_closed_form_moments(robot, controller, mult, action, params):
     f, r, rot = _draw(robot, controller, mult, action, seed=1)
     t = 0.25 if action == "move_forward" else 0.0
     yaw = {"move_forward": 0.0, "turn_left": 30.0, "turn_right": -30.0}[action]
-    sign_r = -1.0 if action == "turn_right" else 1.0  # habitat.md §3.4 step 3
+    sign_r = -1.0 if action == "turn_right" else 1.0  # docs/simulator.md §3.4 step 3
     for x, offset, sign, deg, (mean, var, lower) in zip(
             (f, r, rot), (t, 0.0, yaw), (1.0, 1.0, sign_r), (1.0, 1.0, 180 / math.pi), params):
         m, s = _truncated_moments(mean, var, lower)
@@ -92,9 +92,9 @@ def test_closed_form_moments(robot, controller, mult, action, params):
 
 
 def test_analytic_std_example():
-    # habitat.md §3.4: Proportional ×0.5 forward rotation std = 0.5·0.1612·0.9866 rad = 4.56 deg.
+    # docs/simulator.md §3.4: Proportional ×0.5 forward rotation std = 0.5·0.1612·0.9866 rad = 4.56 deg.
     _, s = _truncated_moments(0.0, 1.0)
-    assert s == pytest.approx(0.9866, abs=5e-5)  # habitat.md §3.3: ±3σ truncation factor
+    assert s == pytest.approx(0.9866, abs=5e-5)  # docs/simulator.md §3.3: ±3σ truncation factor
     expected = math.degrees(0.5 * 0.1612 * 0.9866)
     assert expected == pytest.approx(4.56, abs=0.005)
     _, _, rot = _draw("LoCoBot", "Proportional", 0.5, "move_forward", seed=2)
@@ -116,9 +116,9 @@ def test_samples_within_three_sigma(controller, action):
     std = np.sqrt([*model.linear_var, model.rotation_var])
     assert np.all(np.abs(unscaled - mean) <= 3 * std + 1e-12)
     if action == "move_forward":
-        assert np.all(unscaled[:, 0] >= -0.95 * 0.25 - 1e-12)  # habitat.md §3.4: fwd lower bound
+        assert np.all(unscaled[:, 0] >= -0.95 * 0.25 - 1e-12)  # docs/simulator.md §3.4: fwd lower bound
     else:
-        assert np.all(unscaled[:, 2] >= -0.95 * math.pi / 6 - 1e-12)  # habitat.md §3.4: yaw lower bound
+        assert np.all(unscaled[:, 2] >= -0.95 * math.pi / 6 - 1e-12)  # docs/simulator.md §3.4: yaw lower bound
     if controller == "Movebase" and action == "move_forward":  # the bound binds: samples reach it
         assert unscaled[:, 0].min() < -0.95 * 0.25 + 0.01
         assert unscaled[:, 0].min() > mean[0] - 3 * std[0] + 0.05
@@ -130,7 +130,7 @@ def test_signs_and_zero_multiplier():
     assert n.sample("move_forward", rng) == (0.25, 0.0, 0.0)
     assert n.sample("turn_left", rng) == (0.0, 0.0, pytest.approx(math.pi / 6))
     assert n.sample("turn_right", rng, rotate_amount_deg=10.0) == (0.0, 0.0, pytest.approx(-math.pi / 18))
-    # habitat.md §3.4: turn_right's perpendicular error still points right (sign(0 + 1e-8) = +1).
+    # docs/simulator.md §3.4: turn_right's perpendicular error still points right (sign(0 + 1e-8) = +1).
     _, r, rot = _draw("LoCoBot", "Movebase", 1.0, "turn_right", n=2000)
     assert r.mean() > 0 and rot.mean() < -30.0
 

@@ -1,4 +1,4 @@
-"""The agent against hand-derived expectations (paper.md §2 rows 1-15, §3, §11)."""
+"""The agent against hand-derived expectations (docs/agent.md §2 rows 1-15, §3, §11)."""
 
 import math
 

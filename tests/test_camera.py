@@ -1,4 +1,4 @@
-"""Depth camera against exact geometry (habitat.md §1): pinhole with the HFOV across the width, planar z-depth,
+"""Depth camera against exact geometry (docs/simulator.md §1): pinhole with the HFOV across the width, planar z-depth,
 misses read 0, habitat's clip and normalisation."""
 
 import math

@@ -23,7 +23,7 @@ def write(path: Path, text: str) -> Path:
 
 # ---------------------------------------------------------------------------------------------- defaults
 def test_defaults_are_the_paper_and_habitat_numbers():
-    """paper.md §1 / habitat.md §4.5 (HC2020 embodiment; the paper's code for the slack, habitat.md §4.2)."""
+    """docs/agent.md §1 / docs/simulator.md §4.5 (HC2020 embodiment; the paper's code for the slack, docs/simulator.md §4.2)."""
     c = load_config(None)
     assert isinstance(c, Config)
     s, t = c.sim, c.task
@@ -39,14 +39,14 @@ def test_defaults_are_the_paper_and_habitat_numbers():
     assert t.max_episode_steps == 500
     assert t.goal_coords == "cartesian"
     assert t.reward.slack == -0.001 and t.reward.success_reward == 2.5
-    g = c.episodes.generator  # habitat.md §5
+    g = c.episodes.generator  # docs/simulator.md §5
     assert (g.closest_dist_limit, g.furthest_dist_limit) == (1.0, 30.0)
     assert g.geodesic_to_euclid_min_ratio == 1.1 and g.number_retries_per_target == 10
     assert g.island_radius_limit == 1.5 and g.same_floor_tolerance == 0.5
 
 
 def test_shipped_paper_configs_are_the_two_settings():
-    """paper.md §1: realistic = semi-idealized + pyrobot actuation, Redwood depth noise, no sliding."""
+    """docs/agent.md §1: realistic = semi-idealized + pyrobot actuation, Redwood depth noise, no sliding."""
     semi = load_config(REPO / "paper_configs" / "semi_idealized.yaml")
     real = load_config(REPO / "paper_configs" / "realistic.yaml")
     assert (semi.sim.allow_sliding, semi.sim.actuation, semi.sim.redwood) == (True, "none", "off")
@@ -255,7 +255,7 @@ def test_mini_twins_keep_the_task_semantics(path):
     assert mini.task.success_distance == paper.task.success_distance == 0.36
     assert (mini.task.success_cmp, mini.task.goal_coords) == (paper.task.success_cmp, paper.task.goal_coords)
     assert mini.task.reward == paper.task.reward
-    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # habitat.md §3 (independent of the YAML)
+    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # docs/simulator.md §3 (independent of the YAML)
 
 
 def _flat(d, prefix=""):
@@ -267,7 +267,7 @@ def _flat(d, prefix=""):
 
 @pytest.mark.parametrize("folder", ["mini", "mini/short", "."])
 def test_ablation_variants_differ_only_in_the_method_switches(folder):
-    """paper.md §8: the four agents of Table 1 differ in use_aux / use_ib only (same data, budget, sizes, PPO)."""
+    """docs/agent.md §8: the four agents of Table 1 differ in use_aux / use_ib only (same data, budget, sizes, PPO)."""
     import dataclasses
 
     base = REPO / "paper_configs" / folder

@@ -1,4 +1,4 @@
-"""DD-PPO's distributed pieces (replicate/train/ddppo.py; paper.md §5).
+"""DD-PPO's distributed pieces (replicate/train/ddppo.py; docs/agent.md §5).
 
 The two multi-process tests spawn 2 gloo workers on the CPU over loopback (127.0.0.1, a free port, lo),
 each with a hard deadline, so they end by themselves.
@@ -213,7 +213,7 @@ def test_preemption_bad_input():
 def test_worker_seed():
     assert ddppo.worker_seed(100, 0, 4) == 100
     assert ddppo.worker_seed(100, 3, 4) == 112
-    # paper.md §5: 100 + rank*NUM_PROCESSES + env index gives every env of every worker its own seed
+    # docs/agent.md §5: 100 + rank*NUM_PROCESSES + env index gives every env of every worker its own seed
     seeds = [ddppo.worker_seed(100, r, 6) + i for r in range(8) for i in range(6)]
     assert seeds == list(range(100, 148))
     for bad in ((100, -1, 4), (100, 0, 0), (1.5, 0, 4)):

@@ -1,5 +1,5 @@
-"""PointNav environments (habitat.md §4): Gymnasium API, sensors, measures and reward, episode end, autoreset,
-determinism, and the paper's two settings (paper.md §1), with expectations computed independently here."""
+"""PointNav environments (docs/simulator.md §4): Gymnasium API, sensors, measures and reward, episode end, autoreset,
+determinism, and the paper's two settings (docs/agent.md §1), with expectations computed independently here."""
 
 import math
 import warnings
@@ -41,7 +41,7 @@ def world():
     return w
 
 
-def quat(yaw):  # habitat.md §5: [0, sin(t/2), 0, cos(t/2)] (x, y, z, w)
+def quat(yaw):  # docs/simulator.md §5: [0, sin(t/2), 0, cos(t/2)] (x, y, z, w)
     return [0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2)]
 
 
@@ -51,7 +51,7 @@ def episode(eid, start, yaw, goal):
 
 
 def start_frame(ep, point):
-    """habitat.md §4.4: [-v_z, v_x] of R_start^-1 (point - p_start), with scipy's rotation of the quaternion."""
+    """docs/simulator.md §4.4: [-v_z, v_x] of R_start^-1 (point - p_start), with scipy's rotation of the quaternion."""
     v = Rotation.from_quat(ep.start_rotation).inv().apply(np.asarray(point, float) - np.asarray(ep.start_position))
     return np.array([-v[2], v[0]])
 
@@ -201,7 +201,7 @@ def test_stop_on_the_goal_succeeds_with_spl_1(world):
 
 
 def test_dsr_bonus(world):
-    """paper.md §6: DSR bonus 2.5 exp(1 - d / 0.36) on success."""
+    """docs/agent.md §6: DSR bonus 2.5 exp(1 - d / 0.36) on success."""
     env = make(world, [NEAR], ["task.reward.dsr=true"])
     env.reset(seed=0)
     _, r, _, _, info = env.step(STOP)
@@ -221,7 +221,7 @@ def test_stop_away_from_the_goal_fails(world, dist):
 
 def test_progress_reward_and_spl_of_an_overshoot(world):
     """Goal 1 m ahead: each forward step earns slack + 0.25; five steps overshoot to 0.25 m past it, so
-    SPL = d0 / L = 1 / 1.25 (habitat.md §4.1-4.2). The grid's geodesic is good to ~cell/2 (0.0125 m at the goal)."""
+    SPL = d0 / L = 1 / 1.25 (docs/simulator.md §4.1-4.2). The grid's geodesic is good to ~cell/2 (0.0125 m at the goal)."""
     env = make(world, [ahead(1.0)])
     env.reset(seed=0)
     expect_d = [0.75, 0.5, 0.25, 0.0, 0.25]

@@ -1,4 +1,4 @@
-"""Episode generator (habitat.md §5) checked against independent geometry, and the habitat json.gz format."""
+"""Episode generator (docs/simulator.md §5) checked against independent geometry, and the habitat json.gz format."""
 
 import gzip
 import json
@@ -27,7 +27,7 @@ def xz(p):
 
 
 def p_keep(ratio):
-    """habitat.md §5: a source with ratio < 1.1 is kept with probability 20 (ratio - 0.98)^2."""
+    """docs/simulator.md §5: a source with ratio < 1.1 is kept with probability 20 (ratio - 0.98)^2."""
     return min(1.0, 20.0 * (ratio - 0.98) ** 2) if ratio < 1.1 else 1.0
 
 

@@ -1,4 +1,4 @@
-"""IB and auxiliary losses against hand-computed values (paper.md §4, §7, §11 rows 5-7, 12-13)."""
+"""IB and auxiliary losses against hand-computed values (docs/agent.md §4, §7, §11 rows 5-7, 12-13)."""
 
 import math
 
@@ -14,7 +14,7 @@ torch.set_num_threads(1)
 
 
 def M(c):
-    """Hand-written M(c) = [[cos c, sin c], [-sin c, cos c]] (habitat.md §4.4)."""
+    """Hand-written M(c) = [[cos c, sin c], [-sin c, cos c]] (docs/simulator.md §4.4)."""
     return torch.tensor([[math.cos(c), math.sin(c)], [-math.sin(c), math.cos(c)]])
 
 
@@ -57,7 +57,7 @@ def test_angdist_dead_zone(err_deg, zero):
 def test_delta_target_paper_example():
     c = math.radians(30.0)
     fr = torch.tensor([0.25, 0.10])
-    dgps = M(c) @ fr  # habitat.md §4.4: an agent-frame move (f, r) at heading c
+    dgps = M(c) @ fr  # docs/simulator.md §4.4: an agent-frame move (f, r) at heading c
     gps_prev = torch.tensor([[1.0, -2.0]])
     gps_t = gps_prev + dgps
     comp = torch.tensor([[c]])
@@ -208,7 +208,7 @@ def test_total_loss_composition():
         info = kl_standard_normal(out["mu"], out["sigma"]).sum(-1).mean()
         assert t["information"].item() == pytest.approx(info.item(), rel=1e-6)
         aux = t["gps"] + t["compass"] + t["delta_gps"] + t["delta_compass"]
-        expected = 10.0 * info + aux if use_aux else 10.0 * info  # paper.md §4: beta*information only
+        expected = 10.0 * info + aux if use_aux else 10.0 * info  # docs/agent.md §4: beta*information only
         assert total.item() == pytest.approx(expected.item(), rel=1e-6)
         grads = torch.autograd.grad(total, [out["gps_pred"], out["delta_pred"], out["mu"]], allow_unused=True)
         if use_aux:

@@ -1,4 +1,4 @@
-"""EpisodeMetrics on hand-computed trajectories (habitat.md §4.1, §4.3; paper.md §11 rows 17-18)."""
+"""EpisodeMetrics on hand-computed trajectories (docs/simulator.md §4.1, §4.3; docs/agent.md §11 rows 17-18)."""
 
 import numpy as np
 import pytest

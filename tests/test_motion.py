@@ -1,4 +1,4 @@
-"""Agent motion and habitat's step filter (habitat.md §3.4, §6) against hand-computed geometry.
+"""Agent motion and habitat's step filter (docs/simulator.md §3.4, §6) against hand-computed geometry.
 
 Every expected value below is derived by hand from the pose convention (yaw about +y, CCW; forward =
 (-sin yaw, 0, -cos yaw), right = (cos yaw, 0, -sin yaw)) and exact wall positions of hand-made masks.
@@ -305,7 +305,7 @@ def test_noisy_forward_mean_matches_habitat_monte_carlo_table():
         pos, new_yaw, _ = apply_action(g, P0, yaw, MOVE_FORWARD, noise=noise, rng=rng)
         d = pos - P0
         out[i] = (d @ fwd(yaw), d @ right(yaw), math.remainder(new_yaw - yaw, 2 * math.pi))
-    # habitat.md §3.5: Proportional x 0.5 forward = 0.258 +- 0.041 m, right +0.020 +- 0.076 m, rot +0.96 +- 4.56 deg
+    # docs/simulator.md §3.5: Proportional x 0.5 forward = 0.258 +- 0.041 m, right +0.020 +- 0.076 m, rot +0.96 +- 4.56 deg
     # (4,000 draws there, n here: compare within 3.5 standard errors of the difference, plus the table's rounding)
     for k, (mean, std, rnd) in enumerate([(0.258, 0.041, 5e-4), (0.020, 0.076, 5e-4),
                                           (math.radians(0.96), math.radians(4.56), math.radians(5e-3))]):
@@ -319,7 +319,7 @@ def test_noisy_turns_rotate_ccw_positive():
     g = open_grid()
     noise = ActuationNoise("LoCoBot", "Proportional", 0.5)
     rng = np.random.default_rng(3)
-    for action, mean in ((TURN_LEFT, 31.30), (TURN_RIGHT, -31.34)):  # habitat.md §3.5, std 3.7 deg
+    for action, mean in ((TURN_LEFT, 31.30), (TURN_RIGHT, -31.34)):  # docs/simulator.md §3.5, std 3.7 deg
         rots = [math.degrees(math.remainder(apply_action(g, P0, 0.4, action, noise=noise, rng=rng)[1] - 0.4,
                                             2 * math.pi)) for _ in range(600)]
         assert np.mean(rots) == pytest.approx(mean, abs=3.5 * 3.7 * math.sqrt(1 / 600 + 1 / 4000) + 0.005)

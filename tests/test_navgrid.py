@@ -65,7 +65,7 @@ def test_room_mesh_is_eroded_by_ceil_radius_over_cell():
     # 4 x 4 m room, a 1 x 1 x 0.4 m box the agent cannot climb, and a 0.1 m high mat it can
     mesh = room_mesh(4, 4, extra=[((1.5, 0, 1.5), (2.5, 0.4, 2.5)), ((0.5, 0, 3.0), (1.0, 0.1, 3.5))])
     grid = NavGrid.from_mesh(mesh, agent_radius=0.18, cell=0.05)
-    erosion = 0.20  # ceil(0.18 / 0.05) cells = 0.20 m (habitat.md §6)
+    erosion = 0.20  # ceil(0.18 / 0.05) cells = 0.20 m (docs/simulator.md §6)
     expected = (4 - 2 * erosion) ** 2 - (1 + 2 * erosion) ** 2
     assert grid.navigable_area == pytest.approx(expected, abs=0.1)
     cols = np.nonzero(grid.navigable.any(0))[0]

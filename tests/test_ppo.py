@@ -1,4 +1,4 @@
-"""Rollout buffer and PPO update against hand-computed and independently coded expectations (paper.md §4, §5)."""
+"""Rollout buffer and PPO update against hand-computed and independently coded expectations (docs/agent.md §4, §5)."""
 
 import math
 
@@ -261,7 +261,7 @@ def test_update_moves_probability_with_advantage(sign):
     assert set(stats) == expected
     assert all(isinstance(v, float) and math.isfinite(v) for v in stats.values())
     assert stats["beta"] == 0.01 and 0 < stats["entropy"] <= math.log(4) + 1e-6
-    # paper.md §4 "Total loss" (linear, so it holds for the means too): 0.5 * value_loss + action_loss
+    # docs/agent.md §4 "Total loss" (linear, so it holds for the means too): 0.5 * value_loss + action_loss
     # - 0.01 * entropy + A, with A = beta * information + gps + compass + delta_gps + delta_compass (use_aux)
     A = 0.01 * stats["information"] + stats["gps"] + stats["compass"] + stats["delta_gps"] + stats["delta_compass"]
     total = 0.5 * stats["value_loss"] + stats["action_loss"] - 0.01 * stats["entropy"] + A

@@ -1,4 +1,4 @@
-"""Redwood depth noise (habitat.md §2) on synthetic tables with hand-computed expectations.
+"""Redwood depth noise (docs/simulator.md §2) on synthetic tables with hand-computed expectations.
 
 The real table is third-party data and never in the repo: `test_real_table_constant_planes` reads it from
 $REPLICATE_REDWOOD_TABLE or ../shared/data/ next to the repo, and skips when it is absent.
@@ -16,11 +16,11 @@ from replicate.errors import KitError
 from replicate.sim import redwood as R
 from replicate.sim.redwood import RedwoodNoise, load_redwood_table, resolve_table_path
 
-K = 35.130 * 8.0  # habitat.md §2.2 step 5: output = 35.130·8 / q
+K = 35.130 * 8.0  # docs/simulator.md §2.2 step 5: output = 35.130·8 / q
 
 
 def Q(d, f=1.0):
-    """Noise-free output of one pixel at depth d with factor f (habitat.md §2.2 step 5, m = 0)."""
+    """Noise-free output of one pixel at depth d with factor f (docs/simulator.md §2.2 step 5, m = 0)."""
     return K / round(K * f / d)
 
 
@@ -35,12 +35,12 @@ def ones_table(c=1.0):
 
 
 def frame_table():
-    """Ones, zeros exactly in the always-zero cells of habitat.md §2.1 "Contents"."""
+    """Ones, zeros exactly in the always-zero cells of docs/simulator.md §2.1 "Contents"."""
     t = np.ones((80, 80, 5), np.float32)  # T[cy, cx, bin]
     t[[0, 1, 78, 79]] = 0  # cell rows 0, 1, 78, 79
     t[:, [0, 76, 77, 78, 79]] = 0  # cell columns 0 and 76-79
     t[2, 55:] = 0  # row 2 at columns 55-79
-    assert (t[..., 0] == 0).sum() == 721  # habitat.md §2.1: 721 of 6,400 cells
+    assert (t[..., 0] == 0).sum() == 721  # docs/simulator.md §2.1: 721 of 6,400 cells
     return t.reshape(80, 400)
 
 
@@ -67,7 +67,7 @@ def test_constant_factor_and_range_cut():
     for mode in ("fixed", "v017_cpu", "v017_cuda"):
         out = noise(mode, ones_table(c))(depth, RNG)[0]
         for k, d in enumerate(ds):
-            exp = Q(float(np.float32(d)), c) if 0 < d < 10 else 0.0  # habitat.md §2.2 step 3: d >= 10 -> 0
+            exp = Q(float(np.float32(d)), c) if 0 < d < 10 else 0.0  # docs/simulator.md §2.2 step 3: d >= 10 -> 0
             np.testing.assert_allclose(out[:, 2 * k:2 * k + 2], exp, rtol=1e-6, err_msg=f"{mode} d={d}")
 
 
@@ -108,7 +108,7 @@ def _mask(h, w, rows=(), cols=(), blocks=()):
 
 
 def test_zero_frame_640x360():
-    # habitat.md §2.2: rows 0-8 and 351-359, columns 0-7 and 608-639, plus rows 9-13 at columns 440-607.
+    # docs/simulator.md §2.2: rows 0-8 and 351-359, columns 0-7 and 608-639, plus rows 9-13 at columns 440-607.
     exp = _mask(360, 640, rows=[slice(0, 9), slice(351, 360)], cols=[slice(0, 8), slice(608, 640)],
                 blocks=[(slice(9, 14), slice(440, 608))])
     assert exp.sum() == 26040 and round(exp.mean() * 100, 1) == 11.3
@@ -121,7 +121,7 @@ def test_zero_frame_640x360():
     for d, cols, n_zero in [(1.0, slice(0, 16), 17432), (2.0, slice(0, 8), 14696)]:
         exp = _mask(360, 640, rows=[slice(0, 9), slice(351, 360)], cols=[cols],
                     blocks=[(slice(9, 14), slice(552, 640))])
-        assert exp.sum() == n_zero  # 7.6 % and 6.4 % of habitat.md §2.3's table
+        assert exp.sum() == n_zero  # 7.6 % and 6.4 % of docs/simulator.md §2.3's table
         np.testing.assert_array_equal(mis(wall(d, 360, 640), RNG)[0] == 0, exp, err_msg=f"d={d}")
 
 
@@ -242,7 +242,7 @@ def test_cuda_row_striping():
 
 
 def _ref_pixel(gt, j, i, n0, n1, n2, flat, stride, m):
-    """One pixel of habitat.md §2.2, written out in scalar Python; returns (output, skipped n2)."""
+    """One pixel of docs/simulator.md §2.2, written out in scalar Python; returns (output, skipped n2)."""
     h, w = gt.shape
     y = int(min(max(j + 0.25 * m * n0, 0.0), h - 1) + 0.5)
     x = int(min(max(i + 0.25 * m * n1, 0.0), w - 1) + 0.5)
@@ -340,7 +340,7 @@ def _real_table_path():
 
 @pytest.mark.skipif(not _real_table_path().is_file(), reason="real Redwood table not available")
 def test_real_table_constant_planes():
-    # habitat.md §2.3 "Effect on constant planes" (640×360, m = 1).
+    # docs/simulator.md §2.3 "Effect on constant planes" (640×360, m = 1).
     path = _real_table_path()
     assert hashlib.md5(path.read_bytes()).hexdigest() == "7ca5054fd9caaf0eba23512fd1bd48fa"
     table = load_redwood_table(path)

@@ -1,4 +1,4 @@
-"""Step reward against hand-computed values (habitat.md §4.2; paper.md §6, §11 rows 1 and 16)."""
+"""Step reward against hand-computed values (docs/simulator.md §4.2; docs/agent.md §6, §11 rows 1 and 16)."""
 
 import math
 

@@ -12,7 +12,7 @@ from scipy import ndimage
 from replicate.errors import KitError
 from replicate.sim import scenes as S
 
-R, CLIMB = 0.18, 0.2  # habitat.md §6: agent radius, max climb
+R, CLIMB = 0.18, 0.2  # docs/simulator.md §6: agent radius, max climb
 CASES = [("mini", s) for s in range(6)] + [("gibson", s) for s in range(3)]
 _CACHE = {}
 

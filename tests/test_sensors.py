@@ -1,4 +1,4 @@
-"""Sensor conventions of habitat.md §4.4 on hand-computed poses."""
+"""Sensor conventions of docs/simulator.md §4.4 on hand-computed poses."""
 
 import math
 
@@ -11,7 +11,7 @@ from replicate.task import sensors as S
 O = np.zeros(3)
 
 
-def M(c):  # habitat.md §4.4: start-frame displacement of an agent-frame move at heading c
+def M(c):  # docs/simulator.md §4.4: start-frame displacement of an agent-frame move at heading c
     return np.array([[math.cos(c), math.sin(c)], [-math.sin(c), math.cos(c)]])
 
 

@@ -1,4 +1,4 @@
-"""Visual encoder: avg-pool -> ResNet-18 (GroupNorm) backbone -> trainable compression (paper.md §2 rows 1-4).
+"""Visual encoder: avg-pool -> ResNet-18 (GroupNorm) backbone -> trainable compression (docs/agent.md §2 rows 1-4).
 
   depth (B, H, W, 1) in [0, 1]
     -> AvgPool2d(avg_pool)                                  row 2
@@ -20,7 +20,7 @@ from torch import nn
 
 from replicate.errors import KitError
 
-STAGES = (2, 2, 2, 2)  # paper.md §2 row 3: ResNet-18 BasicBlock counts (fixed)
+STAGES = (2, 2, 2, 2)  # docs/agent.md §2 row 3: ResNet-18 BasicBlock counts (fixed)
 
 
 # ---------------------------------------------------------------------------------------------- shapes
@@ -30,7 +30,7 @@ def _conv_out(n: int, kernel: int, stride: int, padding: int) -> int:
 
 
 def backbone_shape(height: int, width: int, cfg) -> tuple[int, int, int]:
-    """(channels, h, w) of the backbone output for a height x width depth image (paper.md §2 rows 2-3)."""
+    """(channels, h, w) of the backbone output for a height x width depth image (docs/agent.md §2 rows 2-3)."""
     if height < 1 or width < 1:
         raise KitError(f"depth image must be at least 1x1, got {height}x{width}")
     h, w = height // cfg.avg_pool, width // cfg.avg_pool  # row 2: AvgPool2d(k), stride k
@@ -51,14 +51,14 @@ def compression_channels(h: int, w: int, cfg) -> int:
 
 
 def feature_shape(height: int, width: int, cfg) -> tuple[int, int, int]:
-    """(C, h, w) of the compressed map v_t (paper.md §2 row 4): (73, 4, 7) at 360x640 with the defaults."""
+    """(C, h, w) of the compressed map v_t (docs/agent.md §2 row 4): (73, 4, 7) at 360x640 with the defaults."""
     _, h, w = backbone_shape(height, width, cfg)
     return compression_channels(h, w, cfg), h, w
 
 
 # ---------------------------------------------------------------------------------------------- blocks
 def group_norm(channels: int, groups: int) -> nn.GroupNorm:
-    """GroupNorm with `groups` groups, or the largest divisor of `channels` below it (paper.md §2 row 3)."""
+    """GroupNorm with `groups` groups, or the largest divisor of `channels` below it (docs/agent.md §2 row 3)."""
     return nn.GroupNorm(math.gcd(groups, channels), channels)
 
 
@@ -82,7 +82,7 @@ class BasicBlock(nn.Module):
 
 
 class Backbone(nn.Module):
-    """ResNet-18 with GroupNorm after every conv; in 1 channel, out planes*8 channels (paper.md §2 row 3)."""
+    """ResNet-18 with GroupNorm after every conv; in 1 channel, out planes*8 channels (docs/agent.md §2 row 3)."""
 
     def __init__(self, planes: int, groups: int):
         super().__init__()
@@ -111,7 +111,7 @@ class Backbone(nn.Module):
 
 
 class Compression(nn.Module):
-    """Two BasicBlocks with GroupNorm(1, C): cin -> cin, then cin -> cout via a 1x1 conv+bias (paper.md §2 row 4)."""
+    """Two BasicBlocks with GroupNorm(1, C): cin -> cin, then cin -> cout via a 1x1 conv+bias (docs/agent.md §2 row 4)."""
 
     def __init__(self, cin: int, cout: int):
         super().__init__()
@@ -128,7 +128,7 @@ class VisualEncoder(nn.Module):
     def __init__(self, cfg, height: int, width: int):
         super().__init__()
         self.height, self.width = height, width
-        self.frozen = cfg.encoder != "scratch"  # paper.md §2 "Pretrained, frozen encoder"; §11 row 20
+        self.frozen = cfg.encoder != "scratch"  # docs/agent.md §2 "Pretrained, frozen encoder"; §11 row 20
         cb, h, w = backbone_shape(height, width, cfg)
         self.shape = feature_shape(height, width, cfg)
         # row 2: AvgPool2d(3), stride 3; a 1x1 pool is the identity (and AvgPool2d(1) costs ~2 ms per call on CPU)
@@ -142,7 +142,7 @@ class VisualEncoder(nn.Module):
     def train(self, mode: bool = True):
         super().train(mode)
         if self.frozen:
-            self.backbone.eval()  # paper.md §2: "kept in eval mode with requires_grad False"
+            self.backbone.eval()  # docs/agent.md §2: "kept in eval mode with requires_grad False"
         return self
 
     def forward(self, depth: torch.Tensor) -> torch.Tensor:

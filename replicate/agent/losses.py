@@ -1,4 +1,4 @@
-"""The IB and auxiliary losses (paper.md §4, §7; App. B of the paper). The PPO loss lives with the trainer.
+"""The IB and auxiliary losses (docs/agent.md §4, §7; App. B of the paper). The PPO loss lives with the trainer.
 
   information   = reduce_kl( KL(N(mu, sigma) || N(0, 1)) )             weight beta
   gps           = reduce( mean_xy (GPS_pred - gps)^2 )                  weight 1
@@ -7,7 +7,7 @@
   delta_compass = reduce( angdist(dtheta_pred, c_t - c_{t-1}) ), same steps       weight 1
   egomotion_error = mean |(pointgoal - GPS_pred) - pointgoal_with_gps|            logged only
   gps_zero, compass_zero = the gps / compass loss of predicting the start pose (0), plain means   logged only
-  A = sum weight * loss  (use_aux)   |   A = beta * information  (not use_aux)   (paper.md §4 "Total loss")
+  A = sum weight * loss  (use_aux)   |   A = beta * information  (not use_aux)   (docs/agent.md §4 "Total loss")
 
 `out` is Policy.forward's dict; `obs` the (T, N, ...) training observations; `masks` (T, N), 0 on an
 episode's first step. `cfg` is an AgentConfig.
@@ -27,7 +27,7 @@ AUX_WEIGHTS = {"gps": 1.0, "compass": 1.0, "delta_gps": 1.0, "delta_compass": 1.
 
 
 def subsampled_mean(x: torch.Tensor, frac: float = 0.2, generator: torch.Generator | None = None) -> torch.Tensor:
-    """Mean of int(frac*n) elements of x (flattened) kept uniformly at random without replacement (paper.md §4).
+    """Mean of int(frac*n) elements of x (flattened) kept uniformly at random without replacement (docs/agent.md §4).
 
     Guards: an empty x gives 0 (x.sum(), still in the graph: nothing to average, e.g. no valid delta pairs);
     if int(frac*n) = 0 (the authors' code would give NaN) one random element is kept, which stays unbiased.
@@ -49,18 +49,18 @@ def subsampled_mean(x: torch.Tensor, frac: float = 0.2, generator: torch.Generat
 
 
 def angdist(a: torch.Tensor, b: torch.Tensor, clamp: float = 0.99) -> torch.Tensor:
-    """arccos(clamp(cos a cos b + sin a sin b, -clamp, clamp)) in radians; floor arccos(clamp) (paper.md §4)."""
+    """arccos(clamp(cos a cos b + sin a sin b, -clamp, clamp)) in radians; floor arccos(clamp) (docs/agent.md §4)."""
     return torch.arccos(torch.clamp(torch.cos(a) * torch.cos(b) + torch.sin(a) * torch.sin(b), -clamp, clamp))
 
 
 def kl_standard_normal(mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
-    """Element-wise KL(N(mu, sigma^2) || N(0, 1)) = 1/2 (sigma^2 + mu^2 - 1) - ln sigma (paper.md §4 `information`)."""
+    """Element-wise KL(N(mu, sigma^2) || N(0, 1)) = 1/2 (sigma^2 + mu^2 - 1) - ln sigma (docs/agent.md §4 `information`)."""
     return 0.5 * (sigma * sigma + mu * mu - 1.0) - torch.log(sigma)
 
 
 def delta_gps_target(gps_t: torch.Tensor, gps_prev: torch.Tensor, compass_prev: torch.Tensor,
                      mode: str = "agent_frame") -> torch.Tensor:
-    """Delta-xy target (paper.md §4, §11 row 12), M(c) = [[cos c, sin c], [-sin c, cos c]], c = compass_{t-1}.
+    """Delta-xy target (docs/agent.md §4, §11 row 12), M(c) = [[cos c, sin c], [-sin c, cos c]], c = compass_{t-1}.
 
     "agent_frame": M(-c)·dgps (the agent frame at t-1, kit default) | "opposite_rotation": M(+c)·dgps (the authors'
     code, likely a sign slip, = M(2c)·[f, r]) | "start_frame": dgps (the paper's text).
@@ -76,7 +76,7 @@ def delta_gps_target(gps_t: torch.Tensor, gps_prev: torch.Tensor, compass_prev: 
 
 
 def beta_at(frames: float, cfg, progress: float | None = None) -> float:
-    """beta after `frames` global frames (paper.md §7): constant, or start -> final log-linearly over [s0, s0+D].
+    """beta after `frames` global frames (docs/agent.md §7): constant, or start -> final log-linearly over [s0, s0+D].
 
     With cfg.beta_unit = "budget", s0 and D are fractions of the run's budget and `progress` (0..1, the trainer's
     max(frames / total_frames, minutes / max_minutes)) takes the place of the frame count."""
@@ -95,14 +95,14 @@ def beta_at(frames: float, cfg, progress: float | None = None) -> float:
 
 
 def _reduce(x: torch.Tensor, cfg, generator) -> torch.Tensor:
-    """paper.md §11 row 7: subsampled mean (code) or the plain mean of all elements."""
+    """docs/agent.md §11 row 7: subsampled mean (code) or the plain mean of all elements."""
     if cfg.aux_reduction == "mean":
         return x.mean() if x.numel() else x.sum()
     return subsampled_mean(x, cfg.subsample_frac, generator)
 
 
 def information_loss(mu: torch.Tensor, sigma: torch.Tensor, cfg, generator=None) -> torch.Tensor:
-    """paper.md §4 `information`; §11 row 6: "mean" subsampled mean of (T*N)x32 elements | "sum" over dims."""
+    """docs/agent.md §4 `information`; §11 row 6: "mean" subsampled mean of (T*N)x32 elements | "sum" over dims."""
     kl = kl_standard_normal(mu, sigma)
     if cfg.kl_reduction == "sum":
         return kl.sum(-1).mean()
@@ -116,7 +116,7 @@ def _masks(masks: torch.Tensor, shape) -> torch.Tensor:
 
 
 def aux_losses(out: dict, obs: dict, masks: torch.Tensor, cfg, generator=None) -> dict:
-    """The separate aux terms (paper.md §4 table): gps, compass, delta_gps, delta_compass, egomotion_error; and
+    """The separate aux terms (docs/agent.md §4 table): gps, compass, delta_gps, delta_compass, egomotion_error; and
     gps_zero, compass_zero (logged only: the losses of a head that always predicts the start pose)."""
     for key in ("gps", "compass", "pointgoal", "pointgoal_with_gps"):
         if key not in obs:
@@ -146,7 +146,7 @@ def aux_losses(out: dict, obs: dict, masks: torch.Tensor, cfg, generator=None) -
 
 
 def ib_aux_loss(out: dict, obs: dict, masks: torch.Tensor, cfg, beta: float, generator=None):
-    """A of paper.md §4 "Total loss": sum weight*loss with use_aux, else beta*information only.
+    """A of docs/agent.md §4 "Total loss": sum weight*loss with use_aux, else beta*information only.
 
     Returns (A, terms); terms has information, gps, compass, delta_gps, delta_compass, egomotion_error,
     gps_zero, compass_zero (the aux terms detached when use_aux is False, for logging) and beta.

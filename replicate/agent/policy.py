@@ -1,4 +1,4 @@
-"""The paper's agent: Policy, configured by config.AgentConfig (paper.md §2 rows 1-15, §3, §11).
+"""The paper's agent: Policy, configured by config.AgentConfig (docs/agent.md §2 rows 1-15, §3, §11).
 
 Policy.forward runs a time-major rollout chunk:
   obs["depth"] (T, N, H, W, 1) in [0, 1], obs["pointgoal"] (T, N, 2) [forward, right] in the start frame,
@@ -8,12 +8,12 @@ Policy.forward runs a time-major rollout chunk:
   state: {"h": (L, N, hidden), "c": (L, N, hidden), "prev_visual": (N, C, h, w)} or None (all zeros).
   optional obs["backbone_features"] (T, N, 8p, h, w): a frozen backbone's output (VisualEncoder.features), used
   instead of running the backbone on depth again (the trainer stores it once per frame in the rollout).
-Train vs eval is decided by the presence of obs["pointgoal_with_gps"] (paper.md §3): without it z comes
+Train vs eval is decided by the presence of obs["pointgoal_with_gps"] (docs/agent.md §3): without it z comes
 from the prior and no privileged key is read.
 
 Note on "prev_visual": inside a chunk v_{t-1} is recomputed with gradients; for the chunk's first step it
 is the stored compressed map from the rollout (no gradient). The authors' code stores backbone features
-instead and recompresses them (paper.md §2 "Pretrained, frozen encoder").
+instead and recompresses them (docs/agent.md §2 "Pretrained, frozen encoder").
 """
 
 from __future__ import annotations
@@ -28,13 +28,13 @@ from replicate.config import AgentConfig
 from replicate.errors import KitError
 from replicate.io import load_checkpoint
 
-ACTIONS = ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")  # paper.md §1
+ACTIONS = ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")  # docs/agent.md §1
 NUM_ACTIONS = len(ACTIONS)
-SOFTPLUS_1 = math.log1p(math.e)  # softplus(1) = 1.3133: paper.md §3 "No Info Bot" sigma
+SOFTPLUS_1 = math.log1p(math.e)  # softplus(1) = 1.3133: docs/agent.md §3 "No Info Bot" sigma
 
 # ---------------------------------------------------------------------------------------------- helpers
 def rotate(v: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-    """M(c)·v with M(c) = [[cos c, sin c], [-sin c, cos c]]; v (..., 2), c (...) or (..., 1) (habitat.md §4.4)."""
+    """M(c)·v with M(c) = [[cos c, sin c], [-sin c, cos c]]; v (..., 2), c (...) or (..., 1) (docs/simulator.md §4.4)."""
     if c.dim() == v.dim():
         c = c[..., 0]
     cos, sin = torch.cos(c), torch.sin(c)
@@ -43,13 +43,13 @@ def rotate(v: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
 
 
 def norm_dir(v: torch.Tensor, eps: float) -> torch.Tensor:
-    """[|v|, v/|v|] (..., 3) with |v| clamped to eps in the division (paper.md §2 rows 11-12)."""
+    """[|v|, v/|v|] (..., 3) with |v| clamped to eps in the division (docs/agent.md §2 rows 11-12)."""
     n = torch.linalg.vector_norm(v, dim=-1, keepdim=True)
     return torch.cat([n, v / n.clamp_min(eps)], -1)
 
 
 def _mlp_ln(din: int, dout: int) -> nn.Sequential:
-    """Linear (no bias) -> LayerNorm -> ReLU (paper.md §2 rows 5-6, 11)."""
+    """Linear (no bias) -> LayerNorm -> ReLU (docs/agent.md §2 rows 5-6, 11)."""
     return nn.Sequential(nn.Linear(din, dout, bias=False), nn.LayerNorm(dout), nn.ReLU(inplace=True))
 
 
@@ -100,7 +100,7 @@ class Policy(nn.Module):
         nn.init.zeros_(self.critic.bias)
 
     def trainable_parameters(self) -> list[nn.Parameter]:
-        """All parameters the optimizer should see: the frozen backbone is excluded (paper.md §5 row 1)."""
+        """All parameters the optimizer should see: the frozen backbone is excluded (docs/agent.md §5 row 1)."""
         skip = "encoder.backbone." if self.encoder.frozen else None
         return [p for n, p in self.named_parameters() if p.requires_grad and not (skip and n.startswith(skip))]
 
@@ -147,7 +147,7 @@ class Policy(nn.Module):
             v = obs["pointgoal_with_gps"].float()  # §3: pointgoal - gps, start frame
             if cfg.privileged == "gps_compass":  # §11 row 10: goal in the current agent frame
                 assert "compass" in obs, "privileged='gps_compass' needs obs['compass'] at train time"
-                v = rotate(v, -obs["compass"].float())  # habitat.md §4.4: agent-frame goal = M(-c)(pg - gps)
+                v = rotate(v, -obs["compass"].float())  # docs/simulator.md §4.4: agent-frame goal = M(-c)(pg - gps)
             g = self.priv_embed(norm_dir(v, cfg.eps))  # row 11: g_t = Linear(3->32)([|v|, v^])
             mu, raw = self.ib(torch.cat([b, g], -1)).chunk(2, -1)  # row 11: IB posterior
             sigma = F.softplus(raw)
@@ -232,13 +232,14 @@ class Policy(nn.Module):
 
 
 def build_policy(cfg) -> Policy:
-    """The Policy of a run's config (a config.Config); with agent.encoder=pretrained its backbone comes from
-    train.encoder_path (a `replicate pretrain` run's encoder.pt)."""
+    """The Policy of a run's config (a config.Config); a frozen backbone comes from train.encoder_path (a `replicate
+    pretrain` run's encoder.pt) with agent.encoder=pretrained, or from PATH with agent.encoder=file:PATH."""
     policy = Policy(cfg.agent, cfg.sim.height, cfg.sim.width)
-    if cfg.agent.encoder == "pretrained":
-        if not cfg.train.encoder_path:
+    path = cfg.agent.encoder[len("file:"):] if cfg.agent.encoder.startswith("file:") else cfg.train.encoder_path
+    if cfg.agent.encoder != "scratch":
+        if not path:
             raise KitError("agent.encoder=pretrained needs train.encoder_path (run `replicate pretrain` first and "
                            "pass --set train.encoder_path=RUN/encoder.pt, or use agent.encoder=scratch)")
-        state = load_checkpoint(cfg.train.encoder_path)
+        state = load_checkpoint(path)
         policy.load_backbone(state.get("backbone", state))
     return policy

@@ -1,4 +1,4 @@
-"""The paper's reported numbers (paper.md §9), in %, distances in metres, for side-by-side tables."""
+"""The paper's reported numbers (docs/agent.md §9), in %, distances in metres, for side-by-side tables."""
 
 # Table 1 (tab:idealized-ablation): semi-idealized, 120M frames, no DSR
 TABLE1 = {

@@ -1,4 +1,4 @@
-# Encoder pretraining at paper scale (paper Sec. 5; paper.md §11 row 20): the GPS+Compass PointNav agent, no IB,
+# Encoder pretraining at paper scale (paper Sec. 4.1; docs/agent.md §11 row 20): the GPS+Compass PointNav agent, no IB,
 # no aux, encoder trained; its backbone (RUN/encoder.pt) is frozen for every later run.
 inherit: semi_idealized.yaml
 agent:

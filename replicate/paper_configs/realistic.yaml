@@ -1,6 +1,6 @@
-# The paper's realistic setting (= HC2020, paper.md §1): LoCoBot Proportional x0.5 actuation noise, Redwood depth
+# The paper's realistic setting (= HC2020, docs/agent.md §1): LoCoBot Proportional x0.5 actuation noise, Redwood depth
 # noise, no sliding. Redwood mode v017_cuda is the habitat-sim 0.1.7 CUDA behaviour the paper most likely ran
-# (habitat.md §2.3); `fixed` is the corrected model. The distortion table is not shipped: give its path with
+# (docs/simulator.md §2.3); `fixed` is the corrected model. The distortion table is not shipped: give its path with
 # sim.redwood_table or $REPLICATE_REDWOOD_TABLE.
 inherit: semi_idealized.yaml
 sim:

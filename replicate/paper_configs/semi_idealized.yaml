@@ -1,4 +1,4 @@
-# The paper's semi-idealized setting (paper.md §1): HC2020 embodiment, noise-free depth and actuation, sliding on.
+# The paper's semi-idealized setting (docs/agent.md §1): HC2020 embodiment, noise-free depth and actuation, sliding on.
 # Depth 640x360, HFOV 70, camera 0.88 m, radius 0.18 m, 0.25 m / 30 deg actions, success 0.36 m, 500 steps.
 sim:
   width: 640

@@ -1,8 +1,8 @@
-"""LoCoBot / PyRobot actuation noise (habitat.md §3): truncated-Gaussian errors on each step.
+"""LoCoBot / PyRobot actuation noise (docs/simulator.md §3): truncated-Gaussian errors on each step.
 
 `ActuationNoise.sample` returns the *effective* motion of one action in the agent's frame at
 the start of the step: (forward_m, right_m, rotation_rad), rotation CCW / left-positive. The
-motion code translates by forward/right first, then rotates (habitat.md §3.4 step 4).
+motion code translates by forward/right first, then rotates (docs/simulator.md §3.4 step 4).
 """
 
 import math
@@ -14,13 +14,13 @@ from scipy.special import ndtr, ndtri
 from replicate.errors import KitError
 
 ACTIONS = ("move_forward", "turn_left", "turn_right")
-TRUNCATION_SIGMAS = 3.0  # habitat.md §3.3: standardized bounds are always [-3, +3]
-LOWER_BOUND_FRACTION = 0.95  # habitat.md §3.4: lower bound -0.95·|amount| on the commanded component
+TRUNCATION_SIGMAS = 3.0  # docs/simulator.md §3.3: standardized bounds are always [-3, +3]
+LOWER_BOUND_FRACTION = 0.95  # docs/simulator.md §3.4: lower bound -0.95·|amount| on the commanded component
 
 
 @dataclass(frozen=True)
 class MotionModel:
-    """One (linear, rotation) noise model; second entries are diagonal VARIANCES (habitat.md §3.1)."""
+    """One (linear, rotation) noise model; second entries are diagonal VARIANCES (docs/simulator.md §3.1)."""
 
     linear_mean: tuple  # [along-heading, perpendicular (right)] metres
     linear_var: tuple
@@ -32,7 +32,7 @@ def _m(lm, lv, rm, rv) -> MotionModel:
     return MotionModel(tuple(lm), tuple(lv), float(rm), float(rv))
 
 
-# habitat.md §3.2: NOISE_TABLES[robot][controller] = {"move": ..., "turn": ...}
+# docs/simulator.md §3.2: NOISE_TABLES[robot][controller] = {"move": ..., "turn": ...}
 NOISE_TABLES = {
     "LoCoBot": {
         "ILQR": {"move": _m([0.014, 0.009], [0.006, 0.005], 0.008, 0.004),
@@ -54,18 +54,18 @@ NOISE_TABLES = {
 
 
 def _sign(x: float) -> float:
-    return float(np.sign(x + 1e-8))  # habitat.md §3.4: sign(amount + 1e-8), +1 for amount 0
+    return float(np.sign(x + 1e-8))  # docs/simulator.md §3.4: sign(amount + 1e-8), +1 for amount 0
 
 
 def _truncated_standard_normal(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, size) -> np.ndarray:
-    """Standard normal truncated to [a, b] by inverse CDF: the distribution of scipy's truncnorm (habitat.md §3.3)
+    """Standard normal truncated to [a, b] by inverse CDF: the distribution of scipy's truncnorm (docs/simulator.md §3.3)
     at a fraction of its per-call cost (the env draws one action at a time)."""
     lo, hi = ndtr(a), ndtr(b)
     return ndtri(lo + (hi - lo) * rng.random(size))
 
 
 class ActuationNoise:
-    """Noisy LoCoBot actions; HC2020/HC2021 use LoCoBot, Proportional, 0.5 (habitat.md §3.5)."""
+    """Noisy LoCoBot actions; HC2020/HC2021 use LoCoBot, Proportional, 0.5 (docs/simulator.md §3.5)."""
 
     def __init__(self, robot: str = "LoCoBot", controller: str = "Proportional", multiplier: float = 0.5):
         if robot not in NOISE_TABLES:
@@ -79,7 +79,7 @@ class ActuationNoise:
         self.models = NOISE_TABLES[robot][controller]
 
     def _amounts(self, action: str, translate_amount: float, rotate_amount_deg: float):
-        """(translate m, rotate deg) of a noiseless action (habitat.md §3.4 inputs)."""
+        """(translate m, rotate deg) of a noiseless action (docs/simulator.md §3.4 inputs)."""
         if not (math.isfinite(translate_amount) and math.isfinite(rotate_amount_deg)):
             raise KitError(f"actuation noise: amounts must be finite, got {translate_amount!r} m, "
                            f"{rotate_amount_deg!r} deg")
@@ -101,29 +101,29 @@ class ActuationNoise:
             raise KitError(f"actuation noise: sample count n must be an integer >= 0, got {n!r}")
         t, r_deg = self._amounts(action, translate_amount, rotate_amount_deg)
         r = math.radians(r_deg)
-        model = self.models["move" if action == "move_forward" else "turn"]  # habitat.md §3.1
+        model = self.models["move" if action == "move_forward" else "turn"]  # docs/simulator.md §3.1
         mean = np.array([*model.linear_mean, model.rotation_mean])
-        std = np.sqrt([*model.linear_var, model.rotation_var])  # habitat.md §3.2: variance -> std
-        a = np.full(3, -TRUNCATION_SIGMAS)  # habitat.md §3.3: standardized bounds [-3, 3]
+        std = np.sqrt([*model.linear_var, model.rotation_var])  # docs/simulator.md §3.2: variance -> std
+        a = np.full(3, -TRUNCATION_SIGMAS)  # docs/simulator.md §3.3: standardized bounds [-3, 3]
         b = np.full(3, TRUNCATION_SIGMAS)
-        k = 0 if action == "move_forward" else 2  # habitat.md §3.4 steps 2-3: moves bound fwd, turns bound yaw
-        bound = -LOWER_BOUND_FRACTION * abs(t if k == 0 else r)  # habitat.md §3.4: value-unit lower bound
+        k = 0 if action == "move_forward" else 2  # docs/simulator.md §3.4 steps 2-3: moves bound fwd, turns bound yaw
+        bound = -LOWER_BOUND_FRACTION * abs(t if k == 0 else r)  # docs/simulator.md §3.4: value-unit lower bound
         if std[k] > 0.0:
-            a[k] = max((bound - mean[k]) / std[k], a[k])  # habitat.md §3.3: bound tightens to (bound-mean)/std
-        # habitat.md §3.3: independent truncated normals, truncation on the unscaled distribution
+            a[k] = max((bound - mean[k]) / std[k], a[k])  # docs/simulator.md §3.3: bound tightens to (bound-mean)/std
+        # docs/simulator.md §3.3: independent truncated normals, truncation on the unscaled distribution
         raw = mean + std * _truncated_standard_normal(rng, a, b, (int(n), 3))
-        noise = self.multiplier * raw  # habitat.md §3.4 step 5: multiplier scales the drawn sample
-        noise[:, :2] *= _sign(t)  # habitat.md §3.4 step 2: tn *= sign(translate + 1e-8)
-        noise[:, 2] *= _sign(r_deg)  # habitat.md §3.4 step 3: rn *= sign(rotate + 1e-8)
+        noise = self.multiplier * raw  # docs/simulator.md §3.4 step 5: multiplier scales the drawn sample
+        noise[:, :2] *= _sign(t)  # docs/simulator.md §3.4 step 2: tn *= sign(translate + 1e-8)
+        noise[:, 2] *= _sign(r_deg)  # docs/simulator.md §3.4 step 3: rn *= sign(rotate + 1e-8)
         out = np.empty((int(n), 3))
-        out[:, 0] = t + noise[:, 0]  # habitat.md §3.4 step 2: move_ax·(translate + tn[0])
-        out[:, 1] = noise[:, 1]  # habitat.md §3.4 step 2: perp_ax (agent's right)·tn[1]
-        out[:, 2] = r + noise[:, 2]  # habitat.md §3.4 step 3: rotate by amount + rn, CCW-positive
+        out[:, 0] = t + noise[:, 0]  # docs/simulator.md §3.4 step 2: move_ax·(translate + tn[0])
+        out[:, 1] = noise[:, 1]  # docs/simulator.md §3.4 step 2: perp_ax (agent's right)·tn[1]
+        out[:, 2] = r + noise[:, 2]  # docs/simulator.md §3.4 step 3: rotate by amount + rn, CCW-positive
         return out
 
     def sample(self, action: str, rng: np.random.Generator, translate_amount: float = 0.25,
                rotate_amount_deg: float = 30.0) -> tuple[float, float, float]:
-        """Effective (forward_m, right_m, rotation_rad) of one noisy action (habitat.md §3.4)."""
+        """Effective (forward_m, right_m, rotation_rad) of one noisy action (docs/simulator.md §3.4)."""
         f, r, yaw = self.sample_batch(action, rng, 1, translate_amount, rotate_amount_deg)[0]
         return float(f), float(r), float(yaw)
 

@@ -1,4 +1,4 @@
-"""Depth camera: planar z-depth by open3d raycasting, habitat's clip and normalisation (habitat.md §1).
+"""Depth camera: planar z-depth by open3d raycasting, habitat's clip and normalisation (docs/simulator.md §1).
 
 A pinhole camera whose HFOV spans the image width, square pixels, principal point at the centre; camera frame is
 habitat's (-z forward, +x right, +y up). Directions are K^-1 [u + 0.5, v + 0.5, 1] with unit depth along the

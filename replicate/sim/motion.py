@@ -1,4 +1,4 @@
-"""Agent motion: actions, Habitat's step filter (sliding or not) and the collision flag (habitat.md §3.4, §6).
+"""Agent motion: actions, Habitat's step filter (sliding or not) and the collision flag (docs/simulator.md §3.4, §6).
 
 Pose convention (habitat's): position [x, y, z] with y up; yaw about +y, CCW seen from above (turning left is +yaw);
 forward = (-sin yaw, 0, -cos yaw), right = (cos yaw, 0, -sin yaw).
@@ -48,7 +48,7 @@ def _last_navigable(grid: NavGrid, a: np.ndarray, b: np.ndarray, step: float) ->
 
 
 def step_filter(grid: NavGrid, start: np.ndarray, end: np.ndarray, allow_sliding: bool) -> np.ndarray:
-    """habitat-sim's `step_filter`: where a body motion start->end really ends (habitat.md §6 "tryStep").
+    """habitat-sim's `step_filter`: where a body motion start->end really ends (docs/simulator.md §6 "tryStep").
 
     * no sliding: stop where the straight segment first leaves the navigable area;
     * sliding: the same contact point, then the rest of the motion minus its component into the wall

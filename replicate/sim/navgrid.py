@@ -1,4 +1,4 @@
-"""Navigable-area grid, islands and geodesic distance (habitat.md §6).
+"""Navigable-area grid, islands and geodesic distance (docs/simulator.md §6).
 
 Habitat builds a Recast navmesh (cell 0.05 m, eroded by ceil(radius / cell) cells) and measures geodesic distance as
 the string-pulled shortest path. The kit keeps a 2-D grid over the floor plane instead:
@@ -30,7 +30,7 @@ from scipy import ndimage
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, cache_dir
 
-COS_MAX_SLOPE = math.cos(math.radians(45.0))  # Recast maxSlope 45 deg (habitat.md §6)
+COS_MAX_SLOPE = math.cos(math.radians(45.0))  # Recast maxSlope 45 deg (docs/simulator.md §6)
 
 
 @dataclass
@@ -117,7 +117,7 @@ class NavGrid:
         walkable[idx[~blocked_col]] = True
         walkable = walkable.reshape(rows, cols)
 
-        # 3. erode by ceil(radius / cell) cells (habitat.md §6 "Navmesh")
+        # 3. erode by ceil(radius / cell) cells (docs/simulator.md §6 "Navmesh")
         erosion = math.ceil(agent_radius / cell - 1e-9)
         clearance = ndimage.distance_transform_edt(walkable)  # in cells, to the nearest non-walkable centre
         navigable = clearance > erosion - 1e-9

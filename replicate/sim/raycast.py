@@ -1,4 +1,4 @@
-"""open3d `RaycastingScene` behind a small numpy interface (habitat.md §1 "Kit notes").
+"""open3d `RaycastingScene` behind a small numpy interface (docs/simulator.md §1 "Kit notes").
 
 Several scenes can live in one raycasting scene, each shifted along +x by `SPACING` metres, so that a vector env
 renders all its agents with one `cast_rays` call whatever scene each is in; a hit more than SPACING / 2 away is on

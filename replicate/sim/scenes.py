@@ -28,7 +28,7 @@ from scipy import ndimage
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json
 
-AGENT_RADIUS, AGENT_HEIGHT, MAX_CLIMB = 0.18, 0.88, 0.2  # habitat.md §6 / §4.5 (HC2020)
+AGENT_RADIUS, AGENT_HEIGHT, MAX_CLIMB = 0.18, 0.88, 0.2  # docs/simulator.md §6 / §4.5 (HC2020)
 EPS = 1e-6
 
 

@@ -1,6 +1,6 @@
 """PointNav environments: a batched vector env (one `cast_rays` call per step for all agents) and a Gymnasium env.
 
-Observations (habitat.md §4.4): `depth` (H, W, 1) in [0, 1]; `pointgoal` (goal in the episode-start frame,
+Observations (docs/simulator.md §4.4): `depth` (H, W, 1) in [0, 1]; `pointgoal` (goal in the episode-start frame,
 cartesian [forward, right] or polar [rho, -phi]); and, when `privileged=True` (training only), `gps`, `compass` and
 `pointgoal_with_gps` (= pointgoal - gps, the information bottleneck's input). Actions: 0 STOP, 1 MOVE_FORWARD,
 2 TURN_LEFT, 3 TURN_RIGHT. The info carries the metrics and the agent's true pose.

@@ -1,4 +1,4 @@
-"""PointNav episodes: habitat's generator rules and its `json.gz` dataset format (habitat.md §5).
+"""PointNav episodes: habitat's generator rules and its `json.gz` dataset format (docs/simulator.md §5).
 
 A dataset file is `{"episodes": [{episode_id, scene_id, start_position, start_rotation [x, y, z, w], info:
 {geodesic_distance}, goals: [{position, radius}], shortest_paths, start_room}]}`, gzipped JSON, as in habitat's

@@ -1,7 +1,7 @@
-"""Per-episode PointNav measures: DistanceToGoal, Success, SPL, SoftSPL, path length (habitat.md §4.1, §4.3).
+"""Per-episode PointNav measures: DistanceToGoal, Success, SPL, SoftSPL, path length (docs/simulator.md §4.1, §4.3).
 
-Call `reset` once per episode, then `update` after every action, STOP included (habitat.md §4.3:
-apply the action, then update the measures). Named options from paper.md §11 rows 17-18.
+Call `reset` once per episode, then `update` after every action, STOP included (docs/simulator.md §4.3:
+apply the action, then update the measures). Named options from docs/agent.md §11 rows 17-18.
 
 d0 = 0 guard (the start is already on the goal; habitat would divide by zero):
 * the efficiency factor d0 / max(d0, L) is 1 while L = 0, else 0 (= d0 / L);
@@ -14,13 +14,13 @@ import numpy as np
 
 from replicate.errors import KitError
 
-SUCCESS_CMPS = ("lt", "le")  # paper.md §11 row 17: habitat d < R (default) / paper d <= R
+SUCCESS_CMPS = ("lt", "le")  # docs/agent.md §11 row 17: habitat d < R (default) / paper d <= R
 EPISODE_KEYS = ("success", "spl", "softspl", "distance_to_goal")  # what every finished episode reports
-RECOMPUTE_EPS = 1e-4  # habitat.md §4.1: DistanceToGoal is recomputed only after moving > 1e-4 m
+RECOMPUTE_EPS = 1e-4  # docs/simulator.md §4.1: DistanceToGoal is recomputed only after moving > 1e-4 m
 
 
 class EpisodeMetrics:
-    """Tracks one episode's measures (habitat.md §4.1)."""
+    """Tracks one episode's measures (docs/simulator.md §4.1)."""
 
     def __init__(self, success_distance: float = 0.36, success_cmp: str = "lt", softspl_clamp: bool = True):
         if success_cmp not in SUCCESS_CMPS:
@@ -28,12 +28,12 @@ class EpisodeMetrics:
         if not (isinstance(success_distance, (int, float)) and math.isfinite(success_distance) and success_distance > 0):
             raise KitError(f"success_distance must be a positive number of metres, got {success_distance!r}")
         self.success_distance = float(success_distance)
-        self.success_cmp = success_cmp  # paper.md §11 row 17
-        self.softspl_clamp = bool(softspl_clamp)  # paper.md §11 row 18
+        self.success_cmp = success_cmp  # docs/agent.md §11 row 17
+        self.softspl_clamp = bool(softspl_clamp)  # docs/agent.md §11 row 18
         self._d0 = None
 
     def reset(self, start_position, distance_to_goal: float) -> None:
-        """Start an episode; d0 = DistanceToGoal at reset (habitat.md §4.1, SPL)."""
+        """Start an episode; d0 = DistanceToGoal at reset (docs/simulator.md §4.1, SPL)."""
         d0 = float(distance_to_goal)
         if not (math.isfinite(d0) and d0 >= 0):
             raise KitError(f"the start-to-goal geodesic distance must be finite and >= 0, got {distance_to_goal!r}")
@@ -48,25 +48,25 @@ class EpisodeMetrics:
         self.stopped = False
 
     def _success(self, d: float) -> bool:
-        """Success test: d < R (habitat) or d <= R (paper) (habitat.md §4.1; paper.md §11 row 17)."""
+        """Success test: d < R (habitat) or d <= R (paper) (docs/simulator.md §4.1; docs/agent.md §11 row 17)."""
         return d < self.success_distance if self.success_cmp == "lt" else d <= self.success_distance
 
     def _efficiency(self) -> float:
-        """d0 / max(d0, L) (habitat.md §4.1), with the d0 = 0 guard of the module docstring."""
+        """d0 / max(d0, L) (docs/simulator.md §4.1), with the d0 = 0 guard of the module docstring."""
         denom = max(self._d0, self.path_length)
         if denom <= 0.0:
             return 1.0
         return self._d0 / denom
 
     def _progress(self, d: float) -> float:
-        """SoftSPL's first factor max(0, 1 - d_T/d0) (habitat.md §4.1); unclamped with softspl_clamp=False."""
+        """SoftSPL's first factor max(0, 1 - d_T/d0) (docs/simulator.md §4.1); unclamped with softspl_clamp=False."""
         if self._d0 <= 0.0:
             return 1.0 if d <= 0.0 else 0.0
         p = 1.0 - d / self._d0
         return max(0.0, p) if self.softspl_clamp else p
 
     def update(self, position, distance_fn, stop_called: bool) -> dict:
-        """Update the measures after one action; distance_fn(position) -> geodesic distance (habitat.md §4.1, §4.3)."""
+        """Update the measures after one action; distance_fn(position) -> geodesic distance (docs/simulator.md §4.1, §4.3)."""
         if self._d0 is None:
             raise KitError("EpisodeMetrics.update called before reset()")
         if self.stopped:
@@ -78,7 +78,7 @@ class EpisodeMetrics:
         if np.linalg.norm(pos - self._distance_pos) > RECOMPUTE_EPS:
             self._distance = float(distance_fn(pos))
             self._distance_pos = pos.copy()
-        # L: Euclidean 3-D distance between consecutive positions (habitat.md §4.1).
+        # L: Euclidean 3-D distance between consecutive positions (docs/simulator.md §4.1).
         self.path_length += float(np.linalg.norm(pos - self._prev_pos))
         self._prev_pos = pos.copy()
         self.stopped = bool(stop_called)

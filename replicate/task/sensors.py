@@ -1,4 +1,4 @@
-"""PointNav goal / GPS / compass sensors as pure numpy functions (habitat.md §4.4).
+"""PointNav goal / GPS / compass sensors as pure numpy functions (docs/simulator.md §4.4).
 
 World frame is y-up. A pose is (position (3,) [x, y, z], yaw); yaw rotates about +y and is
 CCW seen from above (turning LEFT is +yaw). Forward = (-sin yaw, 0, -cos yaw), right =
@@ -12,7 +12,7 @@ import numpy as np
 
 from replicate.errors import KitError
 
-COORDS = ("cartesian", "polar")  # habitat.md §4.4: PointGoal CARTESIAN / POLAR
+COORDS = ("cartesian", "polar")  # docs/simulator.md §4.4: PointGoal CARTESIAN / POLAR
 
 
 def _vec3(p, name: str) -> np.ndarray:
@@ -24,7 +24,7 @@ def _vec3(p, name: str) -> np.ndarray:
 
 
 def wrap_angle(a: float) -> float:
-    """Angle wrapped to (-pi, pi] (habitat.md §4.4: compass is a relative heading)."""
+    """Angle wrapped to (-pi, pi] (docs/simulator.md §4.4: compass is a relative heading)."""
     return float(math.pi - (math.pi - float(a)) % (2.0 * math.pi))
 
 
@@ -55,14 +55,14 @@ def _forward_right(yaw: float):
 
 
 def to_start_frame(start_pos, start_yaw: float, point) -> np.ndarray:
-    """[forward0, right0] of point - start_pos in the start frame, = [-v_z, v_x] of R_start^-1 v (habitat.md §4.4)."""
+    """[forward0, right0] of point - start_pos in the start frame, = [-v_z, v_x] of R_start^-1 v (docs/simulator.md §4.4)."""
     v = _vec3(point, "point") - _vec3(start_pos, "start position")
     f, r = _forward_right(float(start_yaw))
     return np.array([v @ f, v @ r])
 
 
 def _cartesian_or_polar(fr: np.ndarray, coords: str) -> np.ndarray:
-    """[forward, right] as given, or POLAR [rho, -phi] with phi = atan2(right, forward) (habitat.md §4.4)."""
+    """[forward, right] as given, or POLAR [rho, -phi] with phi = atan2(right, forward) (docs/simulator.md §4.4)."""
     if coords == "cartesian":
         return fr
     if coords == "polar":
@@ -71,27 +71,27 @@ def _cartesian_or_polar(fr: np.ndarray, coords: str) -> np.ndarray:
 
 
 def gps(start_pos, start_yaw: float, pos) -> np.ndarray:
-    """GPS = R_start^-1 (p - p_start) as [forward0, right0] in metres (habitat.md §4.4)."""
+    """GPS = R_start^-1 (p - p_start) as [forward0, right0] in metres (docs/simulator.md §4.4)."""
     return to_start_frame(start_pos, start_yaw, pos)
 
 
 def compass(start_yaw: float, yaw: float) -> float:
-    """Compass = heading relative to the start, CCW/left positive, wrapped to (-pi, pi] (habitat.md §4.4)."""
+    """Compass = heading relative to the start, CCW/left positive, wrapped to (-pi, pi] (docs/simulator.md §4.4)."""
     return wrap_angle(float(yaw) - float(start_yaw))
 
 
 def pointgoal(start_pos, start_yaw: float, goal, coords: str = "cartesian") -> np.ndarray:
-    """PointGoal: the goal relative to the START pose, constant per episode (habitat.md §4.4)."""
+    """PointGoal: the goal relative to the START pose, constant per episode (docs/simulator.md §4.4)."""
     return _cartesian_or_polar(to_start_frame(start_pos, start_yaw, goal), coords)
 
 
 def pointgoal_with_gps(start_pos, start_yaw: float, goal, pos) -> np.ndarray:
-    """pointgoal_with_gps (the paper's code): goal minus current position in the start frame = pointgoal - gps (habitat.md §4.4)."""
+    """pointgoal_with_gps (the paper's code): goal minus current position in the start frame = pointgoal - gps (docs/simulator.md §4.4)."""
     return to_start_frame(start_pos, start_yaw, goal) - to_start_frame(start_pos, start_yaw, pos)
 
 
 def pointgoal_with_gps_compass(pos, yaw: float, goal, coords: str = "cartesian") -> np.ndarray:
-    """PointGoalWithGPSCompass: the goal relative to the CURRENT pose (habitat.md §4.4)."""
+    """PointGoalWithGPSCompass: the goal relative to the CURRENT pose (docs/simulator.md §4.4)."""
     return _cartesian_or_polar(to_start_frame(pos, yaw, goal), coords)
 
 

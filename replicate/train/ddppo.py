@@ -1,10 +1,10 @@
-"""DD-PPO's distributed pieces (Wijmans et al. 2020; paper.md §5), CleanRL-style: one small file.
+"""DD-PPO's distributed pieces (Wijmans et al. 2020; docs/agent.md §5), CleanRL-style: one small file.
 
 Every worker runs its own envs and its own rollout, then all workers average their gradients before each
 optimizer step (decentralized: no parameter server). The pieces:
 
   init_distributed()   torchrun env vars -> default process group (NCCL on GPU, gloo on CPU), or 1 process
-  worker_seed()        paper.md §5 "Seed": 100 + rank*NUM_PROCESSES + env index (the env adds its index)
+  worker_seed()        docs/agent.md §5 "Seed": 100 + rank*NUM_PROCESSES + env index (the env adds its index)
   broadcast_state()    all workers start from rank 0's weights
   allreduce_grads()    the gradient average; pass it as `grad_hook` to the PPO update
   allreduce_mean()     averaged logging statistics (rank 0 logs and checkpoints)
@@ -27,8 +27,8 @@ from torch import nn
 from replicate.errors import KitError
 
 BACKENDS = ("auto", "nccl", "gloo")
-SYNC_FRAC = 0.6  # paper.md §5: DD-PPO sync_frac
-MIN_FRAC = 0.25  # paper.md §5: a worker is preempted only after 25 % of its rollout
+SYNC_FRAC = 0.6  # docs/agent.md §5: DD-PPO sync_frac
+MIN_FRAC = 0.25  # docs/agent.md §5: a worker is preempted only after 25 % of its rollout
 
 
 # ---------------------------------------------------------------------------------------------- process group
@@ -42,7 +42,7 @@ class DistInfo:
 
     @property
     def is_main(self) -> bool:
-        """paper.md §5: rank 0 logs and checkpoints."""
+        """docs/agent.md §5: rank 0 logs and checkpoints."""
         return self.rank == 0
 
 
@@ -102,7 +102,7 @@ def cleanup():
 
 
 def worker_seed(seed: int, rank: int, num_envs: int) -> int:
-    """paper.md §5 "Seed": seed + rank*NUM_PROCESSES; each env then adds its own index (100 + rank*N + i)."""
+    """docs/agent.md §5 "Seed": seed + rank*NUM_PROCESSES; each env then adds its own index (100 + rank*N + i)."""
     for name, v, lo in (("seed", seed, 0), ("rank", rank, 0), ("num_envs", num_envs, 1)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise KitError(f"worker_seed: {name} must be an integer >= {lo}, got {v!r}")

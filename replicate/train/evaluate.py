@@ -3,7 +3,7 @@ summary (mean and 95 % CI of Success, SPL, SoftSPL, DistanceToGoal).
 
 The policy is rebuilt from the agent config stored in the checkpoint; the task setting (sim, task) comes from the
 config given now, so an agent trained in one setting can be evaluated in another. Without `pointgoal_with_gps`
-in the observations the IB latent is drawn from the prior at every step (paper.md §3).
+in the observations the IB latent is drawn from the prior at every step (docs/agent.md §3).
 """
 
 from __future__ import annotations

@@ -1,12 +1,12 @@
 """PPO (Schulman et al. 2017) as in habitat-baselines `ppo.py`, plus the paper's IB and auxiliary losses.
 
-Total loss per minibatch (paper.md §4 "Total loss"):
+Total loss per minibatch (docs/agent.md §4 "Total loss"):
   L = value_coef * value_loss + action_loss - entropy_coef * entropy + A
   action_loss = -mean(min(ratio * Â, clamp(ratio, 1 - clip, 1 + clip) * Â))          clipped surrogate, clip 0.2
   value_loss  = 0.5 * mean(max((V - R)^2, (V_clipped - R)^2)),
                 V_clipped = V_old + clamp(V - V_old, -clip, clip)                       value_coef 0.5 -> weight 0.25
   A           = replicate.agent.losses.ib_aux_loss (beta * information + gps + compass + delta terms)
-Adam lr 2.5e-4, eps 1e-5 over the trainable parameters only; grad-norm clip 0.5 (paper.md §5).
+Adam lr 2.5e-4, eps 1e-5 over the trainable parameters only; grad-norm clip 0.5 (docs/agent.md §5).
 
 DD-PPO (Wijmans et al. 2020) all-reduces gradients between backward and the optimizer step: `grad_hook`.
 """
@@ -32,7 +32,7 @@ def lr_at(cfg: PPOConfig, progress: float) -> float:
 
 
 def make_optimizer(policy: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:
-    """Adam over policy.trainable_parameters() only: the frozen backbone is never stepped (paper.md §5 row 1)."""
+    """Adam over policy.trainable_parameters() only: the frozen backbone is never stepped (docs/agent.md §5 row 1)."""
     return torch.optim.Adam(policy.trainable_parameters(), lr=cfg.lr, eps=cfg.eps)
 
 
@@ -90,7 +90,7 @@ def ppo_update(policy: nn.Module, optimizer: torch.optim.Optimizer, buffer, cfg:
                 adv = (adv - adv_mean) / (adv_std + 1e-5)
             terms = ppo_losses(new_logp, mb["log_probs"], adv, out["value"], mb["values"], mb["returns"], cfg)
             aux, aux_terms = ib_aux_loss(out, mb["obs"], mb["masks"], agent_cfg, beta, generator)
-            # paper.md §4 "Total loss": value_coef * 0.5 * max(...) + clip loss - 0.01 * entropy + A
+            # docs/agent.md §4 "Total loss": value_coef * 0.5 * max(...) + clip loss - 0.01 * entropy + A
             total = (cfg.value_coef * terms["value_loss"] + terms["action_loss"]
                      - cfg.entropy_coef * entropy + aux)
 
@@ -103,7 +103,7 @@ def ppo_update(policy: nn.Module, optimizer: torch.optim.Optimizer, buffer, cfg:
             total.backward()
             if grad_hook is not None:
                 grad_hook()  # DD-PPO: all-reduce the gradients across workers
-            grad_norm = nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)  # paper.md §5 max grad norm 0.5
+            grad_norm = nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)  # docs/agent.md §5 max grad norm 0.5
             _check_finite("grad_norm", grad_norm, epoch, b)
             optimizer.step()
 

@@ -11,9 +11,9 @@ Index convention, T = num_steps, N = num_envs:
 
 `insert(t, ...)` writes step t and the inputs of step t+1: masks[t+1] = 1 - done_t, prev_actions[t+1] = a_t.
 The env auto-resets, so obs[t+1] is the next episode's first observation where done_t; the time-limit
-truncation is treated as terminal through the mask, as habitat-baselines does (paper.md §5).
+truncation is treated as terminal through the mask, as habitat-baselines does (docs/agent.md §5).
 
-`steps` (default T) lets a DD-PPO worker that was preempted (paper.md §5 sync_frac 0.6) use only the first
+`steps` (default T) lets a DD-PPO worker that was preempted (docs/agent.md §5 sync_frac 0.6) use only the first
 `steps` steps of its rollout.
 """
 
@@ -126,7 +126,7 @@ class RolloutBuffer:
     # ------------------------------------------------------------------ GAE
     @torch.no_grad()
     def compute_returns(self, next_value, gamma: float, lam: float, steps: int | None = None):
-        """GAE (Schulman et al. 2016), paper.md §5 gamma = 0.99, lambda = 0.95, over the first `steps` steps:
+        """GAE (Schulman et al. 2016), docs/agent.md §5 gamma = 0.99, lambda = 0.95, over the first `steps` steps:
 
           delta_t = r_t + gamma * V_{t+1} * m_{t+1} - V_t
           A_t     = delta_t + gamma * lambda * m_{t+1} * A_{t+1},   A_steps = 0
@@ -145,7 +145,7 @@ class RolloutBuffer:
 
     # ------------------------------------------------------------------ minibatches
     def minibatches(self, num_minibatches: int, steps: int | None = None, generator: torch.Generator | None = None):
-        """Recurrent minibatches split by environment (habitat-baselines `recurrent_generator`, paper.md §5):
+        """Recurrent minibatches split by environment (habitat-baselines `recurrent_generator`, docs/agent.md §5):
         each holds the full first-`steps` sequences of N / num_minibatches envs, the env order shuffled."""
         steps = self._steps(steps)
         N = self.num_envs
@@ -193,7 +193,7 @@ def to_torch(obs: dict, device=None) -> dict:
 
 def observe(obs: dict, policy, device=None) -> dict:
     """The env's observations as tensors for `policy` (an agent.policy.Policy); with a frozen backbone also its map, computed once per frame here so
-    the PPO epochs do not run the backbone again (paper.md §2 "Pretrained, frozen encoder")."""
+    the PPO epochs do not run the backbone again (docs/agent.md §2 "Pretrained, frozen encoder")."""
     out = to_torch(obs, device)
     if policy.encoder.frozen:
         with torch.no_grad():

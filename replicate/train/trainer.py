@@ -2,7 +2,7 @@
 run the PPO update (with the IB + aux losses), log, checkpoint. DD-PPO when launched by torchrun.
 
 pretrain: the GPS+Compass PointNav agent (no IB, no aux; the goal is given from the current pose), whose visual
-backbone is saved as `encoder.pt` (paper Sec. 5: "a visual encoder pretrained ... with GPS+Compass").
+backbone is saved as `encoder.pt` (paper Sec. 4.1: "a visual encoder pretrained ... with GPS+Compass").
 train: the IB + aux agent (or an ablation) with that backbone frozen (agent.encoder=pretrained) or from scratch.
 """
 
@@ -41,7 +41,7 @@ def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
 
 
 def _beta(cfg: Config, frames: int, elapsed_s: float) -> float:
-    """beta for the next update (paper.md §7), over frames or, with agent.beta_unit=budget, the budget progress."""
+    """beta for the next update (docs/agent.md §7), over frames or, with agent.beta_unit=budget, the budget progress."""
     return beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed_s))
 
 

@@ -15,7 +15,7 @@ episodes:
   per_scene: {train: 200, val: 50, test: 25}
   generator:
     furthest_dist_limit: 5.0   # geodesic 1-5 m (paper: 1-30 m on Gibson)
-agent:              # the mini agent: same architecture, narrower (paper.md §2 sizes in ../semi_idealized.yaml)
+agent:              # the mini agent: same architecture, narrower (docs/agent.md §2 sizes in ../semi_idealized.yaml)
   backbone_planes: 8
   backbone_groups: 4
   avg_pool: 1       # 64x64 -> a 2x2 backbone map (avg_pool 3 would leave 1x1)
