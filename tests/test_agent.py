@@ -399,3 +399,20 @@ def test_bad_inputs():
         pol(obs, torch.full((2, 2), 4), torch.ones(2, 2))
     with pytest.raises((AssertionError, KeyError, RuntimeError)):  # caller errors: asserts
         pol(obs, prev_actions(2, 2), torch.ones(3, 2))
+
+
+def test_build_policy_loads_a_frozen_backbone_from_encoder_path_or_file(tmp_path):
+    from replicate.agent.policy import build_policy
+    from replicate.config import load_config
+
+    sets = [f"agent.{k}={v!r}" if isinstance(v, str) else f"agent.{k}={v}" for k, v in TINY.items()]
+    sets += [f"sim.height={H}", f"sim.width={W}"]
+    src = build_policy(load_config(None, [*sets, "agent.encoder=scratch"]))
+    torch.save({"backbone": src.backbone_state_dict()}, tmp_path / "encoder.pt")
+    for extra in ([f"train.encoder_path={tmp_path / 'encoder.pt'}"], [f"agent.encoder=file:{tmp_path / 'encoder.pt'}"]):
+        pol = build_policy(load_config(None, [*sets, *extra]))
+        assert pol.encoder.frozen
+        for k, v in src.backbone_state_dict().items():
+            assert torch.equal(pol.backbone_state_dict()[k], v), (extra, k)
+    with pytest.raises(KitError, match="encoder_path"):
+        build_policy(load_config(None, sets))  # pretrained without a path
