@@ -91,9 +91,9 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
     torch.set_num_threads(max(1, cfg.train.threads))
     actions, last = [], {}
 
-    def on_rollout(buf, used, policy):  # copies only the last rollout (a copy would count inside the loop's time)
-        last["calls"] = last.get("calls", 0) + 1
-        if last["calls"] == updates + 1:
+    def after_update(record, buf, used, policy):  # the run's actions; a copy of the last rollout only (a copy
+        actions.extend(buf.actions[:used].cpu().numpy())  # of every rollout would count inside the run's time)
+        if record["update"] == updates + 1:
             last.update(buf=copy.deepcopy(buf), steps=used, policy=copy.deepcopy(policy))
 
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
@@ -104,7 +104,7 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
             path = Path(tmp) / "encoder.pt"
             torch.save({"backbone": Policy(cfg.agent, cfg.sim.height, cfg.sim.width).backbone_state_dict()}, path)
             run_cfg = dataclasses.replace(run_cfg, train=dataclasses.replace(run_cfg.train, encoder_path=str(path)))
-        train(run_cfg, Path(tmp) / "run", "bench", on_step=actions.append, on_rollout=on_rollout)
+        train(run_cfg, Path(tmp) / "run", "bench", progress=after_update)
         log = read_log(Path(tmp) / "run")[1:]
     frames = sum(n * steps for _ in log)
     wall = sum(n * steps / r["fps"] for r in log)

@@ -37,7 +37,7 @@ def progress_bar(cfg, label: str, console):
                    TimeElapsedColumn(), TimeRemainingColumn(), console=console)
     task = bar.add_task(label, total=1000, stats="")
 
-    def update(rec):
+    def update(rec, *_):  # (record, buffer, steps, policy): the bar reads the record
         done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
         stats = f"{rec['frames']:,}/{cfg.train.total_frames:,} frames {rec['fps']:.0f} fps"
         for k in ("window_success", "window_spl"):

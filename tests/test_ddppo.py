@@ -225,7 +225,7 @@ def test_init_distributed_without_env_vars_is_single_process(monkeypatch):
     for k in DIST_ENV:
         monkeypatch.delenv(k, raising=False)
     info = ddppo.init_distributed()
-    assert (info.rank, info.world_size, info.local_rank, info.backend) == (0, 1, 0, "none") and info.is_main
+    assert (info.rank, info.world_size, info.local_rank, info.backend) == (0, 1, 0, "none")
     assert not dist.is_initialized() and not ddppo.is_distributed()
     # every collective is a no-op in one process
     p = torch.nn.Parameter(torch.ones(2))

@@ -34,7 +34,7 @@ def random_obs(N, g) -> dict:
 def filled_buffer(policy, T=4, N=4, seed=0, nan_reward=False) -> RolloutBuffer:
     """A rollout of the policy on random observations, with one episode boundary per env, GAE computed."""
     g = torch.Generator().manual_seed(seed)
-    buf = RolloutBuffer(T, N, OBS_SHAPES, None, policy.initial_state(N))
+    buf = RolloutBuffer(T, N, OBS_SHAPES, policy.initial_state(N))
     buf.set_first(random_obs(N, g), policy.initial_state(N))
     state = buf.state0
     for t in range(T):
@@ -54,7 +54,7 @@ def filled_buffer(policy, T=4, N=4, seed=0, nan_reward=False) -> RolloutBuffer:
 def simple_buffer(T, N, state=None) -> RolloutBuffer:
     template = state if state is not None else {"h": torch.zeros(2, N, 3), "c": torch.zeros(2, N, 3),
                                                 "prev_visual": torch.zeros(N, 2, 1, 1)}
-    return RolloutBuffer(T, N, {"x": (1,)}, None, template)
+    return RolloutBuffer(T, N, {"x": (1,)}, template)
 
 
 # ---------------------------------------------------------------------------------------------- GAE
@@ -151,10 +151,10 @@ def test_insert_and_after_update_bookkeeping():
     assert buf.obs["x"][0, :, 0].tolist() == [12, 22]
     assert buf.prev_actions[0].tolist() == [3, 0] and buf.masks[0].tolist() == [0, 1]
 
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):  # caller errors inside the trainer are asserts
         buf.insert(T, torch.zeros(N), torch.zeros(N), torch.zeros(N), torch.zeros(N), torch.zeros(N),
                    {"x": torch.zeros(N, 1)})
-    with pytest.raises(KitError, match="lack"):
+    with pytest.raises(AssertionError, match="lack"):
         buf.insert(0, torch.zeros(N), torch.zeros(N), torch.zeros(N), torch.zeros(N), torch.zeros(N), {})
 
 
@@ -196,9 +196,9 @@ def test_minibatches_split_by_env():
 
 def test_minibatches_need_divisible_envs():
     buf = simple_buffer(2, 6)
-    with pytest.raises(KitError, match="divisible"):
+    with pytest.raises(AssertionError, match="divisible"):
         next(buf.minibatches(4))
-    with pytest.raises(KitError):
+    with pytest.raises(KitError, match="divisible"):  # the user-facing check: at config loading
         PPOConfig(num_envs=6, num_minibatches=4)
 
 

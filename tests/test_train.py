@@ -174,8 +174,10 @@ def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):
 
 
 def test_beta_progress_is_the_larger_share_of_the_frame_and_minute_budgets():
-    from replicate.train.trainer import _beta
+    from replicate.agent.losses import beta_at
+    from replicate.train.trainer import budget_progress
 
+    _beta = lambda cfg, frames, elapsed_s: beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed_s))  # noqa
     cfg = cfg_for([], "agent.beta_schedule=loglinear", "agent.beta_unit=budget", "agent.beta_decay_start=0.0",
                   "agent.beta_decay_steps=1.0", "train.total_frames=1000", "train.max_minutes=10")
     assert _beta(cfg, 0, 0.0) == pytest.approx(0.01)

@@ -40,11 +40,6 @@ class DistInfo:
     device: torch.device
     backend: str  # "nccl", "gloo", or "none" (single process)
 
-    @property
-    def is_main(self) -> bool:
-        """docs/agent.md §5: rank 0 logs and checkpoints."""
-        return self.rank == 0
-
 
 def _env_int(name: str) -> int:
     value = os.environ[name]
@@ -189,6 +184,21 @@ def allreduce_mean(value: torch.Tensor | Mapping[str, float | torch.Tensor]):
     buf = (buf / world).cpu()
     return {k: (torch.tensor(buf[i].item()) if isinstance(value[k], torch.Tensor) else buf[i].item())
             for i, k in enumerate(keys)}
+
+
+@torch.no_grad()
+def sum_over_workers(n: int) -> int:
+    """The sum of an integer over workers (frames collected this update); single process: n."""
+    if not is_distributed():
+        return int(n)
+    buf = torch.tensor([int(n)], dtype=torch.int64, device=_comm_device())
+    dist.all_reduce(buf, op=dist.ReduceOp.SUM)
+    return int(buf.item())
+
+
+def mean_over_workers(x: float) -> float:
+    """The mean of a number over workers (elapsed time, so every rank gets the same beta and lr)."""
+    return float(allreduce_mean(torch.tensor(float(x), dtype=torch.float64)))
 
 
 # ---------------------------------------------------------------------------------------------- preemption

@@ -24,15 +24,9 @@ import numbers
 import numpy as np
 import torch
 
-from replicate.errors import KitError
 
 # which axis of each recurrent-state tensor indexes the environment (Policy.initial_state layout)
 STATE_ENV_DIM = {"h": 1, "c": 1, "prev_visual": 0}
-
-
-def state_env_dim(key: str) -> int:
-    """Env axis of state[key]: 1 for the LSTM's (L, N, H) tensors, 0 otherwise (e.g. prev_visual (N, C, h, w))."""
-    return STATE_ENV_DIM.get(key, 0)
 
 
 def _is_int(x) -> bool:
@@ -45,24 +39,15 @@ def _as_tensor(x, dtype, device) -> torch.Tensor:
 
 class RolloutBuffer:
     def __init__(self, num_steps: int, num_envs: int, obs_shapes: dict[str, tuple],
-                 obs_dtypes: dict[str, torch.dtype] | None, state_template: dict[str, torch.Tensor],
-                 device: torch.device | str | None = None):
-        if not _is_int(num_steps) or num_steps < 1:
-            raise KitError(f"rollout num_steps must be a positive integer, got {num_steps!r}")
-        if not _is_int(num_envs) or num_envs < 1:
-            raise KitError(f"rollout num_envs must be a positive integer, got {num_envs!r}")
-        if not obs_shapes:
-            raise KitError("rollout obs_shapes must name at least one observation")
+                 state_template: dict[str, torch.Tensor], device: torch.device | str | None = None):
+        assert _is_int(num_steps) and num_steps >= 1 and _is_int(num_envs) and num_envs >= 1 and obs_shapes
         T, N = num_steps, num_envs
         self.num_steps, self.num_envs = T, N
-        self.state_env_dim = dict(STATE_ENV_DIM)
         first = next(iter(state_template.values()), None)
         self.device = torch.device(device) if device is not None else (
             first.device if first is not None else torch.device("cpu"))
-        dtypes = obs_dtypes or {}
         dev = self.device
-        self.obs = {k: torch.zeros(T + 1, N, *tuple(shape), dtype=dtypes.get(k, torch.float32), device=dev)
-                    for k, shape in obs_shapes.items()}
+        self.obs = {k: torch.zeros(T + 1, N, *tuple(shape), device=dev) for k, shape in obs_shapes.items()}
         self.prev_actions = torch.zeros(T + 1, N, dtype=torch.long, device=dev)
         self.masks = torch.zeros(T + 1, N, device=dev)
         self.actions = torch.zeros(T, N, dtype=torch.long, device=dev)
@@ -72,26 +57,22 @@ class RolloutBuffer:
         self.returns = torch.zeros(T, N, device=dev)
         self.advantages = torch.zeros(T, N, device=dev)
         for k, v in state_template.items():
-            d = self.state_env_dim.get(k, 0)
-            if v.dim() <= d or v.shape[d] != N:
-                raise KitError(f"state_template[{k!r}] must have {N} envs on dim {d}, got {tuple(v.shape)}")
+            d = STATE_ENV_DIM.get(k, 0)
+            assert v.dim() > d and v.shape[d] == N, f"state_template[{k!r}] must have {N} envs on dim {d}"
         self.state0 = {k: v.detach().to(dev).clone() for k, v in state_template.items()}
 
     # ------------------------------------------------------------------ helpers
     def _steps(self, steps: int | None) -> int:
         steps = self.num_steps if steps is None else steps
-        if not _is_int(steps) or not 1 <= steps <= self.num_steps:
-            raise KitError(f"steps must be an integer in 1..{self.num_steps}, got {steps!r}")
+        assert _is_int(steps) and 1 <= steps <= self.num_steps, f"steps must be in 1..{self.num_steps}, got {steps!r}"
         return int(steps)
 
     def _put_obs(self, index: int, obs: dict):
         missing = sorted(set(self.obs) - set(obs))
-        if missing:
-            raise KitError(f"observations lack {missing} (the buffer stores {sorted(self.obs)})")
+        assert not missing, f"observations lack {missing} (the buffer stores {sorted(self.obs)})"
         for k, buf in self.obs.items():
             x = _as_tensor(obs[k], buf.dtype, self.device)
-            if tuple(x.shape) != tuple(buf.shape[1:]):
-                raise KitError(f"observation {k!r} must be {tuple(buf.shape[1:])}, got {tuple(x.shape)}")
+            assert tuple(x.shape) == tuple(buf.shape[1:]), f"observation {k!r} must be {tuple(buf.shape[1:])}"
             buf[index].copy_(x)
 
     def _detached_state(self, state: dict) -> dict:
@@ -110,8 +91,7 @@ class RolloutBuffer:
 
     def insert(self, t: int, actions, log_probs, values, rewards, dones, next_obs: dict):
         """Step t's outputs; then obs[t+1] = next_obs, masks[t+1] = 1 - dones, prev_actions[t+1] = actions."""
-        if not _is_int(t) or not 0 <= t < self.num_steps:
-            raise KitError(f"insert index t must be in 0..{self.num_steps - 1}, got {t!r}")
+        assert _is_int(t) and 0 <= t < self.num_steps, f"insert index t must be in 0..{self.num_steps - 1}, got {t!r}"
         dev = self.device
         a = _as_tensor(actions, torch.long, dev).reshape(self.num_envs)
         self.actions[t] = a
@@ -149,22 +129,15 @@ class RolloutBuffer:
         each holds the full first-`steps` sequences of N / num_minibatches envs, the env order shuffled."""
         steps = self._steps(steps)
         N = self.num_envs
-        if not _is_int(num_minibatches) or num_minibatches < 1:
-            raise KitError(f"num_minibatches must be a positive integer, got {num_minibatches!r}")
-        if N % num_minibatches != 0:
-            raise KitError(f"num_envs ({N}) must be divisible by num_minibatches ({num_minibatches}): "
-                           "minibatches are split by environment")
+        assert _is_int(num_minibatches) and num_minibatches >= 1 and N % num_minibatches == 0, \
+            f"num_envs ({N}) must be divisible by num_minibatches ({num_minibatches}) (config.PPOConfig checks it)"
         per = N // num_minibatches
         dev = generator.device if generator is not None else torch.device("cpu")
         perm = torch.randperm(N, generator=generator, device=dev).to(self.device)
         for b in range(num_minibatches):
             idx = perm[b * per:(b + 1) * per]
-            obs = {}
-            for k, v in self.obs.items():
-                x = v[:steps, idx]
-                obs[k] = x.float() if x.is_floating_point() and x.dtype != torch.float32 else x
             yield {
-                "obs": obs,
+                "obs": {k: v[:steps, idx] for k, v in self.obs.items()},
                 "prev_actions": self.prev_actions[:steps, idx],
                 "masks": self.masks[:steps, idx],
                 "actions": self.actions[:steps, idx],
@@ -172,8 +145,7 @@ class RolloutBuffer:
                 "values": self.values[:steps, idx],
                 "returns": self.returns[:steps, idx],
                 "advantages": self.advantages[:steps, idx],
-                "state0": {k: v.index_select(self.state_env_dim.get(k, 0), idx) for k, v in self.state0.items()},
-                "env_index": idx,
+                "state0": {k: v.index_select(STATE_ENV_DIM.get(k, 0), idx) for k, v in self.state0.items()},
             }
 
     # ------------------------------------------------------------------ next rollout

@@ -9,7 +9,6 @@ train: the IB + aux agent (or an ablation) with that backbone frozen (agent.enco
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from pathlib import Path
 
@@ -19,7 +18,6 @@ import torch
 from replicate.agent.losses import beta_at
 from replicate.agent.policy import build_policy
 from replicate.config import Config, config_to_dict
-from replicate.errors import KitError
 from replicate.io import load_checkpoint
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
@@ -31,7 +29,6 @@ from replicate.train.rollouts import RolloutBuffer, observe
 from replicate.train.runs import RunDir
 
 
-
 def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
     """The used share of the run's budget: the larger of frames / total_frames and minutes / max_minutes (<= 1)."""
     progress = frames / cfg.train.total_frames
@@ -40,42 +37,56 @@ def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
     return min(1.0, progress)
 
 
-def _beta(cfg: Config, frames: int, elapsed_s: float) -> float:
-    """beta for the next update (docs/agent.md §7), over frames or, with agent.beta_unit=budget, the budget progress."""
-    return beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed_s))
+def _out_of_time(cfg: Config, t_start: float) -> bool:
+    """train.max_minutes used up, decided together so that every DD-PPO rank stops at the same update."""
+    over = bool(cfg.train.max_minutes) and (time.time() - t_start) / 60 > cfg.train.max_minutes
+    return ddppo.mean_over_workers(float(over)) > 0
 
 
-def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None,
-          on_step=None, on_rollout=None) -> dict:
+def _restore(run_dir, policy, optimizer, gen, run) -> tuple[int, int, float]:
+    """--resume: policy, optimizer and generator state from RUN/checkpoint.pt; the log cut back to its update.
+    Returns (update, frames, elapsed_s): the minute budget continues across resumes."""
+    ckpt = load_checkpoint(Path(run_dir) / "checkpoint.pt")
+    policy.load_state_dict(ckpt["policy"])
+    optimizer.load_state_dict(ckpt["optimizer"])
+    gen.set_state(ckpt["generator"])
+    if run is not None:
+        run.truncate_log(int(ckpt["update"]))
+    return int(ckpt["update"]), int(ckpt["frames"]), float(ckpt.get("elapsed_s", 0.0))
+
+
+def _record(update, frames, fps, times, elapsed, lr, losses, finished, window) -> dict:
+    """One log.jsonl line: progress, the time split, every loss term, and the training episodes' metrics (those
+    finished during this update, and the moving window of the last 100)."""
+    record = {"update": update, "frames": frames, "fps": round(fps, 1), "time_sim": round(times["sim"], 4),
+              "time_forward": round(times["forward"], 4), "time_update": round(times["update"], 4),
+              "elapsed_s": round(elapsed, 1), "episodes": len(finished), "lr": lr,
+              **{k: round(v, 6) for k, v in losses.items()}}
+    for k in EPISODE_KEYS:
+        record[f"train_{k}"] = round(float(np.mean([e[k] for e in finished])), 4) if finished else None
+        record[f"window_{k}"] = round(float(np.mean([e[k] for e in window])), 4) if window else None
+    return record
+
+
+def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None) -> dict:
     """Run PPO until train.total_frames (or train.max_minutes); returns the last log record.
 
-    on_step(actions) sees every action batch sent to the env, on_rollout(buffer, steps, policy) every rollout
-    before its update: `replicate bench train` replays them to time each part alone."""
+    progress(record, buffer, steps, policy) is called after every update, before the buffer moves on to the next
+    rollout: the CLI's progress bar reads the record, `replicate bench train` the rollout it replays."""
     dist = ddppo.init_distributed()
     torch.set_num_threads(max(1, cfg.train.threads))
     rank0 = dist.rank == 0
-    run = RunDir(run_dir, cfg, command, resume) if rank0 else None
     seed = ddppo.worker_seed(cfg.seed, dist.rank, cfg.ppo.num_envs)
     torch.manual_seed(seed)
     device = dist.device  # cuda:LOCAL_RANK when CUDA is there, else the CPU
     gen = torch.Generator(device=device).manual_seed(seed)
-
     episodes = split_episodes(cfg.data.episodes_dir, cfg.train.split)
-    world = World(cfg.sim, cfg.data.scenes_dir)
-    env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, world, privileged=True,
-                            goal_sensor=cfg.train.goal_sensor)
     policy = build_policy(cfg).to(device)
     optimizer = make_optimizer(policy, cfg.ppo)
-    update, frames, elapsed0 = 0, 0, 0.0
-    if resume:
-        ckpt = load_checkpoint(Path(run_dir) / "checkpoint.pt")
-        policy.load_state_dict(ckpt["policy"])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        update, frames = int(ckpt["update"]), int(ckpt["frames"])
-        elapsed0 = float(ckpt.get("elapsed_s", 0.0))  # the minute budget continues across resumes
-        gen.set_state(ckpt["generator"])
-        if rank0:
-            run.truncate_log(update)
+    run = RunDir(run_dir, cfg, command, resume) if rank0 else None
+    env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, World(cfg.sim, cfg.data.scenes_dir),
+                            privileged=True, goal_sensor=cfg.train.goal_sensor)
+    update, frames, elapsed0 = _restore(run_dir, policy, optimizer, gen, run) if resume else (0, 0, 0.0)
     ddppo.broadcast_state(policy)
     grad_hook = (lambda: ddppo.allreduce_grads(policy.trainable_parameters())) if dist.world_size > 1 else None
     preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
@@ -84,79 +95,27 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     obs, _ = env.reset(seed=seed + update)
     state = policy.initial_state(env.num_envs, device)
     first = observe(obs, policy, device)
-    buf = RolloutBuffer(cfg.ppo.num_steps, env.num_envs, {k: tuple(v.shape[1:]) for k, v in first.items()}, None,
-                        state, device)
+    buf = RolloutBuffer(cfg.ppo.num_steps, env.num_envs, {k: tuple(v.shape[1:]) for k, v in first.items()}, state,
+                        device)
     buf.set_first(first, state)
-    t_start, record = time.time() - elapsed0, {}
-    window: list[dict] = []
-    while frames < cfg.train.total_frames:
-        over = bool(cfg.train.max_minutes) and (time.time() - t_start) / 60 > cfg.train.max_minutes
-        if ddppo.allreduce_mean(torch.tensor(float(over))).item() > 0:  # every rank stops at the same update
-            break
-        t_sim = t_fwd = 0.0
+    t_start, record, window = time.time() - elapsed0, {}, []
+    while frames < cfg.train.total_frames and not _out_of_time(cfg, t_start):
         t0 = time.perf_counter()
-        preempt.start_rollout()
-        finished = []
-        steps = cfg.ppo.num_steps
-        policy.eval()
-        for t in range(cfg.ppo.num_steps):
-            if preempt.should_stop(t):  # DD-PPO straggler rule
-                steps = t
-                break
-            a = time.perf_counter()
-            with torch.no_grad():
-                out = policy.act({k: v[t] for k, v in buf.obs.items()}, buf.prev_actions[t], buf.masks[t], state,
-                                 generator=gen)
-            state = out["state"]
-            b = time.perf_counter()
-            actions = out["actions"].cpu().numpy()
-            obs, rew, term, trunc, info = env.step(actions)
-            c = time.perf_counter()
-            seen = observe(obs, policy, device)  # the frozen backbone's map counts as policy forward
-            t_sim += c - b
-            t_fwd += (b - a) + (time.perf_counter() - c)
-            if on_step is not None:
-                on_step(actions)
-            dones = torch.from_numpy(term | trunc).to(device)
-            buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.from_numpy(rew).to(device), dones,
-                       seen)
-            if "episode" in info:
-                for i in np.flatnonzero(info["_episode"]):
-                    finished.append({k: float(info["episode"][k][i]) for k in EPISODE_KEYS})
-        preempt.finished()
-        with torch.no_grad():
-            nxt = policy.act({k: v[steps] for k, v in buf.obs.items()}, buf.prev_actions[steps], buf.masks[steps],
-                             state, generator=gen)
-        buf.compute_returns(nxt["values"], cfg.ppo.gamma, cfg.ppo.gae_lambda, steps)
-        frames_here = steps * env.num_envs
-        frames += int(ddppo.allreduce_mean(torch.tensor(float(frames_here))).item() * dist.world_size)
-        elapsed = float(ddppo.allreduce_mean(torch.tensor(time.time() - t_start, dtype=torch.float64)))
-        beta = _beta(cfg, frames, elapsed)  # every rank the same beta and lr: the mean elapsed time
+        steps, finished, state, times = collect_rollout(env, policy, buf, state, gen, preempt, cfg.ppo, device)
+        frames += ddppo.sum_over_workers(steps * env.num_envs)
+        elapsed = ddppo.mean_over_workers(time.time() - t_start)  # every rank the same beta and lr
+        beta = beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed))  # docs/agent.md §7
         lr = lr_at(cfg.ppo, budget_progress(cfg, frames, elapsed))
         for group in optimizer.param_groups:
             group["lr"] = lr
-        if on_rollout is not None:
-            on_rollout(buf, steps, policy)
-        policy.train()
         u0 = time.perf_counter()
         losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook)
         losses = ddppo.allreduce_mean(losses)  # log the mean over workers
-        t_upd = time.perf_counter() - u0
-        buf.after_update(state, steps)
+        times["update"] = time.perf_counter() - u0
         update += 1
-        total = time.perf_counter() - t0
         window = (window + finished)[-100:]
-        record = {"update": update, "frames": frames, "fps": round(frames_here * dist.world_size / total, 1),
-                  "time_sim": round(t_sim, 4), "time_forward": round(t_fwd, 4), "time_update": round(t_upd, 4),
-                  "elapsed_s": round(elapsed, 1),
-                  "episodes": len(finished), "lr": lr, **{k: round(v, 6) for k, v in losses.items()}}
-        for k in EPISODE_KEYS:  # training episodes finished during this update
-            record[f"train_{k}"] = round(float(np.mean([e[k] for e in finished])), 4) if finished else None
-            record[f"window_{k}"] = round(float(np.mean([e[k] for e in window])), 4) if window else None
-        for k, v in losses.items():
-            if not math.isfinite(v):
-                raise KitError(f"non-finite loss '{k}' at update {update} (lower ppo.lr, check the config); the "
-                               f"last good checkpoint is kept")
+        record = _record(update, frames, steps * env.num_envs * dist.world_size / (time.perf_counter() - t0), times,
+                         elapsed, lr, losses, finished, window)
         if rank0:
             run.log(record)
             for k, v in record.items():
@@ -164,13 +123,48 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                     writer.add_scalar(k, v, frames)
             if update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames:
                 _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
-            if progress is not None:
-                progress(record)
+        if progress is not None:
+            progress(record, buf, steps, policy)
+        buf.after_update(state, steps)
     if rank0:
         _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
         writer.close()
     ddppo.cleanup()
     return record
+
+
+def collect_rollout(env, policy, buf: RolloutBuffer, state: dict, gen, preempt, ppo, device):
+    """Up to ppo.num_steps steps of every env into `buf` (fewer when the DD-PPO straggler rule stops this worker,
+    docs/agent.md §5), then the bootstrap value and GAE. Returns (steps, finished episodes' metrics, recurrent
+    state, {"sim": s, "forward": s}); the frozen backbone's map counts as policy forward."""
+    t_sim = t_fwd = 0.0
+    finished, steps = [], buf.num_steps
+    preempt.start_rollout()
+    policy.eval()
+    for t in range(buf.num_steps):
+        if preempt.should_stop(t):
+            steps = t
+            break
+        a = time.perf_counter()
+        out = policy.act({k: v[t] for k, v in buf.obs.items()}, buf.prev_actions[t], buf.masks[t], state,
+                         generator=gen)
+        state = out["state"]
+        b = time.perf_counter()
+        obs, rew, term, trunc, info = env.step(out["actions"].cpu().numpy())
+        c = time.perf_counter()
+        seen = observe(obs, policy, device)
+        t_sim += c - b
+        t_fwd += (b - a) + (time.perf_counter() - c)
+        buf.insert(t, out["actions"], out["log_probs"], out["values"], torch.from_numpy(rew).to(device),
+                   torch.from_numpy(term | trunc).to(device), seen)
+        if "episode" in info:
+            for i in np.flatnonzero(info["_episode"]):
+                finished.append({k: float(info["episode"][k][i]) for k in EPISODE_KEYS})
+    preempt.finished()
+    nxt = policy.act({k: v[steps] for k, v in buf.obs.items()}, buf.prev_actions[steps], buf.masks[steps], state,
+                     generator=gen)
+    buf.compute_returns(nxt["values"], ppo.gamma, ppo.gae_lambda, steps)
+    return steps, finished, state, {"sim": t_sim, "forward": t_fwd}
 
 
 def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s):
