@@ -225,6 +225,39 @@ def test_ppo_losses_hand_computed():
     assert plain["action_loss"].item() == pytest.approx(-adv.mean().item(), abs=1e-6)  # ratio 1: -mean(A)
 
 
+
+def test_ppo_losses_lower_clip_side_hand_computed():
+    """The lower side of both clamps (docs/agent.md §4 "Total loss"; PPO clip 0.2)."""
+    cfg = PPOConfig()  # clip 0.2
+    ratios = torch.tensor([0.5, 0.7, 0.5, 0.9])
+    adv = torch.tensor([-1.0, -3.0, 2.0, -1.0])
+    old = torch.tensor([-1.0, -0.5, -2.0, -1.5])
+    new_logp = (old + torch.log(ratios)).requires_grad_()
+    # surr1 = r*A = [-0.5, -2.1, 1.0, -0.9]; clamp(r, 0.8, 1.2) = [0.8, 0.8, 0.8, 0.9]
+    # -> surr2 = [-0.8, -2.4, 1.6, -0.9]
+    # min = [-0.8 (clipped, A < 0, r < 0.8), -2.4 (clipped), 1.0 (unclipped: A > 0, r < 0.8), -0.9 (inside)]
+    # mean = -3.1 / 4 = -0.775 -> action_loss = 0.775
+    # (without the lower bound: min = [-0.5, -2.1, 1.0, -0.9] -> 0.625)
+    # clip fraction: |r - 1| > 0.2 for 0.5, 0.7, 0.5 -> 0.75
+    # approx_kl = mean((r-1) - ln r) = (0.193147 + 0.056675 + 0.193147 + 0.005361) / 4 = 0.112082
+    # values: V = [0.5, -1.0], V_old = [1.0, 0.0], R = [0.0, 0.5]; V - V_old = [-0.5, -1.0] both below -0.2
+    # V_clipped = V_old + clamp(V - V_old, -0.2, 0.2) = [0.8, -0.2]
+    # (V-R)^2 = [0.25, 2.25]; (V_c-R)^2 = [0.64, 0.49]; max = [0.64 (clipped), 2.25 (unclipped)]
+    # value_loss = 0.5 * (0.64 + 2.25) / 2 = 0.7225   (without the lower bound: 0.5 * (0.25 + 2.25) / 2 = 0.625)
+    V = torch.tensor([0.5, -1.0], requires_grad=True)
+    V_old, R = torch.tensor([1.0, 0.0]), torch.tensor([0.0, 0.5])
+    out = ppo_losses(new_logp, old, adv, V, V_old, R, cfg)
+    assert out["action_loss"].item() == pytest.approx(0.775, abs=1e-6)
+    assert out["clip_fraction"].item() == pytest.approx(0.75)
+    assert out["approx_kl"].item() == pytest.approx(0.112082, abs=1e-5)
+    assert out["value_loss"].item() == pytest.approx(0.7225, abs=1e-6)
+    # gradients: a clipped element's term is constant in new_logp (and in V); an unclipped one's
+    # d/dlogp of -(r*A)/4 is -r*A/4: element 3 -> -(0.5*2)/4 = -0.25, element 4 -> -(0.9*-1)/4 = 0.225
+    # value: only element 2 (unclipped) moves: d/dV of 0.5*(V-R)^2/2 = (V - R)/2 = (-1 - 0.5)/2 = -0.75
+    (out["action_loss"] + out["value_loss"]).backward()
+    assert torch.allclose(new_logp.grad, torch.tensor([0.0, 0.0, -0.25, 0.225]), atol=1e-6)
+    assert torch.allclose(V.grad, torch.tensor([0.0, -0.75]), atol=1e-6)
+
 def test_config_defaults():
     c = PPOConfig()
     assert (c.lr, c.eps, c.gamma, c.gae_lambda, c.clip, c.ppo_epochs, c.num_minibatches) == \
@@ -314,3 +347,72 @@ def test_grad_hook_called_once_per_minibatch():
                generator=torch.Generator().manual_seed(0))
     assert len(calls) == cfg.ppo_epochs * cfg.num_minibatches == 4
     assert all(c > 0 for c in calls)
+
+
+def _global_norm(grads) -> float:
+    return math.sqrt(sum(float((g.double() ** 2).sum()) for g in grads))
+
+
+def test_grad_norm_is_clipped_to_half_before_the_step():
+    """docs/agent.md §5: max grad norm 0.5. The gradients the optimizer steps with are the backward's gradients
+    scaled by 0.5 / (norm + 1e-6) (torch clip_grad_norm_), whose norm is 0.5; `grad_norm` logs the norm before."""
+    policy = tiny()
+    buf = filled_buffer(policy, T=3, N=2)
+    buf.advantages.mul_(50.0)  # large advantages: the unclipped norm is well above 0.5
+    cfg = PPOConfig(num_envs=2, num_steps=3, ppo_epochs=2, num_minibatches=2)
+    params = policy.trainable_parameters()
+    before, after = [], []
+
+    def grad_hook():  # called between backward and the clip (the DD-PPO all-reduce point)
+        before.append([p.grad.detach().clone() if p.grad is not None else torch.zeros_like(p) for p in params])
+
+    opt = make_optimizer(policy, cfg)
+    opt.register_step_pre_hook(lambda o, args, kwargs: after.append(
+        [p.grad.detach().clone() if p.grad is not None else torch.zeros_like(p) for p in params]))
+    stats = ppo_update(policy, opt, buf, cfg, policy.cfg, beta=1.0, grad_hook=grad_hook,
+                       generator=torch.Generator().manual_seed(0))
+    assert len(before) == len(after) == 4  # 2 epochs x 2 minibatches
+    pre = [_global_norm(g) for g in before]
+    post = [_global_norm(g) for g in after]
+    assert min(pre) > 1.0  # the clip binds on every minibatch
+    for n_pre, n_post, g_pre, g_post in zip(pre, post, before, after):
+        assert n_post <= 0.5 + 1e-6 and n_post == pytest.approx(0.5, abs=1e-5)
+        scale = 0.5 / (n_pre + 1e-6)
+        for a, b in zip(g_pre, g_post):  # same direction: every gradient scaled by one factor
+            assert torch.allclose(b, a * scale, rtol=1e-4, atol=1e-9)
+    assert stats["grad_norm"] == pytest.approx(sum(pre) / len(pre), rel=1e-4)  # the mean pre-clip norm
+
+
+@pytest.mark.parametrize("normalize", [True, False])
+def test_advantage_normalisation_over_the_whole_rollout(monkeypatch, normalize):
+    """ppo.normalize_advantages (habitat-baselines): Â = (A - mean) / (std + 1e-5) over the first `steps` rows of
+    the whole rollout (all envs), computed once per update, not per minibatch."""
+    import replicate.train.ppo as ppo_module
+
+    policy = tiny()
+    buf = filled_buffer(policy, T=3, N=2)
+    # rows used (steps = 2): A = [[1, 3], [5, 7]] (time x env); row 2 is beyond `steps` and must not be read
+    buf.advantages.copy_(torch.tensor([[1.0, 3.0], [5.0, 7.0], [100.0, -100.0]]))
+    # mean 4; sample std sqrt((9 + 1 + 1 + 9) / 3) = sqrt(20/3) = 2.581989; + 1e-5 -> 2.581999
+    # Â = [-3, -1, 1, 3] / 2.581999 = [-1.161891, -0.387297, 0.387297, 1.161891]
+    # per env these are env 0 (A = 1, 5) -> [-1.161891, 0.387297], env 1 (A = 3, 7) -> [-0.387297, 1.161891]
+    # (per-minibatch normalisation of env 0 alone would give [-0.707, 0.707]; without the std [-3, 1])
+    seen = []
+    real = ppo_module.ppo_losses
+
+    def spy(new_logp, old_logp, adv, *rest):
+        seen.append(adv.detach().clone())
+        return real(new_logp, old_logp, adv, *rest)
+
+    monkeypatch.setattr(ppo_module, "ppo_losses", spy)
+    cfg = PPOConfig(num_envs=2, num_steps=3, ppo_epochs=2, num_minibatches=2, normalize_advantages=normalize)
+    ppo_update(policy, make_optimizer(policy, cfg), buf, cfg, policy.cfg, beta=1.0, steps=2,
+               generator=torch.Generator().manual_seed(0))
+    assert len(seen) == 4 and all(a.shape == (2, 1) for a in seen)  # 2 epochs x 2 minibatches of one env
+    if normalize:
+        expect = [[-1.161891, 0.387297], [-0.387297, 1.161891]]
+    else:
+        expect = [[1.0, 5.0], [3.0, 7.0]]
+    for epoch in (seen[:2], seen[2:]):  # each epoch sees both envs once, whatever the shuffle
+        cols = sorted((a[:, 0].tolist() for a in epoch), key=lambda c: c[0])
+        assert torch.allclose(torch.tensor(cols), torch.tensor(expect), atol=2e-6), cols
