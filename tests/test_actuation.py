@@ -155,3 +155,53 @@ def test_deterministic_and_batch_matches_sample():
     seq = np.array([noise.sample("move_forward", rng) for _ in range(50)])
     np.testing.assert_array_equal(seq, a)
     assert not np.array_equal(a, noise.sample_batch("move_forward", np.random.default_rng(8), 50))
+
+
+class FixedUniform:
+    """A stand-in for np.random.Generator whose uniform draws are fixed per column [forward, right, rotation]:
+    the sampler's inverse CDF maps u = 0 to the lower truncation bound, 0.5 to the centre of symmetric
+    bounds (the mean) and 1 to the upper bound +3 sigma."""
+
+    def __init__(self, u):
+        self.u = np.asarray(u, dtype=np.float64)
+
+    def random(self, size):
+        return np.broadcast_to(self.u, size).copy()
+
+
+@pytest.mark.parametrize("mult", [0.5, 2.0])
+def test_forward_lower_bound_binds_before_the_multiplier(mult):
+    """docs/simulator.md §3.4: the -0.95 * 0.25 m bound truncates the unscaled draw; the multiplier scales after.
+    Movebase forward: mean 0.074, std sqrt(0.019) = 0.137840; (-0.2375 - 0.074) / 0.137840 = -2.2599 > -3: binds.
+    u = [0, 0.5, 1]: fwd raw = -0.2375 (the bound); right raw = its mean 0.036; yaw raw = 0.189 + 3 sqrt(0.038)
+    = 0.773808 rad (the +3 sigma bound). Signs: sign(0.25 + 1e-8) = sign(0 + 1e-8) = +1.
+      forward = 0.25 + m * -0.2375 = 0.25 (1 - 0.95 m): m 0.5 -> 0.13125, m 2 -> -0.225 (the step reverses)
+      right   = m * 0.036;  rotation = m * 0.773808"""
+    noise = ActuationNoise("LoCoBot", "Movebase", mult)
+    f, r, yaw = noise.sample("move_forward", FixedUniform([0.0, 0.5, 1.0]))
+    assert f == pytest.approx({0.5: 0.13125, 2.0: -0.225}[mult], abs=1e-9)
+    assert r == pytest.approx(mult * 0.036, abs=1e-9)
+    assert yaw == pytest.approx(mult * 0.773808, abs=1e-6)
+    # without the bound the lowest draw would be the -3 sigma one: 0.074 - 3 * 0.137840 = -0.339521 (unscaled)
+    f_a, _, _ = ActuationNoise("LoCoBot", "Proportional", mult).sample("move_forward", FixedUniform([0.0, 0.5, 0.5]))
+    # Proportional forward: mean 0.017, std sqrt(0.007) = 0.083666; -3 sigma = -0.233998 > -0.2375: the bound is
+    # slack and the -3 sigma edge is the minimum: forward = 0.25 - m * 0.233998
+    assert f_a == pytest.approx(0.25 - mult * 0.233998, abs=1e-6)
+
+
+@pytest.mark.parametrize("mult", [0.5, 2.0])
+@pytest.mark.parametrize("action", ["turn_left", "turn_right"])
+def test_turn_lower_bound_binds_before_the_multiplier_with_the_turn_sign(action, mult):
+    """docs/simulator.md §3.4: turns bound the yaw draw at -0.95 * 30 deg = -0.497419 rad, unscaled, then scale
+    by m and flip with sign(rotate + 1e-8) (-1 for turn_right); the translation noise keeps sign(0 + 1e-8) = +1.
+    LoCoBot-Lite Proportional turn: yaw mean 0.054, std sqrt(0.061) = 0.246982; (-0.497419 - 0.054) / 0.246982
+    = -2.2326 > -3: binds. u = [0.5, 1, 0]: fwd raw = mean 0.002; right raw = 0.002 + 3 sqrt(0.001) = 0.096868;
+    yaw raw = -0.95 * pi/6.
+      rotation = s * pi/6 + s * m * (-0.95 pi/6) = s * pi/6 * (1 - 0.95 m), s = +1 left, -1 right:
+      m 0.5 -> s * 0.274889, m 2 -> s * -0.471239 (an over-truncated turn goes the other way)
+      forward = m * 0.002, right = m * 0.096868 (both +, for either turn)"""
+    s = 1.0 if action == "turn_left" else -1.0
+    f, r, yaw = ActuationNoise("LoCoBot-Lite", "Proportional", mult).sample(action, FixedUniform([0.5, 1.0, 0.0]))
+    assert yaw == pytest.approx(s * {0.5: 0.274889, 2.0: -0.471239}[mult], abs=1e-6)
+    assert f == pytest.approx(mult * 0.002, abs=1e-9)
+    assert r == pytest.approx(mult * 0.096868, abs=1e-6)
