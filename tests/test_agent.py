@@ -315,6 +315,31 @@ def test_train_z_is_reparameterized_posterior():
     assert pol.priv_embed.weight.grad is not None and pol.priv_embed.weight.grad.abs().sum() > 0
 
 
+
+def test_posterior_sigma_is_softplus_of_the_raw_output():
+    """docs/agent.md §3: the IB head outputs (mu, raw sigma) and sigma = softplus(raw) = ln(1 + e^raw).
+    With the head's last Linear zeroed and its bias set, every step gets mu = bias[:8], raw = bias[8:]:
+      raw   = [-2,       -1,       -0.5,     0,        0.5,      1,        2,        3]
+      sigma = [0.126928, 0.313262, 0.474077, 0.693147, 0.974077, 1.313262, 2.126928, 3.048587]
+    (exp(-2) = 0.135335 and relu(-2) = 0 differ from softplus(-2) by more than the tolerance.)"""
+    from replicate.agent.policy import SOFTPLUS_1
+
+    pol = tiny()  # latent_dim 8
+    mu_bias = [0.3, -0.7, 0.0, 1.5, -2.0, 0.25, 4.0, -0.1]
+    raw = [-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 3.0]
+    head = pol.ib[-1]
+    with torch.no_grad():
+        head.weight.zero_()
+        head.bias.copy_(torch.tensor(mu_bias + raw))
+    T, N = 2, 3
+    with torch.no_grad():
+        out = pol(make_obs(T, N), prev_actions(T, N), torch.ones(T, N), generator=torch.Generator().manual_seed(0))
+    sigma = torch.tensor([0.126928, 0.313262, 0.474077, 0.693147, 0.974077, 1.313262, 2.126928, 3.048587])
+    assert torch.allclose(out["sigma"], sigma.expand(T, N, 8), atol=2e-6)
+    assert torch.allclose(out["mu"], torch.tensor(mu_bias).expand(T, N, 8), atol=1e-6)
+    # No Info Bot "code": raw sigma 1 -> softplus(1) = ln(1 + 2.718282) = ln(3.718282) = 1.313262
+    assert SOFTPLUS_1 == pytest.approx(1.3132617, abs=1e-7)
+
 def test_no_info_bot_code_semantics():
     pol = tiny(use_ib=False, no_ib="code", latent_dim=64)
     assert not hasattr(pol, "ib") and not hasattr(pol, "priv_embed")
