@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from scipy.spatial.transform import Rotation
 
-from geometry import room_mesh
+from geometry import exact_shortest_path, room_mesh
 from replicate.config import load_config
 from replicate.errors import KitError
 from replicate.sim import redwood as redwood_module
@@ -234,6 +234,77 @@ def test_progress_reward_and_spl_of_an_overshoot(world):
     assert info["path_length"] == pytest.approx(1.25, abs=1e-6)
     assert info["spl"] == pytest.approx(1.0 / 1.25, abs=0.01)
     assert r == pytest.approx(SLACK + BONUS, abs=1e-6)
+
+
+# A 6 x 6 m room with a 3 m wall between start and goal (x in [1.5, 4.5], z in [2.9, 3.1]). For the agent's centre
+# the wall grows by the 0.20 m erosion (4 cells of 0.05 m, docs/simulator.md §6) and the room shrinks to [0.2, 5.8].
+WALL_BOX = ((1.5, 0.0, 2.9), (4.5, 2.5, 3.1))
+WALL_RECT, WALL_DOMAIN = (1.3, 2.7, 4.7, 3.3), (0.2, 0.2, 5.8, 5.8)
+WALL_START, WALL_GOAL = (3.0, 4.5), (3.0, 1.5)
+
+
+@pytest.fixture(scope="module")
+def wall_world():
+    w = World(load_config(None, SMALL).sim)
+    w.add_mesh("wallroom", room_mesh(6.0, 6.0, extra=[WALL_BOX]))
+    return w
+
+
+def wall_geodesic(x, z) -> float:
+    """Exact shortest path (x, z) -> goal around the eroded wall (tests/geometry.py, independent of the grid)."""
+    if math.hypot(x - WALL_GOAL[0], z - WALL_GOAL[1]) < 1e-9:
+        return 0.0
+    return exact_shortest_path((x, z), WALL_GOAL, [WALL_RECT], domain=WALL_DOMAIN)
+
+
+def test_reward_and_spl_use_the_geodesic_around_a_wall(wall_world):
+    """docs/simulator.md §4.1-4.2: r_t = -0.001 + (D_{t-1} - D_t) [+ 2.5 on success], D the geodesic
+    DistanceToGoal; SPL = success * L_geo / max(L_geo, path length). Here the geodesic and the Euclidean
+    distance differ by up to 1.76 m, and on the first leg they even move in opposite directions."""
+    # L_geo: start (3, 4.5) -> corner (1.3, 3.3) -> corner (1.3, 2.7) -> goal (3, 1.5):
+    # 2 * sqrt(1.7^2 + 1.2^2) + 0.6 = 2 * sqrt(4.33) + 0.6 = 2 * 2.080865 + 0.6 = 4.761730; Euclidean 3.0
+    L_geo = 2 * math.sqrt(4.33) + 0.6
+    assert wall_geodesic(*WALL_START) == pytest.approx(4.761730, abs=1e-6) == pytest.approx(L_geo, abs=1e-6)
+    ep = Episode("wall", "wallroom", [WALL_START[0], 0.0, WALL_START[1]], quat(0.0), [WALL_GOAL[0], 0.0, WALL_GOAL[1]],
+                 L_geo)
+    env = PointNavEnv(load_config(None, SMALL), [ep], world=wall_world)
+    _, info = env.reset(seed=0)
+    # script (yaw 0 faces -z, a left turn adds 30 deg): face -x, 8 forward to x = 1.0; face -z, 12 forward to
+    # z = 1.5; face +x, 8 forward to the goal (3.0, 1.5); STOP. Path length 28 * 0.25 = 7.0 m, no collisions.
+    legs = [([LEFT] * 3, (-1, 0)), ([FORWARD] * 8, (-1, 0)), ([RIGHT] * 3, (0, -1)), ([FORWARD] * 12, (0, -1)),
+            ([RIGHT] * 3, (1, 0)), ([FORWARD] * 8, (1, 0))]
+    x, z = WALL_START
+    d_prev, geo_prev = info["distance_to_goal"], wall_geodesic(x, z)
+    geo_gain = euclid_gain = 0.0
+    for k, (actions, (dx, dz)) in enumerate(legs):
+        for a in actions:
+            if a == FORWARD:
+                x, z = x + 0.25 * dx, z + 0.25 * dz
+            _, r, term, trunc, info = env.step(a)
+            assert not (term or trunc or info["is_collision"])
+            np.testing.assert_allclose(info["position"][[0, 2]], [x, z], atol=1e-6)
+            # D_t: the env's DistanceToGoal is within 0.025 m of the exact geodesic (the grid's FMM is off by up to
+            # ~0.02 m behind the wall), while the Euclidean distance is up to 1.76 m away; the reward is then
+            # checked against the env's own D_t to 2e-5 (float32 rewards), far tighter than the 1e-3 slack
+            d, geo = info["distance_to_goal"], wall_geodesic(x, z)
+            assert abs(d - geo) <= 0.025, (x, z, d, geo)
+            assert r == pytest.approx(SLACK + (d_prev - d), abs=2e-5), (x, z)
+            if k == 1:  # first forward leg: the geodesic shrinks while the Euclidean distance grows
+                geo_gain += geo_prev - geo
+                euclid_gain += math.dist((x - 0.25 * dx, z), WALL_GOAL) - math.dist((x, z), WALL_GOAL)
+            d_prev, geo_prev = d, geo
+    # first leg by hand: from (1.0, 4.5) the corner (1.3, 2.7) is in sight (the segment keeps x <= 1.3), so the
+    # geodesic there is sqrt(0.3^2 + 1.8^2) + 2.080865 = 1.824829 + 2.080865 = 3.905694: a gain of
+    # 4.761730 - 3.905694 = 0.856036 m, while the Euclidean distance grows from 3.0 to sqrt(2^2 + 3^2) = 3.605551
+    assert geo_gain == pytest.approx(0.856036, abs=1e-6)
+    assert euclid_gain == pytest.approx(3.0 - 3.605551, abs=1e-6)
+    _, r, term, _, info = env.step(STOP)
+    assert term and info["success"] == 1.0
+    assert r == pytest.approx(SLACK + 0.0 + BONUS, abs=2e-5)
+    assert info["path_length"] == pytest.approx(7.0, abs=1e-9)
+    # SPL = 1 * 4.761730 / max(4.761730, 7.0) = 0.680247 (the Euclidean d0 would give 3 / 7 = 0.428571)
+    for spl in (info["spl"], info["episode"]["spl"]):
+        assert spl == pytest.approx(0.680247, abs=0.004)
 
 
 # ---------------------------------------------------------------------------------------------- episode end
