@@ -2,7 +2,9 @@
 
 import json
 import math
+import time
 
+import numpy as np
 import pytest
 import torch
 
@@ -147,13 +149,36 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
     from replicate.bench import bench_train
 
     _, sets = data
-    res = bench_train(cfg_for(sets, "agent.encoder=pretrained"), updates=2)
+    cfg = cfg_for(sets, "agent.encoder=pretrained", "ppo.num_envs=4")  # 4 envs: a per-env mis-scaling is 4x
+    res = bench_train(cfg, updates=2)
     assert res["updates"] == 2 and res["fps"] > 0 and res["bound_fps"] > 0
     assert res["ratio"] == pytest.approx(res["fps"] / res["bound_fps"], rel=1e-2)
     assert set(res["split_s_per_frame"]) == {"sim", "forward", "update"}
     alone = res["alone_s_per_frame"]
     assert res["bound_fps"] == pytest.approx(1.0 / (alone["sim"] + alone["forward"] + alone["update"]), rel=1e-2)
     assert res["replayed_resets"] == res["episodes"]  # the alone-timed sim replays exactly the run's episodes
+
+    # the sim part against a timing made here: env seconds per frame of a fresh env on the same episodes,
+    # after one rollout of warm-up (as the bench skips its warm-up update), with uniform actions (an untrained
+    # policy's are nearly uniform: actor gain 0.01) so STOP resets come at about the run's rate
+    from replicate.sim.world import World
+    from replicate.task.env import VectorPointNavEnv
+    from replicate.train.trainer import split_episodes
+
+    n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
+    env = VectorPointNavEnv(cfg, split_episodes(cfg, cfg.train.split), n, 100, World(cfg.sim, cfg.data.scenes_dir))
+    env.reset(seed=100)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        env.step(rng.integers(0, 4, n))
+    spent = 0.0
+    for _ in range(4 * steps):
+        a = rng.integers(0, 4, n)
+        t0 = time.perf_counter()
+        env.step(a)
+        spent += time.perf_counter() - t0
+    own = spent / (4 * steps * n)
+    assert 0.3 * own <= alone["sim"] <= 3.0 * own, (alone["sim"], own)
 
 
 def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):
