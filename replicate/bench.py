@@ -92,7 +92,7 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
     actions, last = [], {}
 
     def after_update(record, buf, used, policy):  # the run's actions; a copy of the last rollout only (a copy
-        actions.extend(buf.actions[:used].cpu().numpy())  # of every rollout would count inside the run's time)
+        actions.extend(buf.actions[:used].cpu().numpy().copy())  # of every rollout would count in the run time)
         if record["update"] == updates + 1:
             last.update(buf=copy.deepcopy(buf), steps=used, policy=copy.deepcopy(policy))
 

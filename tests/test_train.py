@@ -163,10 +163,10 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
     # policy's are nearly uniform: actor gain 0.01) so STOP resets come at about the run's rate
     from replicate.sim.world import World
     from replicate.task.env import VectorPointNavEnv
-    from replicate.train.trainer import split_episodes
+    from replicate.task.episodes import split_episodes
 
     n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
-    env = VectorPointNavEnv(cfg, split_episodes(cfg, cfg.train.split), n, 100, World(cfg.sim, cfg.data.scenes_dir))
+    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, 100, World(cfg.sim, cfg.data.scenes_dir))
     env.reset(seed=100)
     rng = np.random.default_rng(0)
     for _ in range(steps):
