@@ -98,7 +98,7 @@ def test_subsampled_mean_gradient_and_guards():
     assert subsampled_mean(y, 0.2).item() in (1.0, 2.0, 3.0)
     assert subsampled_mean(torch.zeros(0), 0.2).item() == 0.0
     for frac in (0.0, 1.5):
-        with pytest.raises(KitError):
+        with pytest.raises(AssertionError):  # a caller error (config.AgentConfig checks subsample_frac)
             subsampled_mean(y, frac)
 
 
@@ -115,7 +115,7 @@ def test_beta_schedule():
     assert beta_at(10 ** 9, b, progress=0.2) == pytest.approx(0.01)  # frames are ignored, progress counts
     assert beta_at(0, b, progress=0.5) == pytest.approx(math.sqrt(0.01 * 10.0))
     assert beta_at(0, b, progress=0.75) == pytest.approx(10.0)
-    with pytest.raises(KitError, match="progress"):
+    with pytest.raises(AssertionError, match="progress"):
         beta_at(0, b)
     with pytest.raises(KitError, match="fractions"):
         AgentConfig(beta_schedule="loglinear", beta_unit="budget")  # s0 = D = 2.5e7 are not fractions
@@ -192,7 +192,7 @@ def test_aux_losses_agent_frame_target():
 def test_aux_losses_need_privileged():
     out, obs = _batch()
     obs.pop("gps")
-    with pytest.raises(KitError, match="gps"):
+    with pytest.raises(AssertionError, match="gps"):
         aux_losses(out, obs, torch.ones(3, 2), AgentConfig())
 
 
@@ -216,7 +216,7 @@ def test_total_loss_composition():
         else:
             assert grads[0] is None and grads[1] is None and grads[2].abs().sum() > 0
             assert not t["gps"].requires_grad  # logged, detached
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):
         ib_aux_loss(out, obs, masks, AgentConfig(), beta=float("nan"))
 
 

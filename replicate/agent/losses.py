@@ -20,7 +20,6 @@ import math
 import torch
 
 from replicate.agent.policy import rotate
-from replicate.errors import KitError
 
 AUX_WEIGHTS = {"gps": 1.0, "compass": 1.0, "delta_gps": 1.0, "delta_compass": 1.0, "egomotion_error": 0.0,
                "gps_zero": 0.0, "compass_zero": 0.0}  # §4; weight 0 = logged only
@@ -33,8 +32,7 @@ def subsampled_mean(x: torch.Tensor, frac: float = 0.2, generator: torch.Generat
     if int(frac*n) = 0 (the authors' code would give NaN) one random element is kept, which stays unbiased.
     frac = 1 (or int(frac*n) = n) is exactly x.mean().
     """
-    if not 0.0 < frac <= 1.0:
-        raise KitError(f"subsampled_mean frac must be in (0, 1], got {frac!r}")
+    assert 0.0 < frac <= 1.0, f"subsampled_mean frac must be in (0, 1], got {frac!r}"
     flat = x.reshape(-1)
     n = flat.numel()
     if n == 0:
@@ -83,8 +81,7 @@ def beta_at(frames: float, cfg, progress: float | None = None) -> float:
     if cfg.beta_schedule == "constant":
         return float(cfg.beta)
     if cfg.beta_unit == "budget":
-        if progress is None:
-            raise KitError("agent.beta_unit=budget needs the run's progress (0..1)")
+        assert progress is not None, "agent.beta_unit=budget needs the run's progress (0..1)"
         frames = progress
     s0, d = cfg.beta_decay_start, cfg.beta_decay_steps
     if frames <= s0:
@@ -110,8 +107,7 @@ def information_loss(mu: torch.Tensor, sigma: torch.Tensor, cfg, generator=None)
 
 
 def _masks(masks: torch.Tensor, shape) -> torch.Tensor:
-    if masks.numel() != shape[0] * shape[1]:
-        raise KitError(f"masks must be {tuple(shape[:2])}, got {tuple(masks.shape)}")
+    assert masks.numel() == shape[0] * shape[1], f"masks must be {tuple(shape[:2])}, got {tuple(masks.shape)}"
     return masks.reshape(shape[0], shape[1])
 
 
@@ -119,13 +115,11 @@ def aux_losses(out: dict, obs: dict, masks: torch.Tensor, cfg, generator=None) -
     """The separate aux terms (docs/agent.md §4 table): gps, compass, delta_gps, delta_compass, egomotion_error; and
     gps_zero, compass_zero (logged only: the losses of a head that always predicts the start pose)."""
     for key in ("gps", "compass", "pointgoal", "pointgoal_with_gps"):
-        if key not in obs:
-            raise KitError(f"aux losses need the train-time observation '{key}' (have {sorted(obs)})")
+        assert key in obs, f"aux losses need the train-time observation '{key}' (have {sorted(obs)})"
     gps, compass = obs["gps"].float(), obs["compass"].float()
     gps_pred, compass_pred, delta = out["gps_pred"], out["compass_pred"], out["delta_pred"]
-    if gps.shape != gps_pred.shape or compass.shape != compass_pred.shape:
-        raise KitError(f"gps/compass must be {tuple(gps_pred.shape)}/{tuple(compass_pred.shape)}, got "
-                       f"{tuple(gps.shape)}/{tuple(compass.shape)}")
+    assert gps.shape == gps_pred.shape and compass.shape == compass_pred.shape, \
+        f"gps/compass must be {tuple(gps_pred.shape)}/{tuple(compass_pred.shape)}"
     m = _masks(masks, gps.shape)
     valid = m[1:] > 0  # steps 1..T-1 whose previous step is in the same episode
     clamp = cfg.angular_clamp
@@ -151,8 +145,7 @@ def ib_aux_loss(out: dict, obs: dict, masks: torch.Tensor, cfg, beta: float, gen
     Returns (A, terms); terms has information, gps, compass, delta_gps, delta_compass, egomotion_error,
     gps_zero, compass_zero (the aux terms detached when use_aux is False, for logging) and beta.
     """
-    if not (isinstance(beta, (int, float)) and math.isfinite(beta) and beta >= 0):
-        raise KitError(f"beta must be a finite number >= 0, got {beta!r}")
+    assert isinstance(beta, (int, float)) and math.isfinite(beta) and beta >= 0, f"beta must be >= 0, got {beta!r}"
     info = information_loss(out["mu"], out["sigma"], cfg, generator)
     aux = aux_losses(out, obs, masks, cfg, generator)
     total = beta * info
