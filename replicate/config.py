@@ -122,6 +122,10 @@ class ScenesConfig:
     splits: list[float] = field(default_factory=lambda: [0.7, 0.15, 0.15])
     format: str = "glb"
 
+    def __post_init__(self):
+        _one_of("scenes", self, {"preset": ("mini", "gibson"), "format": ("glb", "ply", "obj")})
+        _positive_ints("scenes", self, ("count",))
+
 
 @dataclass
 class GeneratorConfig:
@@ -303,6 +307,15 @@ class TrainConfig:
     sync_frac: float = 0.6  # DD-PPO straggler rule (docs/agent.md §5)
     min_rollout_frac: float = 0.25
 
+    def __post_init__(self):
+        _positive_ints("train", self, ("total_frames", "checkpoint_every", "threads", "workers"))
+        _one_of("train", self, {"goal_sensor": ("pointgoal", "pointgoal_with_gps_compass")})
+        if not (math.isfinite(self.max_minutes) and self.max_minutes >= 0):
+            raise KitError(f"train.max_minutes must be a number >= 0 (0 = no limit), got {self.max_minutes!r}")
+        if not 0.0 < self.sync_frac <= 1.0 or not 0.0 <= self.min_rollout_frac <= 1.0:
+            raise KitError("train.sync_frac must be in (0, 1] and train.min_rollout_frac in [0, 1], got "
+                           f"{self.sync_frac!r} and {self.min_rollout_frac!r}")
+
 
 @dataclass
 class EvalConfig:
@@ -310,6 +323,11 @@ class EvalConfig:
     num_episodes: int = 0  # 0 = the whole split
     num_envs: int = 4
     deterministic: bool = False  # the code samples actions (docs/agent.md §11 row 19); true = greedy
+
+    def __post_init__(self):
+        _positive_ints("eval", self, ("num_envs",))
+        if isinstance(self.num_episodes, bool) or self.num_episodes < 0:
+            raise KitError(f"eval.num_episodes must be an integer >= 0 (0 = the whole split), got {self.num_episodes!r}")
 
 
 @dataclass

@@ -310,3 +310,21 @@ def test_renamed_values_are_the_only_choices_left():
         if key.startswith("agent."):
             assert not set(names) & set(AGENT_CHOICES[key.split(".")[1]]), key
             assert set(names.values()) <= set(AGENT_CHOICES[key.split(".")[1]]), key
+
+
+@pytest.mark.parametrize("override,needle", [
+    ("train.workers=0", "train.workers must be a positive integer"),
+    ("train.total_frames=0", "train.total_frames must be a positive integer"),
+    ("train.goal_sensor=gps", "train.goal_sensor must be one of"),
+    ("train.max_minutes=-1", "train.max_minutes must be a number >= 0"),
+    ("train.sync_frac=0", "train.sync_frac must be in (0, 1]"),
+    ("eval.num_envs=0", "eval.num_envs must be a positive integer"),
+    ("eval.num_episodes=-2", "eval.num_episodes must be an integer >= 0"),
+    ("scenes.preset=castle", "scenes.preset must be one of"),
+    ("sim.actuation=noisy", "sim.actuation must be one of"),
+    ("task.success_cmp=ge", "task.success_cmp must be one of"),
+])
+def test_values_out_of_range_are_rejected_at_loading(override, needle):
+    with pytest.raises(KitError) as e:
+        load_config(None, [override])
+    assert needle in str(e.value) and "with --set " + override in str(e.value)
