@@ -138,9 +138,7 @@ def demo(run_dir, minutes: float, sets: list[str], console) -> dict:
     configs = SHIPPED_CONFIGS / "mini"
     data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}",
             "episodes.per_scene.val=25",  # 50 val episodes keep the demo's evals short
-            # one process for the demo's short runs (17.2 min in all from a fresh clone). 2 workers were measured
-            # only before the disk goal-field cache (sim.goal_field_cache): 38k AUX+IB frames, mostly cold resets
-            "train.workers=1", "ppo.num_envs=16"] + list(sets)
+            "train.workers=1", "ppo.num_envs=16"] + list(sets)  # one process: the goal-field cache stays warm
     cfg = load_config(configs / "semi_idealized.yaml", data)
     t0 = time.time()
     if not (run_dir / "episodes" / "val").exists():

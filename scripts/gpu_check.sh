@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The one GPU check of issue 3: the paper-scale config (640x360 depth, ResNet-18 with 32 base planes, LSTM 512) for a
+# The GPU check: the paper-scale config (640x360 depth, ResNet-18 with 32 base planes, LSTM 512) for a
 # few PPO updates on the GPU, printing frames/s and the time split. Needs procedural Gibson-like data, made first.
 set -euo pipefail
 cd "$(dirname "$0")/.."

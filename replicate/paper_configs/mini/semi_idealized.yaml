@@ -35,7 +35,7 @@ ppo:               # mini-scale PPO: 16 envs x 32 steps = 512 frames per update;
   lr: 1.0e-3
 train:
   checkpoint_every: 10
-  workers: 2        # two 1-thread DD-PPO processes (docs/ddppo.md); on this 2-core machine they give more frames/s
-  threads: 1        # than one process with 2 torch threads (measured in the issue-3 notes)
+  workers: 2        # two 1-thread DD-PPO processes (docs/ddppo.md): on 2 cores more frames/s than one process
+  threads: 1        # with 2 torch threads (README, train.workers)
 eval:
   num_envs: 8
