@@ -171,13 +171,14 @@ def _training_bar(cfg: Config, label: str):
 
 def _run_training(command: str, config, sets, run_dir, seed, resume):
     from replicate.train import launch
-    from replicate.train.runs import read_log
+    from replicate.train.runs import check_no_live_writer, read_log
 
     cfg = _cfg(config, sets)
     if seed is not None:
         cfg.seed = seed
     if launch.under_launcher() and os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
         return launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume)
+    check_no_live_writer(run_dir)  # one error line, before a progress bar or the workers start
     bar, update = _training_bar(cfg, command)
     with bar:
         rec = launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume, update, seed)

@@ -125,7 +125,15 @@ def preempt_worker(rank, world, port, out_dir):
     ddppo.cleanup()
 
 
-# ---------------------------------------------------------------------------------------------- 2-process tests
+def sum_worker(rank, world, port, out_dir):
+    join_group(rank, world, port)
+    frames = [8, 8, 7][rank]  # 3 workers, one preempted a step early: 23 frames in all
+    old = int(ddppo.allreduce_mean(torch.tensor(float(frames))).item() * world)  # the trainer's former sum
+    torch.save({"sum": ddppo.allreduce_sum(frames), "old": old}, os.path.join(out_dir, f"{rank}.pt"))
+    ddppo.cleanup()
+
+
+# ---------------------------------------------------------------------------------------------- multi-process tests
 def test_allreduced_gradient_equals_full_batch_gradient(tmp_path):
     run_workers(grad_worker, 2, str(tmp_path))
     torch.manual_seed(0)  # rank 0's weights
@@ -156,7 +164,30 @@ def test_two_worker_preemption_over_gloo(tmp_path):
     assert seen["next"] == [False] * 8 and seen["next_count"] == 0  # rollout 2 starts from a clean count
 
 
+def test_allreduce_sum_is_exact_where_the_mean_times_world_size_is_not(tmp_path):
+    run_workers(sum_worker, 3, str(tmp_path))
+    for rank in range(3):
+        got = torch.load(tmp_path / f"{rank}.pt")
+        assert got["sum"] == 23  # what every worker counts
+        assert got["old"] == 22  # float32 23/3 * 3 = 22.99999... truncated: a frame lost per such update
+
+
 # ---------------------------------------------------------------------------------------------- one process
+def test_a_rollout_is_never_cut_before_its_first_step():
+    store = dist.HashStore()
+    fast, slow = (ddppo.Preemption(8, sync_frac=0.01, min_frac=0.0, store=store, world_size=2) for _ in range(2))
+    fast.start_rollout(), slow.start_rollout()
+    fast.finished()
+    assert not slow.should_stop(0) and slow.should_stop(1)  # step 0 would leave PPO no step to train on
+    assert not ddppo.preempt(0, 8, 1, 2, 0.01, 0.0) and ddppo.preempt(1, 8, 1, 2, 0.01, 0.0)
+    with pytest.raises(KitError, match="steps"):  # what a cut at step 0 did to the trainer
+        from replicate.train.rollouts import RolloutBuffer
+        RolloutBuffer(8, 2, {"x": (1,)}, None, {}).compute_returns(torch.zeros(2), 0.99, 0.95, 0)
+    with pytest.raises(KitError):
+        ddppo.allreduce_sum(2.5)
+    assert ddppo.allreduce_sum(7) == 7 and ddppo.gather_to_main({"a": 1}) == [{"a": 1}]  # one process
+
+
 def test_preempt_rule_with_five_workers():
     num_steps, world = 20, 5
     for step in range(num_steps):

@@ -473,3 +473,41 @@ def test_gps_compass_goal_sensor_is_the_goal_from_the_current_pose(tmp_path, mon
     np.testing.assert_allclose(obs["pointgoal"][0], [2 * math.cos(math.pi / 6), 2 * math.sin(math.pi / 6)], atol=1e-5)
     obs, *_ = env.step(np.array([1]))  # walking changes it, unlike the start-frame pointgoal
     assert obs["pointgoal"][0][0] < 2 * math.cos(math.pi / 6) - 0.2
+
+
+@pytest.mark.parametrize("overrides", [[], ["sim.redwood=v017_cpu", "sim.actuation=pyrobot",
+                                           "sim.allow_sliding=false"]])
+def test_env_state_round_trips_exactly_through_a_checkpoint(world, overrides, tmp_path):
+    """get_state between two steps, saved and loaded as a checkpoint is (weights_only), then set_state on a fresh
+    env: the same observations, rewards, ends and episodes from there on, bit for bit (noise streams included)."""
+    import torch
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # no Redwood table here: the kit warns and uses its fallback
+        cfg = load_config(None, [*SMALL, *overrides])
+        acts = np.random.default_rng(3).integers(0, 4, (70, 3))
+        a = VectorPointNavEnv(cfg, EPS, 3, 5, world)
+        a.reset(seed=5)
+        for t in range(30):
+            a.step(acts[t])
+        torch.save({"env": a.get_state()}, tmp_path / "s.pt")
+        state = torch.load(tmp_path / "s.pt", weights_only=True)["env"]
+        b = VectorPointNavEnv(cfg, EPS, 3, 99, world)
+        b.reset(seed=99)  # another place in other streams: set_state replaces all of it
+        b.set_state(state)
+        for t in range(30, 70):
+            out_a, out_b = a.step(acts[t]), b.step(acts[t])
+            for x, y in zip(out_a[:4], out_b[:4]):
+                if isinstance(x, dict):
+                    assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x), t
+                else:
+                    assert np.array_equal(x, y), t
+            info_a, info_b = out_a[4], out_b[4]
+            assert ("episode" in info_a) == ("episode" in info_b), t
+            for k in ("position", "yaw", "steps", "collisions", "episode_id", "distance_to_goal", "spl"):
+                assert np.array_equal(info_a[k], info_b[k]), (t, k)
+            if "episode" in info_a:
+                assert all(np.array_equal(info_a["episode"][k], info_b["episode"][k]) for k in info_a["episode"])
+    assert a.get_state() == b.get_state()
+    with pytest.raises(KitError, match="does not fit"):
+        VectorPointNavEnv(cfg, EPS, 2, 0, world).set_state(state)

@@ -2,6 +2,8 @@
 
 import json
 import math
+import os
+import signal
 
 import pytest
 import torch
@@ -70,21 +72,82 @@ def test_same_seed_gives_identical_logs(data, tmp_path):
     assert without_timing(read_log(tmp_path / "a")) == without_timing(read_log(tmp_path / "b"))
 
 
-def test_resume_continues_the_log_without_gaps_or_duplicates(data, tmp_path):
+def _equal(a, b) -> bool:
+    """Bitwise equality of nested checkpoint values (tensors, dicts, lists, numbers)."""
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and a.dtype == b.dtype and a.shape == b.shape and torch.equal(a, b)
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return isinstance(b, (list, tuple)) and len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+def test_resume_after_a_real_kill_matches_an_uninterrupted_run(data, tmp_path):
+    """SIGKILL a `replicate train` run after a checkpoint, `--resume` it to the end: the same weights, optimizer
+    state, generator and log as a run never interrupted (README: same seed and config on CPU, identical logs
+    timing fields aside); the log has no gaps or duplicates, and the minute budget goes on from the killed run's."""
+    from procs import cleanup, log_records, run_cli, set_args, start_cli, wait_for
+
     _, sets = data
-    run = tmp_path / "r"
-    train(cfg_for(sets, "agent.encoder=scratch", "train.total_frames=48"), run, "train")  # 3 updates, ckpt at 2, 3
-    ckpt = torch.load(run / "checkpoint.pt", weights_only=True)
-    assert ckpt["update"] == 3
-    # a crash after the checkpoint: a logged update 4 the checkpoint does not hold, and a torn line
-    with open(run / "log.jsonl", "a") as f:
-        f.write(json.dumps({"update": 4, "frames": 64}) + "\n" + '{"update": 5, "fra')
-    with pytest.raises(KitError, match="--resume"):
-        train(cfg_for(sets, "agent.encoder=scratch"), run, "train")
-    train(cfg_for(sets, "agent.encoder=scratch", "train.total_frames=96"), run, "train", resume=True)
+    base = [*sets, "agent.encoder=scratch", "train.checkpoint_every=1", "train.total_frames=384",
+            "train.max_minutes=0"]  # 24 updates of 16 frames
+    train(cfg_for(base), tmp_path / "ref", "train")
+    ref = torch.load(tmp_path / "ref" / "checkpoint.pt", weights_only=True)
+    run = tmp_path / "k"
+    proc = start_cli("train", *set_args(base), "--run-dir", str(run), stderr_path=tmp_path / "err.txt")
+    try:  # kill it mid-run, once it has trained 0.6 s (a checkpoint after every update)
+        trained = lambda: (log_records(run) or [{}])[-1].get("elapsed_s", 0) >= 0.6  # noqa: E731
+        wait_for(lambda: (run / "checkpoint.pt").is_file() and trained(), 120, "a checkpoint after 0.6 s of training")
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        cleanup(proc.pid)
+    killed = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert 1 <= killed["update"] < 24, killed["update"]
+    r = run_cli("train", *set_args(base), "--run-dir", str(run), "--resume")
+    assert r.returncode == 0, r.stderr[-3000:]
+    final = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert final["update"] == ref["update"] == 24 and final["frames"] == ref["frames"] == 384
+    for part in ("policy", "optimizer", "generator", "rollouts"):  # rollouts: the envs, rollout start, window
+        assert _equal(final[part], ref[part]), part
     log = read_log(run)
-    assert [r["update"] for r in log] == [1, 2, 3, 4, 5, 6]
-    assert [r["frames"] for r in log] == [16, 32, 48, 64, 80, 96]
+    assert [x["update"] for x in log] == list(range(1, 25))  # no gaps, no duplicates
+    assert without_timing(log) == without_timing(read_log(tmp_path / "ref"))
+    after = log[killed["update"]]  # the first record the resumed process wrote
+    assert after["elapsed_s"] >= round(killed["elapsed_s"], 1) >= 0.4  # the minute budget goes on (not from 0)
+    with pytest.raises(KitError, match="--resume"):  # a finished run is not restarted over itself
+        train(cfg_for(base), run, "train")
+
+
+def test_resume_gives_every_ddppo_rank_its_own_generator_env_and_rollout():
+    """The checkpoint holds every rank's state (rank 0 gathers it); on --resume rank r takes its own, not rank
+    0's: each rank's generator is its own stream (seeded with worker_seed)."""
+    from replicate.train.runs import restore_rollouts
+
+    class Env:
+        def set_state(self, s):
+            self.state = s
+
+    class Buf:
+        def check_first_step(self, first):
+            pass
+
+        def load_first_step(self, first):
+            return {"h": first}
+
+    gens = [torch.Generator().manual_seed(100 + r) for r in range(2)]
+    saved = [{"env": f"env{r}", "buffer": f"buf{r}", "window": [{"success": float(r)}],
+              "generator": gens[r].get_state()} for r in range(2)]
+    ckpt = {"generator": gens[0].get_state(), "rollouts": saved}
+    env, gen = Env(), torch.Generator()
+    state, window = restore_rollouts(ckpt, 1, 2, env, Buf(), {}, [], gen)
+    assert torch.equal(gen.get_state(), gens[1].get_state()) and env.state == "env1"
+    assert state == {"h": "buf1"} and window == [{"success": 1.0}]
+    # another number of workers: fresh episodes and rank 0's stream, with a warning
+    with pytest.warns(UserWarning, match="2 worker.s., this run has 1"):
+        state, window = restore_rollouts(ckpt, 0, 1, Env(), Buf(), {"h": "fresh"}, [], gen)
+    assert torch.equal(gen.get_state(), gens[0].get_state()) and state == {"h": "fresh"} and window == []
 
 
 def test_train_with_the_pretrained_encoder_then_eval(data, tmp_path):

@@ -149,6 +149,17 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
     def reset(self, *, seed: int | None = None, options=None):
         if seed is not None:
             self._seed(seed)
+        self._allocate()
+        for i in range(self.num_envs):
+            ep = self._next_episode(i) if self.active[i] else None
+            if ep is None:
+                self.active[i] = False
+                self._start(i, self.episodes[0])
+            else:
+                self._start(i, ep)
+        return self._observe(), self._info()
+
+    def _allocate(self):
         n = self.num_envs
         self.ep, self.scene, self.field = [None] * n, [None] * n, [None] * n
         self.pos = np.zeros((n, 3))
@@ -161,14 +172,45 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         self.dist = np.zeros(n)
         self.metrics, self.last = [None] * n, [None] * n
         self.over = np.zeros(n, bool)
-        for i in range(n):
-            ep = self._next_episode(i) if self.active[i] else None
-            if ep is None:
-                self.active[i] = False
-                self._start(i, self.episodes[0])
-            else:
-                self._start(i, ep)
-        return self._observe(), self._info()
+
+    # ------------------------------------------------------------------ checkpoints
+    _ARRAYS = {"pos": np.float64, "yaw": np.float64, "start_pos": np.float64, "start_yaw": np.float64,
+               "pointgoal": np.float64, "pointgoal_cart": np.float64, "steps": np.int64, "collisions": np.int64,
+               "is_collision": bool, "dist": np.float64, "active": bool, "over": bool}
+
+    def get_state(self) -> dict:
+        """Everything that decides what the env does next, between two steps: the RNG streams, each env's episode
+        order and place in it, and each agent's episode so far. Plain Python values (exact: float64 -> float),
+        so torch.load(weights_only=True) reads them back; set_state restores them. Caches (goal distance fields,
+        scenes, Redwood's frozen noise) are rebuilt as needed and do not change what happens."""
+        index = {id(e): k for k, e in enumerate(self.episodes)}
+        return {"num_envs": self.num_envs, "num_episodes": len(self.episodes),
+                "rngs": [r.bit_generator.state for r in self.rngs], "noise_rng": self.noise_rng.bit_generator.state,
+                "order": [[int(x) for x in o] for o in self._order], "cursor": [int(c) for c in self._cursor],
+                "episode": [index[id(e)] for e in self.ep], "metrics": [m.state() for m in self.metrics],
+                "last": [{k: float(v) for k, v in m.items()} for m in self.last],
+                **{k: getattr(self, k).tolist() for k in self._ARRAYS}}
+
+    def set_state(self, state: dict):
+        """Continue exactly where get_state was taken (the same config and episodes; the next step's observation
+        is the caller's, e.g. a rollout buffer's). KitError if the state is of another env."""
+        n = self.num_envs
+        if (state.get("num_envs"), state.get("num_episodes")) != (n, len(self.episodes)):
+            raise KitError(f"env state of {state.get('num_envs')} envs x {state.get('num_episodes')} episodes does "
+                           f"not fit this env ({n} envs x {len(self.episodes)} episodes)")
+        self._allocate()
+        for i, k in enumerate(state["episode"]):
+            self._start(i, self.episodes[k])  # scene, goal field, metrics object; the rest is overwritten below
+        for k, dtype in self._ARRAYS.items():
+            setattr(self, k, np.array(state[k], dtype=dtype).reshape(getattr(self, k).shape))
+        for m, s in zip(self.metrics, state["metrics"]):
+            m.load_state(s)
+        self.last = [dict(m) for m in state["last"]]
+        for r, s in zip(self.rngs, state["rngs"]):
+            r.bit_generator.state = s
+        self.noise_rng.bit_generator.state = state["noise_rng"]
+        self._order = [list(o) for o in state["order"]]
+        self._cursor = list(state["cursor"])
 
     def step(self, actions):
         actions = np.asarray(actions).reshape(self.num_envs)

@@ -46,6 +46,22 @@ class EpisodeMetrics:
         self.path_length = 0.0
         self.stopped = False
 
+    def state(self) -> dict:
+        """The episode so far as plain values (a checkpoint's; load_state restores it exactly)."""
+        if self._d0 is None:
+            return {}
+        return {"d0": self._d0, "distance": self._distance, "distance_pos": self._distance_pos.tolist(),
+                "prev_pos": self._prev_pos.tolist(), "path_length": self.path_length, "stopped": self.stopped}
+
+    def load_state(self, state: dict) -> None:
+        if not state:
+            self._d0 = None
+            return
+        self._d0, self._distance = float(state["d0"]), float(state["distance"])
+        self._distance_pos = np.array(state["distance_pos"], dtype=np.float64)
+        self._prev_pos = np.array(state["prev_pos"], dtype=np.float64)
+        self.path_length, self.stopped = float(state["path_length"]), bool(state["stopped"])
+
     def _success(self, d: float) -> bool:
         """Success test: d < R (habitat) or d <= R (paper) (habitat.md §4.1; paper.md §11 row 17)."""
         return d < self.success_distance if self.success_cmp == "lt" else d <= self.success_distance

@@ -8,6 +8,8 @@ optimizer step (decentralized: no parameter server). The pieces:
   broadcast_state()    all workers start from rank 0's weights
   allreduce_grads()    the gradient average; pass it as `grad_hook` to the PPO update
   allreduce_mean()     averaged logging statistics (rank 0 logs and checkpoints)
+  allreduce_sum()      an exact integer sum over workers (the frames of an update)
+  gather_to_main()     every worker's object on rank 0 (its env and rollout state, for the checkpoint)
   Preemption           DD-PPO's straggler rule: sync_frac 0.6, never before 25 % of the rollout
 
 Single process (no torchrun): every function is a no-op and Preemption never stops a rollout early.
@@ -191,17 +193,40 @@ def allreduce_mean(value: torch.Tensor | Mapping[str, float | torch.Tensor]):
             for i, k in enumerate(keys)}
 
 
+def allreduce_sum(value: int) -> int:
+    """Sum over workers of an integer, exact (int64). The frames of an update are this sum: the mean times the
+    world size in float32 is exact only when the mean is (e.g. 2 workers), not for 23 frames over 3 workers."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise KitError(f"allreduce_sum takes an integer, got {value!r}")
+    if not is_distributed():
+        return value
+    buf = torch.tensor([value], dtype=torch.int64, device=_comm_device())
+    dist.all_reduce(buf, op=dist.ReduceOp.SUM)
+    return int(buf.item())
+
+
+def gather_to_main(obj) -> list | None:
+    """[rank 0's obj, rank 1's obj, ...] on rank 0, None on the others; [obj] in a single process. Every worker
+    must call it (a collective). Keep tensors in obj on the CPU: they are pickled."""
+    if not is_distributed():
+        return [obj]
+    out = [None] * dist.get_world_size() if dist.get_rank() == 0 else None
+    dist.gather_object(obj, out, dst=0)
+    return out
+
+
 # ---------------------------------------------------------------------------------------------- preemption
 def preempt(step: int, num_steps: int, num_finished: int, world_size: int,
             sync_frac: float = SYNC_FRAC, min_frac: float = MIN_FRAC) -> bool:
     """DD-PPO's straggler rule (Wijmans et al. 2020 §4; habitat-baselines ppo_trainer):
 
     stop this worker's rollout at loop index `step` iff step >= min_frac*num_steps (never before 25 % of the
-    rollout) and more than sync_frac*world_size workers have finished theirs. One worker never stops early.
+    rollout) and more than sync_frac*world_size workers have finished theirs. One worker never stops early, and
+    no worker stops before its first step (step 0), even with min_frac 0: PPO needs at least one step.
     """
     if world_size <= 1:
         return False
-    return step >= min_frac * num_steps and num_finished > sync_frac * world_size
+    return step >= max(1.0, min_frac * num_steps) and num_finished > sync_frac * world_size
 
 
 class Preemption:
@@ -264,6 +289,6 @@ class Preemption:
 
     def should_stop(self, step: int) -> bool:
         """Preempt this straggler at loop index `step`? (the store is only asked once step >= min_frac*num_steps)"""
-        if self.store is None or step < self.min_frac * self.num_steps:
+        if self.store is None or step < max(1.0, self.min_frac * self.num_steps):
             return False
         return preempt(step, self.num_steps, self.num_finished(), self.world_size, self.sync_frac, self.min_frac)

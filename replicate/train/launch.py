@@ -7,20 +7,33 @@ keeps the terminal (progress bar, its one-line error); the other ranks' output g
 shown only when such a worker fails alone, and removed after a run without errors. When one worker exits with an
 error the others are stopped, so a failed run never hangs in a collective. Several machines: torchrun
 (docs/ddppo.md).
+
+The workers end with their launcher, however it ends (SIGKILL included, which runs no cleanup): each worker gets
+the launcher's pid in REPLICATE_LAUNCHER_PID and, at its start (`guard_launcher`), asks the kernel to kill it when
+its parent dies (Linux prctl PR_SET_PDEATHSIG), then checks that its parent is still that launcher (it may have
+died before the request). Where prctl is not available a thread polls the parent instead. Workers that real
+torchrun started have no REPLICATE_LAUNCHER_PID: torchrun's agent looks after them, nothing is checked.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 from replicate.errors import KitError
+
+LAUNCHER_PID = "REPLICATE_LAUNCHER_PID"  # set by run_workers in each worker's environment
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+POLL_PARENT_S = 1.0  # the fallback's poll interval where prctl is not available
 
 
 def free_port() -> int:
@@ -34,6 +47,51 @@ def under_launcher() -> bool:
     return "RANK" in os.environ or "WORLD_SIZE" in os.environ
 
 
+def launcher_pid() -> int | None:
+    """The pid of the run_workers launcher this worker belongs to (REPLICATE_LAUNCHER_PID), or None."""
+    value = os.environ.get(LAUNCHER_PID)
+    if value is None:
+        return None
+    if not value.strip().isdigit() or int(value) < 1:
+        raise KitError(f"environment variable {LAUNCHER_PID} must be the launcher's process id, got {value!r}")
+    return int(value)
+
+
+def _die_with_parent(sig: int = signal.SIGKILL) -> bool:
+    """Ask the kernel to send `sig` to this process when its parent dies (Linux prctl); False where unavailable.
+    The request survives exec and is not inherited by this process's own children."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _poll_parent(pid: int, interval_s: float):
+    while os.getppid() == pid:
+        time.sleep(interval_s)
+    os._exit(1)  # the launcher is gone: end now (rank 0's log and checkpoint are written atomically / fsynced)
+
+
+def guard_launcher() -> int | None:
+    """In a run_workers worker: end this process when its launcher ends; returns the launcher's pid (None outside
+    run_workers, e.g. under real torchrun, where nothing is done). Raises KitError if the launcher is gone already.
+
+    The parent-death signal is SIGKILL: the launcher died without stopping its workers (a launcher that exits
+    normally stops them itself), so there is no one left to report to."""
+    pid = launcher_pid() if under_launcher() else None
+    if pid is None:
+        return None
+    armed = _die_with_parent()
+    if os.getppid() != pid:  # it died before the request above (this worker was reparented): the signal never comes
+        raise KitError(f"the launcher of this DD-PPO worker (pid {pid}) has exited: stopping the worker")
+    if not armed:
+        threading.Thread(target=_poll_parent, args=(pid, POLL_PARENT_S), daemon=True,
+                         name="replicate-launcher-watch").start()
+    return pid
+
+
 def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2) -> int:
     """Run `python -m replicate.cli *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1);
     returns the first non-zero exit code, or 0."""
@@ -43,6 +101,7 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
     for rank in range(workers):
         env = {**os.environ, "RANK": str(rank), "LOCAL_RANK": str(rank), "WORLD_SIZE": str(workers),
                "LOCAL_WORLD_SIZE": str(workers), "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port),
+               LAUNCHER_PID: str(os.getpid()),  # guard_launcher: the worker ends with this process
                "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", str(threads))}
         env.setdefault("GLOO_SOCKET_IFNAME", "lo")  # one machine: gloo over loopback
         out = None
@@ -121,6 +180,7 @@ def train_here_or_in_workers(command: str, config, sets, run_dir, cfg, resume: b
     if cfg.train.workers > 1 and not under_launcher():
         run_training(command, config, sets, run_dir, cfg, resume, seed)
         return None
+    guard_launcher()  # a run_workers worker ends with its launcher
     from replicate.train.trainer import train
 
     return train(cfg, run_dir, command, resume, progress)

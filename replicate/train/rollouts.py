@@ -175,6 +175,34 @@ class RolloutBuffer:
                 "env_index": idx,
             }
 
+    # ------------------------------------------------------------------ checkpoints
+    def first_step(self) -> dict:
+        """What the next rollout starts from (index 0 of obs / prev_actions / masks, and state0), on the CPU: with
+        the env's state it lets a resumed run continue exactly where the checkpoint was taken."""
+        return {"obs": {k: v[0].cpu().clone() for k, v in self.obs.items()},
+                "prev_actions": self.prev_actions[0].cpu().clone(), "masks": self.masks[0].cpu().clone(),
+                "state0": {k: v.cpu().clone() for k, v in self.state0.items()}}
+
+    def check_first_step(self, first: dict):
+        """KitError unless `first` (a first_step()) fits this buffer: the same observations, envs, recurrent state."""
+        def shapes(d):
+            return {k: tuple(v.shape) for k, v in d.items()}
+        ok = isinstance(first, dict) and shapes(first["obs"]) == shapes({k: v[0] for k, v in self.obs.items()}) \
+            and shapes(first["state0"]) == shapes(self.state0) and tuple(first["masks"].shape) == (self.num_envs,)
+        if not ok:
+            raise KitError("the saved rollout does not fit this rollout buffer (another config or env count)")
+
+    def load_first_step(self, first: dict) -> dict:
+        """Restore first_step(); returns the recurrent state (on the buffer's device). KitError if it does not fit
+        (another observation set, env count or recurrent layout)."""
+        self.check_first_step(first)
+        for k, v in first["obs"].items():
+            self.obs[k][0].copy_(v.to(self.device, self.obs[k].dtype))
+        self.prev_actions[0].copy_(first["prev_actions"].to(self.device))
+        self.masks[0].copy_(first["masks"].to(self.device))
+        self.state0 = {k: v.to(self.device).clone() for k, v in first["state0"].items()}
+        return {k: v.clone() for k, v in self.state0.items()}
+
     # ------------------------------------------------------------------ next rollout
     def after_update(self, last_state: dict, steps: int | None = None):
         """Index `steps` (default T) of obs / prev_actions / masks becomes index 0; state0 = last_state (detached)."""

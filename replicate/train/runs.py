@@ -3,6 +3,12 @@
 Checkpoints are written atomically (temporary file + rename). The log is appended line by line with fsync; on
 `--resume` it is cut back to the updates the checkpoint holds, so a run killed at any moment continues its log
 without gaps or duplicates.
+
+One live writer per run directory: RunDir takes an exclusive lock (flock) on RUN/.lock before it writes anything
+and holds it while the process uses the run (it is released when the last RunDir of that directory in the process
+is gone, or when the process ends, however it ends: a killed run can be resumed at once). A second training on the
+same directory, in another process, stops with one line naming the writer's pid. With DD-PPO only rank 0 writes
+(and locks). The lock is advisory: it keeps out other kit runs, not other programs.
 """
 
 from __future__ import annotations
@@ -13,7 +19,14 @@ import os
 import platform
 import subprocess
 import time
+import warnings
+import weakref
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock
+    fcntl = None
 
 import torch
 
@@ -21,8 +34,11 @@ import replicate
 from replicate.config import dump_config
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from replicate.train import ddppo
 
 CHECKPOINT = "checkpoint.pt"
+LOCK = ".lock"
+ROLLOUTS = "rollouts"  # checkpoint key: every worker's rollout_state, by rank
 
 
 def git_commit() -> str:
@@ -34,16 +50,92 @@ def git_commit() -> str:
         return "unknown"
 
 
+class RunLock:
+    """This process's exclusive flock on RUN/.lock, released when the object is collected or the process ends.
+
+    The file holds the writer's pid for the error message of a refused second writer. It is written in place (not
+    atomically, replicate/io.py): a renamed-over file would be a new inode that the lock does not cover. The pid is
+    written before the rest is cut off, so a reader sees one whole pid line, the old or the new one."""
+
+    _held: weakref.WeakValueDictionary = weakref.WeakValueDictionary()  # resolved run dir -> its RunLock
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self._finalizer = weakref.finalize(self, os.close, fd)  # closing the fd releases the flock
+
+    @classmethod
+    def acquire(cls, run_dir) -> "RunLock | None":
+        """The lock of `run_dir` (an existing folder) for this process; KitError if another live process holds it."""
+        if fcntl is None:
+            return None
+        key = Path(run_dir).resolve()
+        held = cls._held.get(key)
+        if held is not None:  # this process writes the run already (a second train() call on the same folder)
+            return held
+        try:
+            fd = os.open(key / LOCK, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as e:
+            raise KitError(f"{run_dir}: cannot open its lock file {LOCK} ({e.strerror})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _pid_in(fd)
+            os.close(fd)
+            raise _busy(run_dir, holder) from None
+        except OSError as e:  # a file system without flock: train unlocked, as before
+            os.close(fd)
+            warnings.warn(f"{run_dir}: cannot lock {LOCK} ({e.strerror}); a second writer would not be refused")
+            return None
+        line = f"{os.getpid()}\n".encode()
+        os.pwrite(fd, line, 0)
+        os.ftruncate(fd, len(line))
+        lock = cls._held[key] = cls(fd)
+        return lock
+
+
+def _pid_in(fd: int) -> str:
+    return os.pread(fd, 32, 0).decode(errors="replace").split("\n")[0].strip() or "unknown"
+
+
+def _busy(run_dir, pid: str) -> KitError:
+    return KitError(f"{run_dir} is being written by another live process (pid {pid}): wait for it or pass another "
+                    f"--run-dir")
+
+
+def check_no_live_writer(run_dir):
+    """KitError (the one line RunDir would raise) if another live process holds `run_dir`'s lock; creates nothing.
+
+    The CLI asks before it starts a progress bar or DD-PPO workers; RunDir's own lock is what actually refuses."""
+    path = Path(run_dir) / LOCK
+    if fcntl is None or not path.is_file() or Path(run_dir).resolve() in RunLock._held:
+        return
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return  # RunDir will say what is wrong
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # granted (and released by the close) iff nobody writes
+    except BlockingIOError:
+        raise _busy(run_dir, _pid_in(fd)) from None
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 class RunDir:
     def __init__(self, path, cfg, command: str, resume: bool = False):
         self.path = Path(path)
         self.log_path = self.path / "log.jsonl"
         self.ckpt_path = self.path / CHECKPOINT
-        if self.ckpt_path.exists() and not resume:
-            raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
-        if resume and not self.ckpt_path.exists():
+        if resume and not self.path.is_dir():
             raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
         self.path.mkdir(parents=True, exist_ok=True)
+        self.lock = RunLock.acquire(self.path)  # before anything is written (config, meta, the log's cut on resume)
+        if resume and not self.ckpt_path.exists():
+            raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
+        if self.ckpt_path.exists() and not resume:
+            raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
         meta = {"command": command, "seed": cfg.seed, "version": replicate.__version__, "git_commit": git_commit(),
                 "torch": torch.__version__, "python": platform.python_version(), "started": time.time()}
@@ -76,6 +168,55 @@ class RunDir:
         buf = io.BytesIO()
         torch.save(state, buf)
         atomic_write_bytes(self.path / name, buf.getvalue())
+
+
+# ---------------------------------------------------------------------------------------------- exact resume
+# A checkpoint is taken between two updates. Besides the weights and the optimizer, a run that goes on exactly as
+# if never stopped needs, on every worker: its torch generator (each rank has its own stream), what its next
+# rollout starts from (the env's RNG streams, episode order and each agent's episode so far; the rollout buffer's
+# first step with the recurrent state) and the window of recent episodes that the log's window_* average.
+# Without it (checkpoints of older kits, or another number of workers or envs) the envs start fresh episodes on
+# resume, from env.reset(seed + update), and every rank takes rank 0's generator.
+
+def rollout_state(env, buf, window, gen) -> dict:
+    """This worker's state between two updates (after buf.after_update): plain values and CPU tensors."""
+    return {"env": env.get_state(), "buffer": buf.first_step(), "window": [dict(e) for e in window],
+            "generator": gen.get_state()}
+
+
+def gather_rollouts(env, buf, window, gen) -> list | None:
+    """Every worker's rollout_state on rank 0 (None on the others); a collective: call it on every worker."""
+    return ddppo.gather_to_main(rollout_state(env, buf, window, gen))
+
+
+def restore_rollouts(ckpt: dict, rank: int, world_size: int, env, buf, state: dict, window: list, gen):
+    """On --resume: this worker's generator, env, rollout start, recurrent state and episode window from the
+    checkpoint; returns (state, window). Where the checkpoint has none that fits, the generator is rank 0's
+    (ckpt["generator"]), the rest stays as it is (a fresh start of the envs' episodes) and a warning says the
+    resumed run will not be the one that was stopped."""
+    saved = ckpt.get(ROLLOUTS)
+    why = None
+    if not saved:
+        why = "it holds no env or rollout state (an older kit's checkpoint)"
+    elif len(saved) != world_size:
+        why = f"it was taken with {len(saved)} worker(s), this run has {world_size}"
+    elif not isinstance(saved[rank], dict) or {"env", "buffer", "window", "generator"} - set(saved[rank]):
+        why = "its rollout state is not this kit's"
+    else:
+        mine = saved[rank]
+        try:
+            buf.check_first_step(mine["buffer"])
+            env.set_state(mine["env"])  # checks before it changes anything
+        except (KitError, KeyError, TypeError) as e:
+            why = f"its env or rollout state does not fit ({e})"
+    if why is not None:
+        gen.set_state(ckpt["generator"])
+        if rank == 0:
+            warnings.warn(f"resume: the envs start fresh episodes, the run will differ from an uninterrupted one: "
+                          f"{why}")
+        return state, window
+    gen.set_state(mine["generator"])
+    return buf.load_first_step(mine["buffer"]), [dict(e) for e in mine["window"]]
 
 
 def load_checkpoint(path) -> dict:

@@ -26,7 +26,7 @@ from replicate.task.episodes import load_episodes
 from replicate.train import ddppo
 from replicate.train.ppo import lr_at, make_optimizer, ppo_update
 from replicate.train.rollouts import RolloutBuffer
-from replicate.train.runs import RunDir, load_checkpoint
+from replicate.train.runs import ROLLOUTS, RunDir, gather_rollouts, load_checkpoint, restore_rollouts
 
 EPISODE_KEYS = ("success", "spl", "softspl", "distance_to_goal")
 
@@ -107,7 +107,6 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         optimizer.load_state_dict(ckpt["optimizer"])
         update, frames = int(ckpt["update"]), int(ckpt["frames"])
         elapsed0 = float(ckpt.get("elapsed_s", 0.0))  # the minute budget continues across resumes
-        gen.set_state(ckpt["generator"])
         if rank0:
             run.truncate_log(update)
     ddppo.broadcast_state(policy)
@@ -123,6 +122,8 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     buf.set_first(first, state)
     t_start, record = time.time() - elapsed0, {}
     window: list[dict] = []
+    if resume:  # this rank's generator, envs, rollout start, recurrent state and episode window (exact resume)
+        state, window = restore_rollouts(ckpt, dist.rank, dist.world_size, env, buf, state, window, gen)
     while frames < cfg.train.total_frames:
         over = bool(cfg.train.max_minutes) and (time.time() - t_start) / 60 > cfg.train.max_minutes
         if ddppo.allreduce_mean(torch.tensor(float(over))).item() > 0:  # every rank stops at the same update
@@ -163,7 +164,8 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                              state, generator=gen)
         buf.compute_returns(nxt["values"], cfg.ppo.gamma, cfg.ppo.gae_lambda, steps)
         frames_here = steps * env.num_envs
-        frames += int(ddppo.allreduce_mean(torch.tensor(float(frames_here))).item() * dist.world_size)
+        frames_all = ddppo.allreduce_sum(frames_here)  # every worker's frames (preempted ones collect fewer)
+        frames += frames_all
         elapsed = float(ddppo.allreduce_mean(torch.tensor(time.time() - t_start, dtype=torch.float64)))
         beta = _beta(cfg, frames, elapsed)  # every rank the same beta and lr: the mean elapsed time
         lr = lr_at(cfg.ppo, budget_progress(cfg, frames, elapsed))
@@ -180,7 +182,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         update += 1
         total = time.perf_counter() - t0
         window = (window + finished)[-100:]
-        record = {"update": update, "frames": frames, "fps": round(frames_here * dist.world_size / total, 1),
+        record = {"update": update, "frames": frames, "fps": round(frames_all / total, 1),
                   "time_sim": round(t_sim, 4), "time_forward": round(t_fwd, 4), "time_update": round(t_upd, 4),
                   "elapsed_s": round(elapsed, 1),
                   "episodes": len(finished), "lr": lr, **{k: round(v, 6) for k, v in losses.items()}}
@@ -191,26 +193,29 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
             if not math.isfinite(v):
                 raise KitError(f"non-finite loss '{k}' at update {update} (lower ppo.lr, check the config); the "
                                f"last good checkpoint is kept")
+        due = update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames
+        rollouts = gather_rollouts(env, buf, window, gen) if due else None  # every rank's, to rank 0
         if rank0:
             run.log(record)
             for k, v in record.items():
                 if isinstance(v, (int, float)) and k != "update":
                     writer.add_scalar(k, v, frames)
-            if update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames:
-                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
+            if due:
+                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
             if progress is not None:
                 progress(record)
+    rollouts = gather_rollouts(env, buf, window, gen)
     if rank0:
-        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
+        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
         writer.close()
     ddppo.cleanup()
     return record
 
 
-def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s):
+def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s, rollouts=None):
     run.save_checkpoint({"policy": policy.state_dict(), "optimizer": optimizer.state_dict(), "update": update,
                          "frames": frames, "generator": gen.get_state(), "config": _plain(config_to_dict(cfg)),
-                         "command": command, "elapsed_s": float(elapsed_s)})
+                         "command": command, "elapsed_s": float(elapsed_s), ROLLOUTS: rollouts})
     if command == "pretrain":
         run.save_checkpoint({"backbone": policy.backbone_state_dict(), "agent": _plain(dataclasses.asdict(cfg.agent)),
                              "frames": frames}, "encoder.pt")
