@@ -18,7 +18,7 @@ from replicate.errors import KitError
 from replicate.io import atomic_write_json, atomic_write_text
 from replicate.train import launch
 from replicate.train.evaluate import evaluate
-from replicate.train.runs import read_log
+from replicate.train.runs import check_no_live_writer, read_log
 from replicate.train.trainer import budget_progress
 
 
@@ -54,6 +54,7 @@ def train_command(command: str, config, sets, run_dir, seed, resume: bool, conso
         cfg.seed = seed
     if launch.under_launcher() and os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
         return launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume)
+    check_no_live_writer(run_dir)  # one error line, before a progress bar or the workers start
     bar, update = progress_bar(cfg, command, console)
     with bar:
         rec = launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume, update, seed)

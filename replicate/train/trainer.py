@@ -26,7 +26,7 @@ from replicate.task.metrics import EPISODE_KEYS
 from replicate.train import ddppo
 from replicate.train.ppo import lr_at, make_optimizer, ppo_update
 from replicate.train.rollouts import RolloutBuffer, observe
-from replicate.train.runs import RunDir
+from replicate.train.runs import ROLLOUTS, RunDir, gather_rollouts, restore_rollouts
 
 
 def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
@@ -43,16 +43,15 @@ def _out_of_time(cfg: Config, t_start: float) -> bool:
     return ddppo.mean_over_workers(float(over)) > 0
 
 
-def _restore(run_dir, policy, optimizer, gen, run) -> tuple[int, int, float]:
-    """--resume: policy, optimizer and generator state from RUN/checkpoint.pt; the log cut back to its update.
-    Returns (update, frames, elapsed_s): the minute budget continues across resumes."""
+def _restore(run_dir, policy, optimizer, run) -> tuple[int, int, float, dict]:
+    """--resume: policy and optimizer from RUN/checkpoint.pt, the log cut back to its update. Returns (update,
+    frames, elapsed_s, checkpoint): the minute budget continues across resumes; restore_rollouts takes the rest."""
     ckpt = load_checkpoint(Path(run_dir) / "checkpoint.pt")
     policy.load_state_dict(ckpt["policy"])
     optimizer.load_state_dict(ckpt["optimizer"])
-    gen.set_state(ckpt["generator"])
     if run is not None:
         run.truncate_log(int(ckpt["update"]))
-    return int(ckpt["update"]), int(ckpt["frames"]), float(ckpt.get("elapsed_s", 0.0))
+    return int(ckpt["update"]), int(ckpt["frames"]), float(ckpt.get("elapsed_s", 0.0)), ckpt
 
 
 def _record(update, frames, fps, times, elapsed, lr, losses, finished, window) -> dict:
@@ -86,7 +85,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     run = RunDir(run_dir, cfg, command, resume) if rank0 else None
     env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, World(cfg.sim, cfg.data.scenes_dir),
                             privileged=True, goal_sensor=cfg.train.goal_sensor)
-    update, frames, elapsed0 = _restore(run_dir, policy, optimizer, gen, run) if resume else (0, 0, 0.0)
+    update, frames, elapsed0, ckpt = _restore(run_dir, policy, optimizer, run) if resume else (0, 0, 0.0, None)
     ddppo.broadcast_state(policy)
     grad_hook = (lambda: ddppo.allreduce_grads(policy.trainable_parameters())) if dist.world_size > 1 else None
     preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
@@ -99,10 +98,13 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                         device)
     buf.set_first(first, state)
     t_start, record, window = time.time() - elapsed0, {}, []
+    if resume:  # this rank's generator, envs, rollout start, recurrent state and episode window (exact resume)
+        state, window = restore_rollouts(ckpt, dist.rank, dist.world_size, env, buf, state, window, gen)
     while frames < cfg.train.total_frames and not _out_of_time(cfg, t_start):
         t0 = time.perf_counter()
         steps, finished, state, times = collect_rollout(env, policy, buf, state, gen, preempt, cfg.ppo, device)
-        frames += ddppo.sum_over_workers(steps * env.num_envs)
+        frames_all = ddppo.allreduce_sum(steps * env.num_envs)  # every worker's (preempted ones collect fewer)
+        frames += frames_all
         elapsed = ddppo.mean_over_workers(time.time() - t_start)  # every rank the same beta and lr
         beta = beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed))  # docs/agent.md §7
         lr = lr_at(cfg.ppo, budget_progress(cfg, frames, elapsed))
@@ -114,20 +116,23 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         times["update"] = time.perf_counter() - u0
         update += 1
         window = (window + finished)[-100:]
-        record = _record(update, frames, steps * env.num_envs * dist.world_size / (time.perf_counter() - t0), times,
-                         elapsed, lr, losses, finished, window)
+        record = _record(update, frames, frames_all / (time.perf_counter() - t0), times, elapsed, lr, losses,
+                         finished, window)
+        if progress is not None:
+            progress(record, buf, steps, policy)
+        buf.after_update(state, steps)
+        due = update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames
+        rollouts = gather_rollouts(env, buf, window, gen) if due else None  # every rank's, to rank 0
         if rank0:
             run.log(record)
             for k, v in record.items():
                 if isinstance(v, (int, float)) and k != "update":
                     writer.add_scalar(k, v, frames)
-            if update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames:
-                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
-        if progress is not None:
-            progress(record, buf, steps, policy)
-        buf.after_update(state, steps)
+            if due:
+                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
+    rollouts = gather_rollouts(env, buf, window, gen)
     if rank0:
-        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start)
+        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
         writer.close()
     ddppo.cleanup()
     return record
@@ -167,10 +172,10 @@ def collect_rollout(env, policy, buf: RolloutBuffer, state: dict, gen, preempt, 
     return steps, finished, state, {"sim": t_sim, "forward": t_fwd}
 
 
-def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s):
+def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s, rollouts=None):
     run.save_checkpoint({"policy": policy.state_dict(), "optimizer": optimizer.state_dict(), "update": update,
                          "frames": frames, "generator": gen.get_state(), "config": _plain(config_to_dict(cfg)),
-                         "command": command, "elapsed_s": float(elapsed_s)})
+                         "command": command, "elapsed_s": float(elapsed_s), ROLLOUTS: rollouts})
     if command == "pretrain":
         run.save_checkpoint({"backbone": policy.backbone_state_dict(), "agent": _plain(dataclasses.asdict(cfg.agent)),
                              "frames": frames}, "encoder.pt")
