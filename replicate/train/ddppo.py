@@ -99,7 +99,8 @@ def cleanup():
 
 
 def worker_seed(seed: int, rank: int, num_envs: int) -> int:
-    """docs/agent.md §5 "Seed": seed + rank*NUM_PROCESSES; each env then adds its own index (100 + rank*N + i)."""
+    """docs/agent.md §5 "Seed": seed + rank*NUM_PROCESSES (the authors' envs then add their index; the kit's env
+    spawns one generator per env from this seed, docs/ddppo.md)."""
     for name, v, lo in (("seed", seed, 0), ("rank", rank, 0), ("num_envs", num_envs, 1)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise KitError(f"worker_seed: {name} must be an integer >= {lo}, got {v!r}")
