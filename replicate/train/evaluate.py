@@ -20,9 +20,20 @@ from replicate.config import _from_dict
 from replicate.errors import KitError
 from replicate.io import atomic_write_json, atomic_write_text
 from replicate.sim.world import World
-from replicate.task.env import VectorPointNavEnv
+from replicate.task.env import PRIVILEGED, VectorPointNavEnv
 from replicate.train.runs import load_checkpoint
 from replicate.train.trainer import EPISODE_KEYS, split_episodes, to_torch
+
+
+EVAL_SENSORS = ("depth", "pointgoal")  # all the policy sees at eval: no GPS, no compass (paper Sec. 3)
+
+
+def eval_observation(obs: dict) -> dict:
+    """The allowed sensors of an eval observation, and only those; a privileged key from the env is a kit bug."""
+    leaked = [k for k in PRIVILEGED if k in obs]
+    if leaked:
+        raise RuntimeError(f"eval env returned privileged sensors {leaked}; eval must run with privileged=False")
+    return {k: obs[k] for k in EVAL_SENSORS}
 
 
 def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
@@ -52,12 +63,16 @@ def mean_ci(values) -> dict:
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None) -> dict:
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
+    n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise KitError(f"--episodes / eval.num_episodes must be an integer >= 0 (0 = the whole split), got {n!r}")
+    if cfg.eval.num_envs < 1:
+        raise KitError(f"eval.num_envs must be >= 1, got {cfg.eval.num_envs}")
     ckpt = load_checkpoint(checkpoint)
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     policy.to(device).eval()
     episodes = split_episodes(cfg, split)
-    n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
     if n:
         episodes = episodes[:n]
     num_envs = min(cfg.eval.num_envs, len(episodes))
@@ -71,7 +86,7 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     records = []
     while env.active.any():
         with torch.no_grad():
-            out = policy.act(to_torch(obs, device), prev, masks, state, deterministic=cfg.eval.deterministic,
+            out = policy.act(to_torch(eval_observation(obs), device), prev, masks, state, deterministic=cfg.eval.deterministic,
                              generator=gen)
         state = out["state"]
         actions = out["actions"]
@@ -87,6 +102,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                 records.append(rec)
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
+    order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
+    records.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])  # the split's order, not finishing order
     summary = {"split": split, "checkpoint": str(checkpoint), "episodes": len(records),
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},

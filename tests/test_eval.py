@@ -1,0 +1,202 @@
+"""`replicate eval` on a tiny checkpoint: what the policy is given (no GPS, no compass, no pointgoal_with_gps:
+paper Sec. 3, the realistic setting evaluates without GPS+Compass), the realistic noise at eval, a scratch-encoder
+checkpoint, and the episode-count cap. Expectations come from the episode files and the actions' nominal
+geometry, read here independently of the kit's code."""
+
+import gzip
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from replicate.agent.policy import Policy
+from replicate.cli import make_episodes
+from replicate.config import load_config
+from replicate.sim.scenes import write_scene_set
+from replicate.train.evaluate import evaluate
+from replicate.train.trainer import train
+from test_train import TINY
+
+PRIVILEGED = {"gps", "compass", "pointgoal_with_gps"}  # the training-only sensors (docs/simulator.md §4.4)
+VAL = 6  # one val scene (3 scenes split 1/1/1) x 6 episodes
+
+
+@pytest.fixture(scope="module")
+def kit(tmp_path_factory):
+    """Scenes, episodes (val: 6) and one IB + aux agent with a scratch encoder trained for 32 frames."""
+    root = tmp_path_factory.mktemp("eval")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("REPLICATE_CACHE", str(root / "cache"))
+    sets = TINY + [f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}",
+                   f"episodes.per_scene={{train: 4, val: {VAL}, test: 2}}"]
+    cfg = load_config(None, sets)
+    write_scene_set(root / "scenes", "mini", 3, 0)
+    make_episodes(cfg, root / "scenes", root / "episodes")
+    train(load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=32"]), root / "run", "train")
+    yield root, sets, root / "run" / "checkpoint.pt"
+    mp.undo()
+
+
+def split_ids(root, split="val"):
+    """(scene_id, episode_id) of the split's episodes in file order, read straight from the habitat json.gz."""
+    data = json.loads(gzip.decompress((root / "episodes" / split / f"{split}.json.gz").read_bytes()))
+    return [(e["scene_id"], str(e["episode_id"])) for e in data["episodes"]]
+
+
+def records(folder, split="val"):
+    return [json.loads(x) for x in (folder / f"eval_{split}_episodes.jsonl").read_text().splitlines()]
+
+
+class Spy:
+    """Wraps Policy.act and Policy.forward: the keys of every obs dict they get (read three ways: iteration,
+    .items(), {**obs}), the policy object, and the depth frames act was given."""
+
+    def __init__(self, monkeypatch):
+        self.act_keys, self.forward_keys, self.policies, self.depth = [], [], [], []
+        act, forward = Policy.act, Policy.forward
+
+        def keys(obs):
+            return set(obs) | {k for k, _ in obs.items()} | set({**obs})
+
+        def spy_act(policy, obs, *args, **kwargs):
+            self.act_keys.append(keys(obs))
+            self.policies.append(policy)
+            self.depth.append(obs["depth"].cpu().numpy().copy())
+            return act(policy, obs, *args, **kwargs)
+
+        def spy_forward(policy, obs, *args, **kwargs):
+            self.forward_keys.append(keys(obs))
+            return forward(policy, obs, *args, **kwargs)
+
+        monkeypatch.setattr(Policy, "act", spy_act)
+        monkeypatch.setattr(Policy, "forward", spy_forward)
+
+
+def test_eval_gives_the_policy_no_privileged_sensor_at_any_step(kit, tmp_path, monkeypatch):
+    root, sets, ckpt = kit
+    spy = Spy(monkeypatch)
+    evaluate(load_config(None, sets), ckpt, tmp_path, "val")
+    recs = records(tmp_path)
+    # one act per env step: at least as many calls as the longest episode has steps, each one forward
+    assert len(spy.act_keys) >= max(r["steps"] for r in recs) and len(spy.forward_keys) == len(spy.act_keys)
+    for t, k in enumerate(spy.act_keys):
+        assert not k & PRIVILEGED, f"step {t}: the policy was given {sorted(k & PRIVILEGED)}"
+        assert {"depth", "pointgoal"} <= k
+    for k in spy.forward_keys:
+        assert not k & PRIVILEGED
+
+
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_eval_under_the_realistic_noise_moves_and_senses_with_noise(kit, tmp_path, monkeypatch):
+    import replicate.task.env as env_module
+
+    root, sets, ckpt = kit
+    table = tmp_path / "table.npy"  # a generated table (f = 1 everywhere), not habitat's
+    np.save(table, np.ones((80, 400), np.float32))
+    moves = []
+    apply = env_module.apply_action
+
+    def spy_apply(grid, position, yaw, action, **kw):
+        out = apply(grid, position, yaw, action, **kw)
+        moves.append((int(action), float(yaw), float(out[1]), kw.get("noise") is not None))
+        return out
+
+    monkeypatch.setattr(env_module, "apply_action", spy_apply)
+    spy = Spy(monkeypatch)
+    runs = {}
+    for name, extra in (("clean", []), ("clean_again", []),
+                        ("noisy", ["sim.actuation=pyrobot", "sim.redwood=v017_cuda", f"sim.redwood_table={table}",
+                                   "sim.allow_sliding=false"])):
+        moves.clear()
+        n_frames = len(spy.depth)
+        summary = evaluate(load_config(None, [*sets, *extra]), ckpt, tmp_path / name, "val")
+        runs[name] = summary, records(tmp_path / name), list(moves), spy.depth[n_frames]  # first frame: same pose
+    (clean, clean_recs, clean_moves, clean_depth), (_, again_recs, _, _) = runs["clean"], runs["clean_again"]
+    noisy, noisy_recs, noisy_moves, noisy_depth = runs["noisy"]
+    assert clean["setting"] == {"allow_sliding": True, "actuation": "none", "redwood": "off"}
+    assert noisy["setting"] == {"allow_sliding": False, "actuation": "pyrobot", "redwood": "v017_cuda"}
+    assert clean_recs == again_recs  # same checkpoint, same seed: the same episodes step for step
+    assert noisy_recs != clean_recs and len(noisy_recs) == len(clean_recs) == VAL
+
+    # actuation: noise-free turns are exactly +-30 deg and a forward step keeps the heading (docs/simulator.md §3)
+    nominal = {0: 0.0, 1: 0.0, 2: math.radians(30), 3: -math.radians(30)}
+    assert not any(m[3] for m in clean_moves) and all(m[3] for m in noisy_moves)
+    assert all(abs(_wrap(b - a - nominal[act])) < 1e-9 for act, a, b, _ in clean_moves)
+    off = [abs(_wrap(b - a - nominal[act])) for act, a, b, _ in noisy_moves if act != 0]
+    assert off and max(off) > 1e-3  # pyrobot's rotation noise: no move hits its nominal heading exactly
+
+    # depth: the same first pose; Redwood's output is 35.130 * 8 / q for an integer q (docs/simulator.md §2.2)
+    assert clean_depth.shape == noisy_depth.shape and not np.array_equal(clean_depth, noisy_depth)
+
+    def on_lattice(x):
+        d = 0.1 + 9.9 * x.astype(np.float64)  # undo the [0, 1] normalization (min 0.1 m, max 10 m)
+        d = d[(x > 0.01) & (x < 0.99)]
+        k = 35.130 * 8 / d
+        return d.size, np.mean(np.abs(k - np.rint(k)) < 0.02)
+
+    n, share = on_lattice(noisy_depth)
+    assert n > 0 and share == 1.0
+    n, share = on_lattice(clean_depth)
+    assert n > 0 and share < 0.5  # a plain render is not quantized
+
+
+def test_eval_of_a_scratch_encoder_checkpoint(kit, tmp_path, monkeypatch):
+    root, sets, ckpt = kit
+    saved = torch.load(ckpt, weights_only=True)
+    assert saved["config"]["agent"]["encoder"] == "scratch"
+    spy = Spy(monkeypatch)
+    # the eval config keeps the default agent (encoder=pretrained, no encoder_path): the checkpoint's agent is used
+    summary = evaluate(load_config(None, sets), ckpt, tmp_path, "val")
+    policy = spy.policies[0]
+    assert policy.cfg.encoder == "scratch" and not policy.encoder.frozen
+    state = policy.state_dict()
+    assert set(state) == set(saved["policy"])
+    for k, v in saved["policy"].items():  # every weight, the trained backbone included, as saved
+        assert torch.equal(state[k].cpu(), v), k
+    recs = records(tmp_path)
+    assert summary["episodes"] == len(recs) == VAL
+    assert sorted((r["scene_id"], r["episode_id"]) for r in recs) == sorted(split_ids(root))
+
+
+@pytest.mark.parametrize("n,num_envs,via", [
+    (2, 4, "arg"),  # fewer episodes than envs
+    (4, 2, "arg"),
+    (4, 2, "config"),
+    (9, 2, "arg"),  # more than the split holds: all of them
+    (0, 3, "config"),  # 0 = the whole split
+])
+def test_eval_episode_cap_gives_the_first_n_episodes_in_split_order(kit, tmp_path, n, num_envs, via):
+    root, sets, ckpt = kit
+    cfg = load_config(None, [*sets, f"eval.num_envs={num_envs}"] + ([f"eval.num_episodes={n}"] if via == "config"
+                                                                     else []))
+    summary = evaluate(cfg, ckpt, tmp_path, "val", n if via == "arg" else None)
+    want = split_ids(root)[:n] if n else split_ids(root)
+    recs = records(tmp_path)
+    assert summary["episodes"] == len(recs) == len(want) == (min(n, VAL) if n else VAL)
+    assert [(r["scene_id"], r["episode_id"]) for r in recs] == want
+
+
+def test_eval_command_episodes_option(kit, tmp_path):
+    root, sets, ckpt = kit
+    args = [a for s in sets for a in ("--set", s)]
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt), *args, "--episodes", "3",
+                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=240,
+                       env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 3
+    assert [(x["scene_id"], x["episode_id"]) for x in records(tmp_path)] == split_ids(root)[:3]
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt), *args, "--episodes", "-1",
+                        "--out", str(tmp_path / "neg")], capture_output=True, text=True, timeout=240,
+                       env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:") and "--episodes" in lines[0], \
+        r.stderr
+    assert not (tmp_path / "neg").exists()
