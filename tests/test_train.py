@@ -1,5 +1,6 @@
 """pretrain -> train -> eval on a tiny budget: run directories, resume without gaps, determinism, bad input."""
 
+import gzip
 import json
 import math
 
@@ -87,7 +88,9 @@ def test_resume_continues_the_log_without_gaps_or_duplicates(data, tmp_path):
     assert [r["frames"] for r in log] == [16, 32, 48, 64, 80, 96]
 
 
-def test_train_with_the_pretrained_encoder_then_eval(data, tmp_path):
+def test_train_with_the_pretrained_encoder_then_eval(data, tmp_path, monkeypatch):
+    from replicate.agent.policy import Policy
+
     _, sets = data
     pre = cfg_for(sets, "agent.encoder=scratch", "agent.use_ib=false", "agent.use_aux=false",
                   "train.goal_sensor=pointgoal_with_gps_compass", "train.total_frames=16")
@@ -99,12 +102,34 @@ def test_train_with_the_pretrained_encoder_then_eval(data, tmp_path):
     state = torch.load(tmp_path / "t" / "checkpoint.pt", weights_only=True)["policy"]
     for k, v in enc.items():  # the frozen backbone is exactly the pretrained one after training
         assert torch.equal(state[f"encoder.backbone.{k}"], v), k
+    seen = []
+    act = Policy.act
+    monkeypatch.setattr(Policy, "act", lambda self, *a, **k: seen.append(self) or act(self, *a, **k))
     summary = evaluate(cfg, tmp_path / "t" / "checkpoint.pt", tmp_path / "t", "val")
-    assert summary["episodes"] == 3  # 3 scenes split 1/1/1: one val scene x 3 episodes, each run once
+    backbone = seen[0].encoder.backbone.state_dict()
+    assert set(backbone) == set(enc)
+    for k, v in enc.items():  # the policy eval runs holds the pretrain run's backbone too, bit for bit
+        assert torch.equal(backbone[k].cpu(), v), k
+    root = data[0]
+    split = json.loads(gzip.decompress((root / "episodes" / "val" / "val.json.gz").read_bytes()))["episodes"]
+    assert len(split) == 3  # 3 scenes split 1/1/1: one val scene x 3 episodes
+    recs = [json.loads(x) for x in (tmp_path / "t" / "eval_val_episodes.jsonl").read_text().splitlines()]
+    assert summary["episodes"] == len(recs) == len(split)  # each episode of the split run exactly once
+    assert [(r["scene_id"], r["episode_id"]) for r in recs] == [(e["scene_id"], str(e["episode_id"])) for e in split]
+    for r in recs:
+        assert 0.0 <= r["spl"] <= r["success"] <= 1.0 and 0.0 <= r["softspl"] <= 1.0  # SPL = S * l / max(p, l)
+        assert r["success"] in (0.0, 1.0) and r["distance_to_goal"] >= 0.0
+        if r["success"]:
+            assert r["distance_to_goal"] < cfg.task.success_distance  # habitat: success iff STOP with d < 0.36
+        assert 1 <= r["steps"] <= cfg.task.max_episode_steps
+        assert r["path_length"] <= 0.25 * r["steps"] + 1e-9  # at most one 0.25 m step per action
     for k in ("success", "spl", "softspl", "distance_to_goal"):
-        assert 0.0 <= summary[k]["mean"] or k == "distance_to_goal"
-    lines = (tmp_path / "t" / "eval_val_episodes.jsonl").read_text().splitlines()
-    assert len(lines) == 3 and len({json.loads(x)["episode_id"] for x in lines}) == 3
+        values = [r[k] for r in recs]
+        mean = sum(values) / 3
+        sd = math.sqrt(sum((v - mean) ** 2 for v in values) / 2)  # sample sd, n - 1 = 2
+        assert summary[k]["mean"] == pytest.approx(mean, abs=1e-4), k
+        assert summary[k]["ci95"] == pytest.approx(1.96 * sd / math.sqrt(3), abs=1e-4), k
+    assert json.loads((tmp_path / "t" / "eval_val.json").read_text()) == summary
 
 
 def test_bad_inputs_are_clear_errors(data, tmp_path):
