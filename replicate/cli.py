@@ -13,6 +13,7 @@ from typing import List, Optional
 import numpy as np
 import typer
 from rich.console import Console
+from rich.progress import Progress
 
 from replicate.config import Config, dump_config, load_config
 from replicate.errors import KitError
@@ -64,8 +65,9 @@ def make_episodes(cfg: Config, scenes_dir: Path, out: Path, splits=("train", "va
         manifest = json.loads(manifest_path.read_text())
         entries = manifest["scenes"]
     except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise KitError(f"{manifest_path}: not a scene-set manifest ({e})") from None
-    counts = {}
+        raise KitError(f"{manifest_path}: not a scene-set manifest ({e}); make the scene set with "
+                       f"`replicate scenes --out {scenes_dir}`") from None
+    made = {}
     for split in splits:
         n = cfg.episodes.per_scene.get(split, 0)
         eps = []
@@ -76,10 +78,11 @@ def make_episodes(cfg: Config, scenes_dir: Path, out: Path, splits=("train", "va
             rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
             eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
                                      upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)
+        made[split] = eps
+    for split, eps in made.items():  # written once every split is made: a failed split leaves no other one behind
         if eps:
             save_episodes(Path(out) / split / f"{split}.json.gz", eps)
-        counts[split] = len(eps)
-    return counts
+    return {split: len(eps) for split, eps in made.items()}
 
 
 @app.command()
@@ -136,16 +139,26 @@ def bench_sim_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] 
         console.print(res)
 
 
+class _RunProgress(Progress):
+    """A progress bar that vanishes when the run fails: a rejected input then prints its one error line only (a
+    non-terminal stderr would otherwise get the bar's last state as an extra line)."""
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            self.live.transient = True
+        return super().__exit__(exc_type, exc, tb)
+
+
 def _progress(cfg: Config, label: str):
     """A rich progress bar over the run's budget (frames, or minutes when train.max_minutes ends it first, so the
     remaining time is right for both), showing frames, fps and the latest training-episode metrics."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from replicate.train.trainer import budget_progress
 
     total_frames = cfg.train.total_frames
-    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
-                   TimeElapsedColumn(), TimeRemainingColumn(), console=console)
+    bar = _RunProgress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
+                       TimeElapsedColumn(), TimeRemainingColumn(), console=console)
     task = bar.add_task(label, total=1000, stats="")
 
     def update(rec):
@@ -301,12 +314,14 @@ def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (
 
     names = [v.strip() for v in variants.split(",") if v.strip()]
     extra = [f"train.encoder_path={encoder}"] + ([f"train.max_minutes={minutes}"] if minutes else []) + list(sets or [])
-    results = {}
-    for name in names:
+    configs = {}
+    for name in names:  # every variant's config checked before the first one trains
         path = config_dir / f"{name}.yaml"
         if not path.is_file():
             raise KitError(f"ablate: no config {path} for variant '{name}'")
-        cfg = _cfg(path, extra)
+        configs[name] = path, _cfg(path, extra)
+    results = {}
+    for name, (path, cfg) in configs.items():
         bar, update = _training_bar(cfg, name)
         with bar:
             results[name] = run_variant(path, extra, run_root / name, update)

@@ -86,3 +86,154 @@ def test_progress_bar_counts_the_budget_that_ends_the_run():
     update({"frames": 250, "fps": 10.0, "elapsed_s": 600.0})
     assert bar.tasks[0].completed == pytest.approx(250)
     assert "250/1,000 frames" in bar.tasks[0].fields["stats"]
+
+
+# ---------------------------------------------------------------------------------------------- bad input per command
+@pytest.fixture(scope="module")
+def kit(tmp_path_factory):
+    """Tiny scene set, episodes, and the files a user can get wrong: a pretrain run (checkpoint.pt, encoder.pt), one
+    of another backbone width, a checkpoint whose agent sizes do not fit its weights, text files named like
+    checkpoints, an empty split, scene folders without a manifest, without meshes, or missing one mesh."""
+    import shutil
+
+    import numpy as np
+    import torch
+
+    from replicate.cli import make_episodes
+    from replicate.config import load_config
+    from replicate.sim.scenes import write_scene_set
+    from replicate.train.trainer import train
+    from test_train import TINY
+
+    root = tmp_path_factory.mktemp("kit")
+    cache = tmp_path_factory.mktemp("kit_cache")  # outside root: the snapshots below watch root only
+    mp = pytest.MonkeyPatch()
+    mp.setenv("REPLICATE_CACHE", str(cache))
+    sets = TINY + [f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}"]
+    write_scene_set(root / "scenes", "mini", 3, 0)
+    make_episodes(load_config(None, sets), root / "scenes", root / "episodes")
+    pre = [*sets, "agent.encoder=scratch", "agent.use_ib=false", "agent.use_aux=false", "train.total_frames=16"]
+    train(load_config(None, pre), root / "pre", "pretrain")
+    train(load_config(None, [*pre, "agent.backbone_planes=8"]), root / "pre8", "pretrain")
+    shutil.copytree(root / "pre", root / "pre_copy")  # --resume cases run on this copy
+    ckpt = torch.load(root / "pre" / "checkpoint.pt", weights_only=True)
+    ckpt["config"]["agent"]["hidden"] = 32  # the saved agent config no longer fits the saved weights
+    (root / "sized").mkdir()
+    torch.save(ckpt, root / "sized" / "checkpoint.pt")
+    (root / "junk").mkdir()
+    (root / "junk" / "checkpoint.pt").write_text("this is not a checkpoint\n")
+    (root / "junk" / "encoder.pt").write_text("this is not an encoder\n")
+    (root / "foreign").mkdir()  # a torch file, not the kit's: weights_only=True refuses its numpy array
+    torch.save({"policy": np.zeros(3)}, root / "foreign" / "checkpoint.pt")
+    for split in ("train", "val", "test"):
+        (root / "empty" / split).mkdir(parents=True)
+        (root / "empty" / split / f"{split}.json.gz").write_bytes(gzip.compress(b'{"episodes": []}'))
+    (root / "noscenes").mkdir()
+    shutil.copytree(root / "scenes", root / "nomanifest")
+    (root / "nomanifest" / "manifest.json").unlink()
+    (root / "badmanifest").mkdir()
+    (root / "badmanifest" / "manifest.json").write_text("not json\n")
+    shutil.copytree(root / "scenes", root / "missingscene")
+    for f in (root / "missingscene" / "val").iterdir():
+        f.unlink()
+    (root / "variants").mkdir()
+    (root / "variants" / "no_both.yaml").write_text("agent: {use_aux: false, use_ib: false, encoder: pretrained}\n")
+    yield root, cache, sets
+    mp.undo()
+
+
+def snapshot(root):
+    """Every path under root; files with their size and mtime, so a rewritten file counts as a change."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        st = p.stat()
+        out[str(p.relative_to(root))] = (st.st_size, st.st_mtime_ns) if p.is_file() else "dir"
+    return out
+
+
+PRE = "{sets} --set agent.encoder=scratch --set agent.use_ib=false --set agent.use_aux=false"  # pretrain.yaml's agent
+ENC = "--set agent.encoder=pretrained --set train.encoder_path="
+ABLATE = "ablate --encoder {r}/pre/encoder.pt --variants no_both --config-dir {r}/variants --run-root {o}"
+EVAL = "eval {r}/pre/checkpoint.pt --out {o}"
+BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {sets} = the tiny config; needle)
+    ("pretrain-unknown-key", "pretrain --run-dir {o} " + PRE + " --set sim.widht=3", "unknown key 'sim.widht'"),
+    ("pretrain-wrong-type", "pretrain --run-dir {o} " + PRE + " --set sim.width=wide",
+     "sim.width: expected an integer"),
+    ("pretrain-no-config-file", "pretrain --run-dir {o} --config {r}/none.yaml", "config file"),
+    ("pretrain-empty-split", "pretrain --run-dir {o} " + PRE + " --set data.episodes_dir={r}/empty",
+     "has no episodes"),
+    ("pretrain-no-split", "pretrain --run-dir {o} " + PRE + " --set data.episodes_dir={r}/none",
+     "make them with `replicate episodes`"),
+    ("pretrain-no-scene-meshes", "pretrain --run-dir {o} " + PRE + " --set data.scenes_dir={r}/noscenes",
+     "point data.scenes_dir at"),
+    ("pretrain-resume-nothing", "pretrain --run-dir {o} " + PRE + " --resume", "no checkpoint.pt"),
+    ("pretrain-resume-not-a-checkpoint", "pretrain --run-dir {r}/junk " + PRE + " --resume",
+     "not a checkpoint written"),
+    ("pretrain-resume-other-sizes", "pretrain --run-dir {r}/pre_copy " + PRE + " --set agent.hidden=32 "
+     "--set train.total_frames=32 --resume",
+     "does not fit"),
+    ("train-unknown-key", "train --run-dir {o} {sets} --set agent.use_ibb=true", "unknown key 'agent.use_ibb'"),
+    ("train-wrong-type", "train --run-dir {o} {sets} --set agent.use_ib=maybe", "agent.use_ib: expected true/false"),
+    ("train-no-encoder-path", "train --run-dir {o} {sets} --set agent.encoder=pretrained", "train.encoder_path"),
+    ("train-encoder-missing", "train --run-dir {o} {sets} " + ENC + "{r}/none/encoder.pt", "not found"),
+    ("train-encoder-not-a-checkpoint", "train --run-dir {o} {sets} " + ENC + "{r}/junk/encoder.pt",
+     "not a checkpoint written"),
+    ("train-encoder-is-a-run-checkpoint", "train --run-dir {o} {sets} " + ENC + "{r}/pre/checkpoint.pt",
+     "encoder.pt"),
+    ("train-encoder-other-sizes", "train --run-dir {o} {sets} " + ENC + "{r}/pre8/encoder.pt", "backbone_planes"),
+    ("train-empty-split", "train --run-dir {o} {sets} --set agent.encoder=scratch --set data.episodes_dir={r}/empty",
+     "has no episodes"),
+    ("train-no-scene-meshes", "train --run-dir {o} {sets} --set agent.encoder=scratch --set data.scenes_dir="
+     "{r}/noscenes", "point data.scenes_dir at"),
+    ("train-run-dir-holds-a-run", "train --run-dir {r}/pre {sets} --set agent.encoder=scratch", "--resume"),
+    ("eval-unknown-key", EVAL + " {sets} --set eval.splitt=val", "unknown key 'eval.splitt'"),
+    ("eval-wrong-type", EVAL + " {sets} --set eval.num_envs=many", "eval.num_envs: expected an integer"),
+    ("eval-checkpoint-missing", "eval {r}/none/checkpoint.pt --out {o} {sets}", "not found"),
+    ("eval-not-a-checkpoint", "eval {r}/junk/checkpoint.pt {sets}", "not a checkpoint written"),
+    ("eval-a-foreign-torch-file", "eval {r}/foreign/checkpoint.pt {sets}",
+     "not a checkpoint written by the kit (holds objects other than tensors"),
+    ("eval-an-encoder-not-a-checkpoint", "eval {r}/pre/encoder.pt --out {o} {sets}", "checkpoint.pt"),
+    ("eval-other-agent-sizes", "eval {r}/sized/checkpoint.pt --out {o} {sets}", "does not fit"),
+    ("eval-other-frame-size", EVAL + " {sets} --set sim.width=96 --set sim.height=64",
+     "at 96x64 (size mismatch for visual_embed.0.weight"),
+    ("eval-empty-split", EVAL + " {sets} --set data.episodes_dir={r}/empty", "has no episodes"),
+    ("eval-no-split", EVAL + " {sets} --split nosuch", "no 'nosuch' episodes"),
+    ("eval-no-scene-meshes", EVAL + " {sets} --set data.scenes_dir={r}/noscenes", "point data.scenes_dir at"),
+    ("eval-negative-episodes", EVAL + " {sets} --episodes -1", ">= 0"),
+    ("ablate-unknown-key", ABLATE + " {sets} --set ppo.lrr=1", "unknown key 'ppo.lrr'"),
+    ("ablate-wrong-type", ABLATE + " {sets} --set ppo.lr=fast", "ppo.lr: expected a number"),
+    ("ablate-encoder-missing", ABLATE.replace("pre/encoder.pt", "none/encoder.pt") + " {sets}", "not found"),
+    ("ablate-encoder-not-a-checkpoint", ABLATE.replace("pre/encoder.pt", "junk/encoder.pt") + " {sets}",
+     "not a checkpoint written"),
+    ("ablate-encoder-other-sizes", ABLATE.replace("pre/", "pre8/") + " {sets}", "backbone_planes"),
+    ("ablate-empty-split", ABLATE + " {sets} --set data.episodes_dir={r}/empty", "has no episodes"),
+    ("ablate-no-scene-meshes", ABLATE + " {sets} --set data.scenes_dir={r}/noscenes", "point data.scenes_dir at"),
+    ("ablate-unknown-variant", ABLATE.replace("no_both", "no_both,nosuch") + " {sets}", "no config"),
+    ("episodes-unknown-key", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.sed=1",
+     "unknown key 'episodes.sed'"),
+    ("episodes-wrong-type", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.seed=x",
+     "episodes.seed: expected an integer"),
+    ("episodes-no-manifest", "episodes --scenes {r}/nomanifest --out {o} {sets}", "make scenes first"),
+    ("episodes-bad-manifest", "episodes --scenes {r}/badmanifest --out {o} {sets}", "not a scene-set manifest"),
+    ("episodes-missing-scene-file", "episodes --scenes {r}/missingscene --out {o} {sets}", "does not exist"),
+]
+
+
+@pytest.mark.parametrize("line,needle", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_every_command_rejects_bad_input_in_one_line_and_leaves_no_file(kit, line, needle, tmp_path):
+    import os
+    import shlex
+
+    root, cache, sets = kit
+    out = root / "out" / tmp_path.name  # a fresh path inside the watched folder
+    tiny = [a for s in sets for a in ("--set", s)]  # in place of {sets}: the case's own --set come after it
+    args = [b for a in shlex.split(line) for b in (tiny if a == "{sets}" else [a.format(r=root, o=out)])]
+    before = snapshot(root)
+    env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, timeout=240,
+                       env={**env, "REPLICATE_CACHE": str(cache)})
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, r.stderr[-3000:]
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
+    assert needle in lines[0] and "Traceback" not in r.stderr and "weights_only" not in r.stderr, lines[0]
+    assert snapshot(root) == before  # no run directory, no records, no half-written split, nothing rewritten

@@ -147,7 +147,7 @@ def test_bad_inputs_are_clear_errors(data, tmp_path):
     with pytest.raises(KitError, match="split"):
         evaluate(cfg_for(sets), tmp_path / "p8" / "checkpoint.pt", None, "nosuchsplit")
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(KitError, match="not a readable kit checkpoint"):
+    with pytest.raises(KitError, match="not a checkpoint written by the kit"):
         evaluate(cfg_for(sets), tmp_path / "junk.pt", None, "val")
 
 

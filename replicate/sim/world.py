@@ -77,6 +77,13 @@ class World:
         self.scenes[name] = LoadedScene(name, grid, offset)
         return self.scenes[name]
 
+    def check_scenes(self, scene_ids):
+        """KitError (resolve_scene's) for the first scene id whose mesh file cannot be found; loads nothing."""
+        from replicate.task.episodes import resolve_scene
+
+        for scene_id in sorted(set(scene_ids) - set(self.scenes)):
+            resolve_scene(scene_id, self.scenes_dir)
+
     def get(self, scene_id: str) -> LoadedScene:
         if scene_id in self.scenes:
             return self.scenes[scene_id]

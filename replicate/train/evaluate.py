@@ -21,7 +21,7 @@ from replicate.errors import KitError
 from replicate.io import atomic_write_json, atomic_write_text
 from replicate.sim.world import World
 from replicate.task.env import PRIVILEGED, VectorPointNavEnv
-from replicate.train.runs import load_checkpoint
+from replicate.train.runs import RUN_CHECKPOINT, load_checkpoint, load_error
 from replicate.train.trainer import EPISODE_KEYS, split_episodes, to_torch
 
 
@@ -37,6 +37,9 @@ def eval_observation(obs: dict) -> dict:
 
 
 def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
+    if "policy" not in ckpt:
+        what = "a pretrain run's encoder.pt (the backbone only)" if "backbone" in ckpt else "no policy weights in it"
+        raise KitError(f"{path}: not a run checkpoint, {what}: {RUN_CHECKPOINT}")
     saved = ckpt.get("config", {})
     try:
         agent = _from_dict(AgentConfig, saved.get("agent", {}), "agent")
@@ -46,8 +49,13 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
     try:
         policy.load_state_dict(ckpt["policy"])
     except (KeyError, RuntimeError) as e:
+        sim = saved.get("sim", {})
+        size = (sim.get("width"), sim.get("height"))
+        todo = (f"the run was trained at {size[0]}x{size[1]}: pass --set sim.width={size[0]} --set "
+                f"sim.height={size[1]}" if None not in size and size != (cfg.sim.width, cfg.sim.height) else
+                "its saved agent config does not match its weights: pass a checkpoint.pt as the run wrote it")
         raise KitError(f"{path}: checkpoint does not fit this model at {cfg.sim.width}x{cfg.sim.height} "
-                       f"({str(e).splitlines()[0][:160]})") from None
+                       f"({load_error(e)}); {todo}") from None
     goal_sensor = saved.get("train", {}).get("goal_sensor", "pointgoal")
     return policy, goal_sensor
 
@@ -75,9 +83,11 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     episodes = split_episodes(cfg, split)
     if n:
         episodes = episodes[:n]
+    world = World(cfg.sim, cfg.data.scenes_dir)
+    world.check_scenes(e.scene_id for e in episodes)
     num_envs = min(cfg.eval.num_envs, len(episodes))
-    env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, World(cfg.sim, cfg.data.scenes_dir),
-                            privileged=False, shuffle=False, goal_sensor=goal_sensor)
+    env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, world, privileged=False, shuffle=False,
+                            goal_sensor=goal_sensor)
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
     obs, _ = env.reset()
     state = policy.initial_state(num_envs, device)
@@ -86,8 +96,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     records = []
     while env.active.any():
         with torch.no_grad():
-            out = policy.act(to_torch(eval_observation(obs), device), prev, masks, state, deterministic=cfg.eval.deterministic,
-                             generator=gen)
+            out = policy.act(to_torch(eval_observation(obs), device), prev, masks, state,
+                             deterministic=cfg.eval.deterministic, generator=gen)
         state = out["state"]
         actions = out["actions"]
         obs, _, term, trunc, info = env.step(actions.cpu().numpy())

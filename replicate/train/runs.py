@@ -35,19 +35,28 @@ def git_commit() -> str:
 
 
 class RunDir:
+    """Checks the folder on construction (writes nothing); `create()` writes it once the run's inputs are validated,
+    so a run rejected at validation leaves no half-made run directory."""
+
     def __init__(self, path, cfg, command: str, resume: bool = False):
         self.path = Path(path)
         self.log_path = self.path / "log.jsonl"
         self.ckpt_path = self.path / CHECKPOINT
+        self.cfg, self.command, self.resume = cfg, command, resume
         if self.ckpt_path.exists() and not resume:
             raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
         if resume and not self.ckpt_path.exists():
             raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
+
+    def create(self):
+        """The folder, its config.yaml and (for a new run) meta.json."""
+        cfg = self.cfg
         self.path.mkdir(parents=True, exist_ok=True)
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
-        meta = {"command": command, "seed": cfg.seed, "version": replicate.__version__, "git_commit": git_commit(),
-                "torch": torch.__version__, "python": platform.python_version(), "started": time.time()}
-        if not resume:
+        meta = {"command": self.command, "seed": cfg.seed, "version": replicate.__version__,
+                "git_commit": git_commit(), "torch": torch.__version__, "python": platform.python_version(),
+                "started": time.time()}
+        if not self.resume:
             atomic_write_json(self.path / "meta.json", meta)
 
     # ------------------------------------------------------------------ log
@@ -78,16 +87,35 @@ class RunDir:
         atomic_write_bytes(self.path / name, buf.getvalue())
 
 
-def load_checkpoint(path) -> dict:
-    """A checkpoint written by the kit, loaded with weights_only=True; one-line KitError when it cannot be."""
+RUN_CHECKPOINT = "pass the checkpoint.pt of a `replicate pretrain`/`train` run"
+
+
+def load_checkpoint(path, advice: str = RUN_CHECKPOINT) -> dict:
+    """A checkpoint written by the kit, loaded with weights_only=True; one-line KitError when it cannot be, saying
+    what to pass instead (`advice`) rather than torch's text (whose weights_only=False hint is the wrong advice for
+    a file the kit did not write)."""
     path = Path(path)
     if not path.is_file():
-        raise KitError(f"checkpoint {path} not found")
+        raise KitError(f"checkpoint {path} not found: {advice}")
+    with open(path, "rb") as f:
+        head = f.read(4)
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many types for foreign or damaged files
-        raise KitError(f"{path}: not a readable kit checkpoint ({e.__class__.__name__}: {str(e).splitlines()[0]})") \
-            from None
+        why = ("not a torch zip file" if head != b"PK\x03\x04" else
+               "holds objects other than tensors and plain values" if "weights_only" in str(e) else
+               f"damaged or truncated: {e.__class__.__name__}")
+        raise KitError(f"{path}: not a checkpoint written by the kit ({why}): {advice}") from None
+    if not isinstance(state, dict):
+        raise KitError(f"{path}: not a checkpoint written by the kit (holds a {type(state).__name__}): {advice}")
+    return state
+
+
+def load_error(e: Exception, limit: int = 200) -> str:
+    """The informative line of a load_state_dict error (its first line only says "Error(s) in loading ...")."""
+    lines = [x.strip() for x in str(e).splitlines() if x.strip()] or [e.__class__.__name__]
+    line = lines[1] if len(lines) > 1 and lines[0].startswith("Error(s) in loading") else lines[0]
+    return line[:limit]
 
 
 def read_log(run_dir) -> list[dict]:

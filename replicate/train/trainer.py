@@ -26,7 +26,7 @@ from replicate.task.episodes import load_episodes
 from replicate.train import ddppo
 from replicate.train.ppo import lr_at, make_optimizer, ppo_update
 from replicate.train.rollouts import RolloutBuffer
-from replicate.train.runs import RunDir, load_checkpoint
+from replicate.train.runs import RunDir, load_checkpoint, load_error
 
 EPISODE_KEYS = ("success", "spl", "softspl", "distance_to_goal")
 
@@ -55,14 +55,28 @@ def observe(obs: dict, policy: Policy, device=None) -> dict:
     return out
 
 
+ENCODER_ADVICE = "pass the encoder.pt of a `replicate pretrain` run as train.encoder_path"
+
+
 def build_policy(cfg: Config) -> Policy:
     policy = Policy(cfg.agent, cfg.sim.height, cfg.sim.width)
     if cfg.agent.encoder == "pretrained":
         if not cfg.train.encoder_path:
             raise KitError("agent.encoder=pretrained needs train.encoder_path (run `replicate pretrain` first and "
                            "pass --set train.encoder_path=RUN/encoder.pt, or use agent.encoder=scratch)")
-        state = load_checkpoint(cfg.train.encoder_path)
-        policy.load_backbone(state.get("backbone", state))
+        path = cfg.train.encoder_path
+        state = load_checkpoint(path, ENCODER_ADVICE)
+        if "backbone" not in state and "policy" in state:
+            raise KitError(f"{path}: a run's checkpoint.pt, not an encoder: {ENCODER_ADVICE}")
+        planes = state.get("agent", {}).get("backbone_planes") if isinstance(state.get("agent"), dict) else None
+        if planes is not None and planes != cfg.agent.backbone_planes:
+            raise KitError(f"{path}: pretrained with agent.backbone_planes={planes}, this run has "
+                           f"{cfg.agent.backbone_planes}: pass --set agent.backbone_planes={planes} (or pretrain "
+                           f"an encoder of this width)")
+        try:
+            policy.load_backbone(state.get("backbone", state))
+        except KitError as e:
+            raise KitError(f"{path}: {e}") from None
     return policy
 
 
@@ -88,7 +102,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     dist = ddppo.init_distributed()
     torch.set_num_threads(max(1, cfg.train.threads))
     rank0 = dist.rank == 0
-    run = RunDir(run_dir, cfg, command, resume) if rank0 else None
+    run = RunDir(run_dir, cfg, command, resume) if rank0 else None  # checks only: written once inputs are valid
     seed = ddppo.worker_seed(cfg.seed, dist.rank, cfg.ppo.num_envs)
     torch.manual_seed(seed)
     device = dist.device  # cuda:LOCAL_RANK when CUDA is there, else the CPU
@@ -96,19 +110,27 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
 
     episodes = split_episodes(cfg, cfg.train.split)
     world = World(cfg.sim, cfg.data.scenes_dir)
+    world.check_scenes(e.scene_id for e in episodes)  # now, not when a later episode first needs its mesh
     env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, world, privileged=True,
                             goal_sensor=cfg.train.goal_sensor)
     policy = build_policy(cfg).to(device)
     optimizer = make_optimizer(policy, cfg.ppo)
     update, frames, elapsed0 = 0, 0, 0.0
     if resume:
-        ckpt = load_checkpoint(Path(run_dir) / "checkpoint.pt")
-        policy.load_state_dict(ckpt["policy"])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        update, frames = int(ckpt["update"]), int(ckpt["frames"])
-        elapsed0 = float(ckpt.get("elapsed_s", 0.0))  # the minute budget continues across resumes
-        gen.set_state(ckpt["generator"])
-        if rank0:
+        path = Path(run_dir) / "checkpoint.pt"
+        ckpt = load_checkpoint(path)
+        try:
+            policy.load_state_dict(ckpt["policy"])
+            optimizer.load_state_dict(ckpt["optimizer"])
+            update, frames = int(ckpt["update"]), int(ckpt["frames"])
+            elapsed0 = float(ckpt.get("elapsed_s", 0.0))  # the minute budget continues across resumes
+            gen.set_state(ckpt["generator"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as e:
+            raise KitError(f"{path}: does not fit this config ({load_error(e)}): resume with the "
+                           f"run's own config ({Path(run_dir) / 'config.yaml'})") from None
+    if rank0:
+        run.create()
+        if resume:
             run.truncate_log(update)
     ddppo.broadcast_state(policy)
     grad_hook = (lambda: ddppo.allreduce_grads(policy.trainable_parameters())) if dist.world_size > 1 else None
