@@ -236,4 +236,6 @@ def test_every_command_rejects_bad_input_in_one_line_and_leaves_no_file(kit, lin
     assert r.returncode == 2, r.stderr[-3000:]
     assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
     assert needle in lines[0] and "Traceback" not in r.stderr and "weights_only" not in r.stderr, lines[0]
-    assert snapshot(root) == before  # no run directory, no records, no half-written split, nothing rewritten
+    after = snapshot(root)
+    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    assert not changed, changed  # no run directory, no records, no half-written split, nothing rewritten
