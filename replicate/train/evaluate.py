@@ -83,11 +83,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     episodes = split_episodes(cfg, split)
     if n:
         episodes = episodes[:n]
-    world = World(cfg.sim, cfg.data.scenes_dir)
-    world.check_scenes(e.scene_id for e in episodes)
     num_envs = min(cfg.eval.num_envs, len(episodes))
-    env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, world, privileged=False, shuffle=False,
-                            goal_sensor=goal_sensor)
+    env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, World(cfg.sim, cfg.data.scenes_dir),
+                            privileged=False, shuffle=False, goal_sensor=goal_sensor)
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
     obs, _ = env.reset()
     state = policy.initial_state(num_envs, device)
