@@ -193,7 +193,8 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("eval-not-a-checkpoint", "eval {r}/junk/checkpoint.pt {sets}", "not a checkpoint written"),
     ("eval-a-foreign-torch-file", "eval {r}/foreign/checkpoint.pt {sets}",
      "not a checkpoint written by the kit (holds objects other than tensors"),
-    ("eval-an-encoder-not-a-checkpoint", "eval {r}/pre/encoder.pt --out {o} {sets}", "checkpoint.pt"),
+    ("eval-an-encoder-not-a-checkpoint", "eval {r}/pre/encoder.pt --out {o} {sets}",
+     "not a run checkpoint, a pretrain run's encoder.pt (the backbone only): pass the checkpoint.pt"),
     ("eval-other-agent-sizes", "eval {r}/sized/checkpoint.pt --out {o} {sets}", "does not fit"),
     ("eval-other-frame-size", EVAL + " {sets} --set sim.width=96 --set sim.height=64",
      "at 96x64 (size mismatch for visual_embed.0.weight"),
@@ -216,7 +217,7 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("episodes-wrong-type", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.seed=x",
      "episodes.seed: expected an integer"),
     ("episodes-no-manifest", "episodes --scenes {r}/nomanifest --out {o} {sets}", "make scenes first"),
-    ("episodes-bad-manifest", "episodes --scenes {r}/badmanifest --out {o} {sets}", "not a scene-set manifest"),
+    ("episodes-bad-manifest", "episodes --scenes {r}/badmanifest --out {o} {sets}", "make the scene set with `replicate scenes"),
     ("episodes-missing-scene-file", "episodes --scenes {r}/missingscene --out {o} {sets}", "does not exist"),
 ]
 
