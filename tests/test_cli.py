@@ -169,9 +169,8 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("pretrain-resume-nothing", "pretrain --run-dir {o} " + PRE + " --resume", "no checkpoint.pt"),
     ("pretrain-resume-not-a-checkpoint", "pretrain --run-dir {r}/junk " + PRE + " --resume",
      "not a checkpoint written"),
-    ("pretrain-resume-other-sizes", "pretrain --run-dir {r}/pre_copy " + PRE + " --set agent.hidden=32 "
-     "--set train.total_frames=32 --resume",
-     "does not fit"),
+    ("pretrain-resume-other-sizes", "pretrain --run-dir {r}/pre_copy " + PRE + " --set agent.hidden=32 --resume",
+     "does not fit this config (size mismatch for lstm.weight_ih_l0"),
     ("train-unknown-key", "train --run-dir {o} {sets} --set agent.use_ibb=true", "unknown key 'agent.use_ibb'"),
     ("train-wrong-type", "train --run-dir {o} {sets} --set agent.use_ib=maybe", "agent.use_ib: expected true/false"),
     ("train-no-encoder-path", "train --run-dir {o} {sets} --set agent.encoder=pretrained", "train.encoder_path"),
@@ -179,7 +178,7 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("train-encoder-not-a-checkpoint", "train --run-dir {o} {sets} " + ENC + "{r}/junk/encoder.pt",
      "not a checkpoint written"),
     ("train-encoder-is-a-run-checkpoint", "train --run-dir {o} {sets} " + ENC + "{r}/pre/checkpoint.pt",
-     "encoder.pt"),
+     "a run's checkpoint.pt, not an encoder: pass the encoder.pt"),
     ("train-encoder-other-sizes", "train --run-dir {o} {sets} " + ENC + "{r}/pre8/encoder.pt",
      "pretrained with agent.backbone_planes=8, this run has 4: pass --set agent.backbone_planes=8"),
     ("train-empty-split", "train --run-dir {o} {sets} --set agent.encoder=scratch --set data.episodes_dir={r}/empty",
@@ -217,7 +216,8 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("episodes-wrong-type", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.seed=x",
      "episodes.seed: expected an integer"),
     ("episodes-no-manifest", "episodes --scenes {r}/nomanifest --out {o} {sets}", "make scenes first"),
-    ("episodes-bad-manifest", "episodes --scenes {r}/badmanifest --out {o} {sets}", "make the scene set with `replicate scenes"),
+    ("episodes-bad-manifest", "episodes --scenes {r}/badmanifest --out {o} {sets}",
+     "make the scene set with `replicate scenes"),
     ("episodes-missing-scene-file", "episodes --scenes {r}/missingscene --out {o} {sets}", "does not exist"),
 ]
 

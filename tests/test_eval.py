@@ -1,7 +1,7 @@
 """`replicate eval` on a tiny checkpoint: what the policy is given (no GPS, no compass, no pointgoal_with_gps:
-paper Sec. 3, the realistic setting evaluates without GPS+Compass), the realistic noise at eval, a scratch-encoder
-checkpoint, and the episode-count cap. Expectations come from the episode files and the actions' nominal
-geometry, read here independently of the kit's code."""
+docs/agent.md §3, the IB latent comes from the prior at eval), the realistic noise at eval, a scratch-encoder
+checkpoint (docs/agent.md §8), and the episode-count cap (episodes in file order, docs/agent.md §1). Expectations
+come from the episode files and the actions' nominal geometry, read here independently of the kit's code."""
 
 import gzip
 import json
@@ -22,7 +22,7 @@ from replicate.train.evaluate import evaluate
 from replicate.train.trainer import train
 from test_train import TINY
 
-PRIVILEGED = {"gps", "compass", "pointgoal_with_gps"}  # the training-only sensors (docs/simulator.md §4.4)
+PRIVILEGED = {"gps", "compass", "pointgoal_with_gps"}  # training-only sensors (docs/simulator.md §4.4, agent.md §3)
 VAL = 6  # one val scene (3 scenes split 1/1/1) x 6 episodes
 
 
@@ -126,7 +126,7 @@ def test_eval_under_the_realistic_noise_moves_and_senses_with_noise(kit, tmp_pat
     assert clean_recs == again_recs  # same checkpoint, same seed: the same episodes step for step
     assert noisy_recs != clean_recs and len(noisy_recs) == len(clean_recs) == VAL
 
-    # actuation: noise-free turns are exactly +-30 deg and a forward step keeps the heading (docs/simulator.md §3)
+    # actuation: noise-free turns are exactly +-30 deg, a forward step keeps the heading (docs/simulator.md §3.4)
     nominal = {0: 0.0, 1: 0.0, 2: math.radians(30), 3: -math.radians(30)}
     assert not any(m[3] for m in clean_moves) and all(m[3] for m in noisy_moves)
     assert all(abs(_wrap(b - a - nominal[act])) < 1e-9 for act, a, b, _ in clean_moves)
