@@ -498,12 +498,12 @@ def load_config(path=None, overrides: typing.Sequence[str] = ()) -> Config:
             if not isinstance(node, dict):
                 raise KitError(f"--set {text}: '{k}' is not a config section")
         node[keys[-1]] = value
-    if overrides:
-        source += " with --set " + " ".join(overrides)
     try:
         return from_dict(Config, data, "")
-    except KitError as e:
-        raise KitError(f"{source}: {e}") from None
+    except KitError as e:  # name the --set that gave the bad value, else the file
+        culprit = next((t for t in reversed(overrides) if str(e).startswith(t.split("=", 1)[0].strip())
+                        or f"'{t.split('=', 1)[0].strip()}'" in str(e)), None)
+        raise KitError(f"--set {culprit}: {e}" if culprit else f"{source}: {e}") from None
 
 
 def config_to_dict(cfg) -> dict:

@@ -10,6 +10,7 @@ import os
 import time
 from pathlib import Path
 
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from replicate.analysis.paper_numbers import NAMES, TABLE1
@@ -23,18 +24,26 @@ from replicate.train.trainer import budget_progress
 
 
 # ---------------------------------------------------------------------------------------------- progress
+class _RunProgress(Progress):
+    """A progress bar that vanishes when the run fails: a rejected input then prints its one error line only (a
+    non-terminal stderr would otherwise get the bar's last state as an extra line)."""
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            self.live.transient = True
+        return super().__exit__(exc_type, exc, tb)
+
+
 def progress_bar(cfg, label: str, console):
     """(context, callback per log record) for a run in this process: a rich bar over the run's budget (frames, or
     minutes when train.max_minutes ends it first), with frames, fps and the latest training-episode metrics. With
     train.workers > 1 the workers run in other processes and rank 0 prints its own lines: no bar here."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
     if cfg.train.workers > 1:
         console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
                       f"{cfg.train.threads} thread(s) each")
         return contextlib.nullcontext(), None
-    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
-                   TimeElapsedColumn(), TimeRemainingColumn(), console=console)
+    bar = _RunProgress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
+                       TimeElapsedColumn(), TimeRemainingColumn(), console=console)
     task = bar.add_task(label, total=1000, stats="")
 
     def update(rec, *_):  # (record, buffer, steps, policy): the bar reads the record

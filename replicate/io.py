@@ -45,15 +45,34 @@ def atomic_write_json(path: str | os.PathLike, obj, indent: int | None = 2) -> P
     return atomic_write_text(path, json.dumps(obj, indent=indent) + "\n")
 
 
-def load_checkpoint(path) -> dict:
-    """A checkpoint written by the kit, loaded with weights_only=True; one-line KitError when it cannot be."""
+RUN_CHECKPOINT = "pass the checkpoint.pt of a `replicate pretrain`/`train` run"
+
+
+def load_checkpoint(path, advice: str = RUN_CHECKPOINT) -> dict:
+    """A checkpoint written by the kit, loaded with weights_only=True; one-line KitError when it cannot be, saying
+    what to pass instead (`advice`) rather than torch's text (whose weights_only=False hint is the wrong advice for
+    a file the kit did not write)."""
     import torch  # only here: the sim and task layers use io.py without torch
 
     path = Path(path)
     if not path.is_file():
-        raise KitError(f"checkpoint {path} not found")
+        raise KitError(f"checkpoint {path} not found: {advice}")
+    with open(path, "rb") as f:
+        head = f.read(4)
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many types for foreign or damaged files
-        raise KitError(f"{path}: not a readable kit checkpoint ({e.__class__.__name__}: {str(e).splitlines()[0]})") \
-            from None
+        why = ("not a torch zip file" if head != b"PK\x03\x04" else
+               "holds objects other than tensors and plain values" if "weights_only" in str(e) else
+               f"damaged or truncated: {e.__class__.__name__}")
+        raise KitError(f"{path}: not a checkpoint written by the kit ({why}): {advice}") from None
+    if not isinstance(state, dict):
+        raise KitError(f"{path}: not a checkpoint written by the kit (holds a {type(state).__name__}): {advice}")
+    return state
+
+
+def load_error(e: Exception, limit: int = 200) -> str:
+    """The informative line of a load_state_dict error (its first line only says "Error(s) in loading ...")."""
+    lines = [x.strip() for x in str(e).splitlines() if x.strip()] or [e.__class__.__name__]
+    line = lines[1] if len(lines) > 1 and lines[0].startswith("Error(s) in loading") else lines[0]
+    return line[:limit]

@@ -327,4 +327,4 @@ def test_renamed_values_are_the_only_choices_left():
 def test_values_out_of_range_are_rejected_at_loading(override, needle):
     with pytest.raises(KitError) as e:
         load_config(None, [override])
-    assert needle in str(e.value) and "with --set " + override in str(e.value)
+    assert needle in str(e.value) and str(e.value).startswith(f"--set {override}: ")

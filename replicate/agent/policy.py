@@ -231,15 +231,29 @@ class Policy(nn.Module):
                 "values": out["value"][0], "state": out["state"]}
 
 
+ENCODER_ADVICE = "pass the encoder.pt of a `replicate pretrain` run as train.encoder_path"
+
+
 def build_policy(cfg) -> Policy:
     """The Policy of a run's config (a config.Config); a frozen backbone comes from train.encoder_path (a `replicate
     pretrain` run's encoder.pt) with agent.encoder=pretrained, or from PATH with agent.encoder=file:PATH."""
     policy = Policy(cfg.agent, cfg.sim.height, cfg.sim.width)
     path = cfg.agent.encoder[len("file:"):] if cfg.agent.encoder.startswith("file:") else cfg.train.encoder_path
-    if cfg.agent.encoder != "scratch":
-        if not path:
-            raise KitError("agent.encoder=pretrained needs train.encoder_path (run `replicate pretrain` first and "
-                           "pass --set train.encoder_path=RUN/encoder.pt, or use agent.encoder=scratch)")
-        state = load_checkpoint(path)
+    if cfg.agent.encoder == "scratch":
+        return policy
+    if not path:
+        raise KitError("agent.encoder=pretrained needs train.encoder_path (run `replicate pretrain` first and "
+                       "pass --set train.encoder_path=RUN/encoder.pt, or use agent.encoder=scratch)")
+    state = load_checkpoint(path, ENCODER_ADVICE)
+    if "backbone" not in state and "policy" in state:
+        raise KitError(f"{path}: a run's checkpoint.pt, not an encoder: {ENCODER_ADVICE}")
+    planes = state.get("agent", {}).get("backbone_planes") if isinstance(state.get("agent"), dict) else None
+    if planes is not None and planes != cfg.agent.backbone_planes:
+        raise KitError(f"{path}: pretrained with agent.backbone_planes={planes}, this run has "
+                       f"{cfg.agent.backbone_planes}: pass --set agent.backbone_planes={planes} (or pretrain an "
+                       f"encoder of this width)")
+    try:
         policy.load_backbone(state.get("backbone", state))
+    except KitError as e:
+        raise KitError(f"{path}: {e}") from None
     return policy

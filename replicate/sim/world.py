@@ -18,6 +18,7 @@ import numpy as np
 from replicate.io import atomic_write_bytes, cache_dir
 from replicate.sim.navgrid import NavGrid
 from replicate.sim.raycast import SPACING, RayScene
+from replicate.sim.scenes import load_scene_mesh, resolve_scene
 
 
 def navgrid_for(mesh, sim, name: str, key_bytes: bytes | None = None) -> NavGrid:
@@ -72,11 +73,14 @@ class World:
         self.scenes[name] = LoadedScene(name, grid, offset)
         return self.scenes[name]
 
+    def check_scenes(self, scene_ids):
+        """KitError (resolve_scene's) for the first scene id whose mesh file cannot be found; loads nothing."""
+        for scene_id in sorted(set(scene_ids) - set(self.scenes)):
+            resolve_scene(scene_id, self.scenes_dir)
+
     def get(self, scene_id: str) -> LoadedScene:
         if scene_id in self.scenes:
             return self.scenes[scene_id]
-        from replicate.sim.scenes import load_scene_mesh, resolve_scene
-
         path = resolve_scene(scene_id, self.scenes_dir)
         mesh = load_scene_mesh(path, up_axis=self.sim.up_axis)
         return self.add_mesh(scene_id, mesh, key_bytes=path.read_bytes() + self.sim.up_axis.encode())

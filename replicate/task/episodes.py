@@ -169,8 +169,9 @@ def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "tes
         manifest = json.loads(manifest_path.read_text())
         entries = manifest["scenes"]
     except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise KitError(f"{manifest_path}: not a scene-set manifest ({e})") from None
-    counts = {}
+        raise KitError(f"{manifest_path}: not a scene-set manifest ({e}); make the scene set with "
+                       f"`replicate scenes --out {scenes_dir}`") from None
+    made = {}
     for split in splits:
         n = cfg.episodes.per_scene.get(split, 0)
         eps = []
@@ -181,7 +182,8 @@ def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "tes
             rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
             eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
                                      upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)
+        made[split] = eps
+    for split, eps in made.items():  # written once every split is made: a failed split leaves no other one behind
         if eps:
             save_episodes(Path(out) / split / f"{split}.json.gz", eps)
-        counts[split] = len(eps)
-    return counts
+    return {split: len(eps) for split, eps in made.items()}

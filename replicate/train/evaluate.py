@@ -17,15 +17,29 @@ import torch
 from replicate.agent.policy import Policy
 from replicate.config import AgentConfig, from_dict
 from replicate.errors import KitError
-from replicate.io import atomic_write_json, atomic_write_text, load_checkpoint
+from replicate.io import RUN_CHECKPOINT, atomic_write_json, atomic_write_text, load_checkpoint, load_error
 from replicate.sim.world import World
-from replicate.task.env import VectorPointNavEnv
+from replicate.task.env import PRIVILEGED, VectorPointNavEnv
 from replicate.task.episodes import split_episodes
 from replicate.task.metrics import EPISODE_KEYS, mean_ci
 from replicate.train.rollouts import to_torch
 
 
+EVAL_SENSORS = ("depth", "pointgoal")  # all the policy sees at eval: no GPS, no compass (paper Sec. 3)
+
+
+def eval_observation(obs: dict) -> dict:
+    """The allowed sensors of an eval observation, and only those; a privileged key from the env is a kit bug."""
+    leaked = [k for k in PRIVILEGED if k in obs]
+    if leaked:
+        raise RuntimeError(f"eval env returned privileged sensors {leaked}; eval must run with privileged=False")
+    return {k: obs[k] for k in EVAL_SENSORS}
+
+
 def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
+    if "policy" not in ckpt:
+        what = "a pretrain run's encoder.pt (the backbone only)" if "backbone" in ckpt else "no policy weights in it"
+        raise KitError(f"{path}: not a run checkpoint, {what}: {RUN_CHECKPOINT}")
     saved = ckpt.get("config", {})
     try:
         agent = from_dict(AgentConfig, saved.get("agent", {}), "agent")
@@ -35,8 +49,13 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
     try:
         policy.load_state_dict(ckpt["policy"])
     except (KeyError, RuntimeError) as e:
+        sim = saved.get("sim", {})
+        size = (sim.get("width"), sim.get("height"))
+        todo = (f"the run was trained at {size[0]}x{size[1]}: pass --set sim.width={size[0]} --set "
+                f"sim.height={size[1]}" if None not in size and size != (cfg.sim.width, cfg.sim.height) else
+                "its saved agent config does not match its weights: pass a checkpoint.pt as the run wrote it")
         raise KitError(f"{path}: checkpoint does not fit this model at {cfg.sim.width}x{cfg.sim.height} "
-                       f"({str(e).splitlines()[0][:160]})") from None
+                       f"({load_error(e)}); {todo}") from None
     goal_sensor = saved.get("train", {}).get("goal_sensor", "pointgoal")
     return policy, goal_sensor
 
@@ -44,12 +63,14 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None) -> dict:
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
+    n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise KitError(f"--episodes / eval.num_episodes must be an integer >= 0 (0 = the whole split), got {n!r}")
     ckpt = load_checkpoint(checkpoint)
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     policy.to(device).eval()
     episodes = split_episodes(cfg.data.episodes_dir, split)
-    n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
     if n:
         episodes = episodes[:n]
     num_envs = min(cfg.eval.num_envs, len(episodes))
@@ -63,8 +84,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     records = []
     while env.active.any():
         with torch.no_grad():
-            out = policy.act(to_torch(obs, device), prev, masks, state, deterministic=cfg.eval.deterministic,
-                             generator=gen)
+            out = policy.act(to_torch(eval_observation(obs), device), prev, masks, state,
+                             deterministic=cfg.eval.deterministic, generator=gen)
         state = out["state"]
         actions = out["actions"]
         obs, _, term, trunc, info = env.step(actions.cpu().numpy())
@@ -79,6 +100,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                 records.append(rec)
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
+    order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
+    records.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])  # the split's order, not finishing order
     summary = {"split": split, "checkpoint": str(checkpoint), "episodes": len(records),
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},

@@ -124,22 +124,34 @@ def check_no_live_writer(run_dir):
 
 
 class RunDir:
+    """Checks the folder on construction (writes nothing); `create()` writes it once the run's inputs are validated,
+    so a run rejected at validation leaves no half-made run directory."""
+
     def __init__(self, path, cfg, command: str, resume: bool = False):
         self.path = Path(path)
         self.log_path = self.path / "log.jsonl"
         self.ckpt_path = self.path / CHECKPOINT
-        if resume and not self.path.is_dir():
-            raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
-        self.path.mkdir(parents=True, exist_ok=True)
-        self.lock = RunLock.acquire(self.path)  # before anything is written (config, meta, the log's cut on resume)
-        if resume and not self.ckpt_path.exists():
-            raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
+        self.cfg, self.command, self.resume = cfg, command, resume
+        check_no_live_writer(self.path)  # a live writer is the first thing to say (create() takes the lock)
         if self.ckpt_path.exists() and not resume:
             raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
+        if resume and not self.ckpt_path.exists():
+            raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
+
+    def create(self):
+        """The folder, its config.yaml and (for a new run) meta.json."""
+        cfg = self.cfg
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.lock = RunLock.acquire(self.path)  # before anything is written (config, meta, the log's cut on resume)
+        if self.resume and not self.ckpt_path.exists():  # again under the lock: another writer may have made it
+            raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
+        if self.ckpt_path.exists() and not self.resume:
+            raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
-        meta = {"command": command, "seed": cfg.seed, "version": replicate.__version__, "git_commit": git_commit(),
-                "torch": torch.__version__, "python": platform.python_version(), "started": time.time()}
-        if not resume:
+        meta = {"command": self.command, "seed": cfg.seed, "version": replicate.__version__,
+                "git_commit": git_commit(), "torch": torch.__version__, "python": platform.python_version(),
+                "started": time.time()}
+        if not self.resume:
             atomic_write_json(self.path / "meta.json", meta)
 
     # ------------------------------------------------------------------ log
@@ -217,8 +229,6 @@ def restore_rollouts(ckpt: dict, rank: int, world_size: int, env, buf, state: di
         return state, window
     gen.set_state(mine["generator"])
     return buf.load_first_step(mine["buffer"]), [dict(e) for e in mine["window"]]
-
-
 def read_log(run_dir) -> list[dict]:
     """The records of a run directory's log.jsonl, one per update; KitError if there is none."""
     path = Path(run_dir) / "log.jsonl"

@@ -18,7 +18,8 @@ import torch
 from replicate.agent.losses import beta_at
 from replicate.agent.policy import build_policy
 from replicate.config import Config, config_to_dict
-from replicate.io import load_checkpoint
+from replicate.errors import KitError
+from replicate.io import load_checkpoint, load_error
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
 from replicate.task.episodes import split_episodes
@@ -43,15 +44,18 @@ def _out_of_time(cfg: Config, t_start: float) -> bool:
     return ddppo.mean_over_workers(float(over)) > 0
 
 
-def _restore(run_dir, policy, optimizer, run) -> tuple[int, int, float, dict]:
-    """--resume: policy and optimizer from RUN/checkpoint.pt, the log cut back to its update. Returns (update,
-    frames, elapsed_s, checkpoint): the minute budget continues across resumes; restore_rollouts takes the rest."""
-    ckpt = load_checkpoint(Path(run_dir) / "checkpoint.pt")
-    policy.load_state_dict(ckpt["policy"])
-    optimizer.load_state_dict(ckpt["optimizer"])
-    if run is not None:
-        run.truncate_log(int(ckpt["update"]))
-    return int(ckpt["update"]), int(ckpt["frames"]), float(ckpt.get("elapsed_s", 0.0)), ckpt
+def _restore(run_dir, policy, optimizer) -> tuple[int, int, float, dict]:
+    """--resume: policy and optimizer from RUN/checkpoint.pt. Returns (update, frames, elapsed_s, checkpoint): the
+    minute budget continues across resumes; restore_rollouts takes the generator, envs and rollout start."""
+    path = Path(run_dir) / "checkpoint.pt"
+    ckpt = load_checkpoint(path)
+    try:
+        policy.load_state_dict(ckpt["policy"])
+        optimizer.load_state_dict(ckpt["optimizer"])
+        return int(ckpt["update"]), int(ckpt["frames"]), float(ckpt.get("elapsed_s", 0.0)), ckpt
+    except (KeyError, RuntimeError, ValueError, TypeError) as e:
+        raise KitError(f"{path}: does not fit this config ({load_error(e)}): resume with the run's own config "
+                       f"({Path(run_dir) / 'config.yaml'})") from None
 
 
 def _record(update, frames, fps, times, elapsed, lr, losses, finished, window) -> dict:
@@ -75,17 +79,23 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     dist = ddppo.init_distributed()
     torch.set_num_threads(max(1, cfg.train.threads))
     rank0 = dist.rank == 0
+    run = RunDir(run_dir, cfg, command, resume) if rank0 else None  # checks only: written once inputs are valid
     seed = ddppo.worker_seed(cfg.seed, dist.rank, cfg.ppo.num_envs)
     torch.manual_seed(seed)
     device = dist.device  # cuda:LOCAL_RANK when CUDA is there, else the CPU
     gen = torch.Generator(device=device).manual_seed(seed)
     episodes = split_episodes(cfg.data.episodes_dir, cfg.train.split)
+    world = World(cfg.sim, cfg.data.scenes_dir)
+    world.check_scenes(e.scene_id for e in episodes)  # now, not when a later episode first needs its mesh
     policy = build_policy(cfg).to(device)
     optimizer = make_optimizer(policy, cfg.ppo)
-    run = RunDir(run_dir, cfg, command, resume) if rank0 else None
-    env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, World(cfg.sim, cfg.data.scenes_dir),
-                            privileged=True, goal_sensor=cfg.train.goal_sensor)
-    update, frames, elapsed0, ckpt = _restore(run_dir, policy, optimizer, run) if resume else (0, 0, 0.0, None)
+    env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, world, privileged=True,
+                            goal_sensor=cfg.train.goal_sensor)
+    update, frames, elapsed0, ckpt = _restore(run_dir, policy, optimizer) if resume else (0, 0, 0.0, None)
+    if rank0:  # every input is valid: now the run directory is written (and locked)
+        run.create()
+        if resume:
+            run.truncate_log(update)
     ddppo.broadcast_state(policy)
     grad_hook = (lambda: ddppo.allreduce_grads(policy.trainable_parameters())) if dist.world_size > 1 else None
     preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
