@@ -1,7 +1,8 @@
 """Redwood depth noise (docs/simulator.md §2) on synthetic tables with hand-computed expectations.
 
 The real table is third-party data and never in the repo: `test_real_table_constant_planes` reads it from
-$REPLICATE_REDWOOD_TABLE or ../shared/data/ next to the repo, and skips when it is absent.
+$REPLICATE_REDWOOD_TABLE (or a data folder the development machines keep beside the clone), and skips when it is
+absent.
 """
 
 import hashlib
