@@ -67,14 +67,34 @@ def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: i
 
 # ---------------------------------------------------------------------------------------------- bench train
 def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
+    """_bench_train on the config's episodes (data.episodes_dir), or, where that split does not exist yet (a fresh
+    checkout), on a small procedural set made for the bench in a temporary folder ("data": "generated")."""
+    if (Path(cfg.data.episodes_dir) / cfg.train.split).exists():
+        return {**_bench_train(cfg, updates, workdir), "data": str(cfg.data.episodes_dir)}
+    import tempfile
+
+    from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
+
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        root = Path(tmp)
+        n = min(cfg.episodes.per_scene.get(cfg.train.split, 50), 50)
+        cfg = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, scenes_dir=str(root / "scenes"),
+                                                                episodes_dir=str(root / "episodes")),
+                                  episodes=dataclasses.replace(cfg.episodes, per_scene={cfg.train.split: n}))
+        write_scene_set(root / "scenes", cfg.scenes.preset, 4, cfg.scenes.seed, (1.0, 0.0, 0.0))
+        make_episodes(cfg, root / "scenes", root / "episodes", splits=(cfg.train.split,))
+        return {**_bench_train(cfg, updates, workdir), "data": "generated"}
+
+
+def _bench_train(cfg, updates: int = 3, workdir=None) -> dict:
     """Frames/s of a short training run, split into simulation / policy forward / update, against the bound
     1 / (sim + forward + update seconds per frame), each measured alone on the run's own work:
 
       sim      a fresh env (same seed, cold caches) replays the run's actions: the same steps and resets
       forward  policy.act (and the frozen backbone's map) over the last rollout's observations
       update   ppo_update on a copy of the last rollout, from a copy of the policy before that update
-    The first update is a warm-up: it is replayed but not timed. Needs the config's episodes on disk
-    (data.episodes_dir); the run goes to a temporary folder."""
+    The first update is a warm-up: it is replayed but not timed. The run goes to a temporary folder."""
     import copy
     import tempfile
 

@@ -341,3 +341,17 @@ def test_linear_lr_decay_follows_the_budget_and_is_off_by_default(data, tmp_path
     assert [r["lr"] for r in read_log(tmp_path / "c")] == pytest.approx([1e-3] * 4)
     with pytest.raises(KitError, match="lr_decay"):
         cfg_for(sets, "ppo.lr_decay=cosine")
+
+
+def test_bench_train_on_a_fresh_checkout_makes_its_own_episodes(tmp_path, monkeypatch):
+    """No episodes under data.episodes_dir (a fresh checkout): the bench makes a small procedural set of its own
+    in a temporary folder instead of stopping, and removes it afterwards."""
+    from replicate.bench import bench_train
+
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
+    cfg = cfg_for(TINY, f"data.episodes_dir={tmp_path / 'none'}", f"data.scenes_dir={tmp_path / 'none'}",
+                  "agent.encoder=scratch")
+    res = bench_train(cfg, updates=1, workdir=tmp_path)
+    assert res["data"] == "generated" and res["updates"] == 1 and res["fps"] > 0
+    assert res["replayed_resets"] == res["episodes"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]  # the generated set is gone
