@@ -184,7 +184,7 @@ def test_a_rollout_is_never_cut_before_its_first_step():
     with pytest.raises(AssertionError, match="steps"):  # what a cut at step 0 did to the trainer
         from replicate.train.rollouts import RolloutBuffer
         RolloutBuffer(8, 2, {"x": (1,)}, {}).compute_returns(torch.zeros(2), 0.99, 0.95, 0)
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):
         ddppo.allreduce_sum(2.5)
     assert ddppo.allreduce_sum(7) == 7 and ddppo.gather_to_main({"a": 1}) == [{"a": 1}]  # one process
 
@@ -235,9 +235,9 @@ def test_single_process_never_stops_early(monkeypatch):
 def test_preemption_bad_input():
     for kw in ({"num_steps": 0}, {"num_steps": 8, "sync_frac": 0.0}, {"num_steps": 8, "min_frac": 1.5},
                {"num_steps": 8, "world_size": 0}):
-        with pytest.raises(KitError):
+        with pytest.raises(AssertionError):  # config.TrainConfig rejects the user-facing values
             ddppo.Preemption(**kw)
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):
         ddppo.Preemption(8).finished()  # before start_rollout()
 
 

@@ -317,7 +317,7 @@ def test_truncated_exactly_at_max_episode_steps(world):
         assert info["steps"] == k
         assert term is False and trunc is (k == 5)
     assert info["success"] == 0.0
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):  # a caller error, as in habitat
         env.step(LEFT)
     env.reset()  # a reset starts a fresh episode
     _, _, term, trunc, info = env.step(LEFT)
@@ -343,7 +343,7 @@ def test_default_episode_is_500_actions(world):
         if term or trunc:
             break
     assert n == 500 and trunc and not term
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):  # a caller error, as in habitat
         env.step(FORWARD)
 
 
@@ -351,7 +351,7 @@ def test_step_after_stop_is_an_error(world):
     env = make(world, [NEAR])
     env.reset(seed=0)
     env.step(STOP)
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):
         env.step(STOP)
 
 

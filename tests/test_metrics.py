@@ -133,12 +133,12 @@ def test_d0_zero_guard():
 def test_errors():
     with pytest.raises(KitError):
         EpisodeMetrics(success_cmp="lte")
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):  # a caller error
         EpisodeMetrics().update(p(0.0), lambda _: 1.0, False)  # before reset
     m = EpisodeMetrics()
     with pytest.raises(KitError):
         m.reset(p(0.0), float("inf"))  # unreachable goal
     m.reset(p(0.0), 1.0)
     m.update(p(0.0), lambda _: 1.0, True)
-    with pytest.raises(KitError):
+    with pytest.raises(AssertionError):
         m.update(p(0.0), lambda _: 1.0, False)  # after STOP

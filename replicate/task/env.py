@@ -205,8 +205,7 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         for i in range(self.num_envs):
             if not self.active[i]:
                 continue
-            if self.over[i]:
-                raise KitError("step() called after the episode ended; call reset() (habitat raises here too)")
+            assert not self.over[i], "step() called after the episode ended; call reset() (habitat raises here too)"
             a = int(actions[i])
             stop = a == STOP
             self.pos[i], self.yaw[i], hit = apply_action(

@@ -83,10 +83,8 @@ class EpisodeMetrics:
 
     def update(self, position, distance_fn, stop_called: bool) -> dict:
         """Update the measures after one action; distance_fn(position) -> geodesic distance (docs/simulator.md §4.1, §4.3)."""
-        if self._d0 is None:
-            raise KitError("EpisodeMetrics.update called before reset()")
-        if self.stopped:
-            raise KitError("EpisodeMetrics.update called after STOP ended the episode; call reset() first")
+        assert self._d0 is not None, "EpisodeMetrics.update called before reset()"
+        assert not self.stopped, "EpisodeMetrics.update called after STOP ended the episode; call reset() first"
         pos = np.asarray(position, dtype=np.float64)
         if pos.shape != (3,):
             raise KitError(f"position must be [x, y, z], got {position!r}")

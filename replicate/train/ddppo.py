@@ -176,13 +176,9 @@ def allreduce_mean(value: torch.Tensor | Mapping[str, float | torch.Tensor]):
         buf = value.detach().to(dev, torch.float64 if not value.is_floating_point() else value.dtype).clone()
         dist.all_reduce(buf, op=dist.ReduceOp.SUM)
         return (buf / world).to(value.device)
-    if not isinstance(value, Mapping):
-        raise KitError(f"allreduce_mean takes a tensor or a dict of numbers, got {type(value).__name__}")
+    assert isinstance(value, Mapping), f"allreduce_mean takes a tensor or a dict of numbers, got {type(value)}"
     keys = sorted(value)  # dict order may differ between ranks; sorted keys do not
-    try:
-        buf = torch.tensor([float(value[k]) for k in keys], dtype=torch.float64, device=dev)
-    except (TypeError, ValueError, RuntimeError):
-        raise KitError("allreduce_mean: dict values must be numbers or one-element tensors") from None
+    buf = torch.tensor([float(value[k]) for k in keys], dtype=torch.float64, device=dev)
     dist.all_reduce(buf, op=dist.ReduceOp.SUM)
     buf = (buf / world).cpu()
     return {k: (torch.tensor(buf[i].item()) if isinstance(value[k], torch.Tensor) else buf[i].item())
@@ -192,8 +188,7 @@ def allreduce_mean(value: torch.Tensor | Mapping[str, float | torch.Tensor]):
 def allreduce_sum(value: int) -> int:
     """Sum over workers of an integer, exact (int64). The frames of an update are this sum: the mean times the
     world size in float32 is exact only when the mean is (e.g. 2 workers), not for 23 frames over 3 workers."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise KitError(f"allreduce_sum takes an integer, got {value!r}")
+    assert isinstance(value, int) and not isinstance(value, bool), f"allreduce_sum takes an integer, got {value!r}"
     if not is_distributed():
         return value
     buf = torch.tensor([value], dtype=torch.int64, device=_comm_device())
@@ -247,18 +242,14 @@ class Preemption:
 
     def __init__(self, num_steps: int, sync_frac: float = SYNC_FRAC, min_frac: float = MIN_FRAC, *,
                  store: dist.Store | None = None, world_size: int | None = None, name: str = "preempt"):
-        if isinstance(num_steps, bool) or not isinstance(num_steps, int) or num_steps < 1:
-            raise KitError(f"Preemption: num_steps must be a positive integer, got {num_steps!r}")
-        if not 0.0 < sync_frac <= 1.0:
-            raise KitError(f"Preemption: sync_frac must be in (0, 1], got {sync_frac!r}")
-        if not 0.0 <= min_frac <= 1.0:
-            raise KitError(f"Preemption: min_frac must be in [0, 1], got {min_frac!r}")
+        # config.TrainConfig / PPOConfig check the values a user sets; these are the caller's contract
+        assert isinstance(num_steps, int) and not isinstance(num_steps, bool) and num_steps >= 1, num_steps
+        assert 0.0 < sync_frac <= 1.0 and 0.0 <= min_frac <= 1.0, (sync_frac, min_frac)
         self.num_steps, self.sync_frac, self.min_frac = num_steps, sync_frac, min_frac
         if store is None and is_distributed():
             store = dist.distributed_c10d._get_default_store()
         self.world_size = world_size if world_size is not None else (dist.get_world_size() if is_distributed() else 1)
-        if isinstance(self.world_size, bool) or not isinstance(self.world_size, int) or self.world_size < 1:
-            raise KitError(f"Preemption: world_size must be a positive integer, got {world_size!r}")
+        assert isinstance(self.world_size, int) and self.world_size >= 1, world_size
         self.store = dist.PrefixStore(f"ddppo/{name}", store) if store is not None and self.world_size > 1 else None
         self.rollout, self._done = 0, False
 
@@ -276,8 +267,7 @@ class Preemption:
 
     def finished(self):
         """This worker has collected its rollout (full or preempted); counted once per rollout."""
-        if self.rollout == 0:
-            raise KitError("Preemption.finished() called before start_rollout()")
+        assert self.rollout > 0, "Preemption.finished() called before start_rollout()"
         if self.store is not None and not self._done:
             self.store.add(self._key(), 1)
         self._done = True
