@@ -120,14 +120,15 @@ def write_table(results: dict, path) -> None:
 def ablate(encoder, names: list[str], config_dir, run_root, minutes: float, sets: list[str], console) -> dict:
     """Each variant NAME (CONFIG_DIR/NAME.yaml) trained on the frozen encoder and evaluated; RUN_ROOT/table.md."""
     extra = [f"train.encoder_path={encoder}"] + ([f"train.max_minutes={minutes}"] if minutes else []) + list(sets)
-    paths = {name: Path(config_dir) / f"{name}.yaml" for name in names}
-    for name, path in paths.items():  # every variant checked before the first one trains
+    variants = {}
+    for name in names:  # every variant checked before the first one trains
+        path = Path(config_dir) / f"{name}.yaml"
         if resolve_config_path(path) is None:
             raise KitError(f"ablate: no config {path} for variant '{name}' (see --config-dir)")
-        load_config(path, extra)
+        variants[name] = path, load_config(path, extra)
     results = {}
-    for name, path in paths.items():
-        bar, update = progress_bar(load_config(path, extra), name, console)
+    for name, (path, cfg) in variants.items():
+        bar, update = progress_bar(cfg, name, console)
         with bar:
             results[name] = run_variant(path, extra, Path(run_root) / name, update)
     write_table(results, Path(run_root) / "table.md")

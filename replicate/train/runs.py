@@ -133,9 +133,13 @@ class RunDir:
         self.ckpt_path = self.path / CHECKPOINT
         self.cfg, self.command, self.resume = cfg, command, resume
         check_no_live_writer(self.path)  # a live writer is the first thing to say (create() takes the lock)
-        if self.ckpt_path.exists() and not resume:
+        self._check_checkpoint()
+
+    def _check_checkpoint(self):
+        """A new run needs a folder without a checkpoint, --resume one with it."""
+        if self.ckpt_path.exists() and not self.resume:
             raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
-        if resume and not self.ckpt_path.exists():
+        if self.resume and not self.ckpt_path.exists():
             raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
 
     def create(self):
@@ -143,10 +147,7 @@ class RunDir:
         cfg = self.cfg
         self.path.mkdir(parents=True, exist_ok=True)
         self.lock = RunLock.acquire(self.path)  # before anything is written (config, meta, the log's cut on resume)
-        if self.resume and not self.ckpt_path.exists():  # again under the lock: another writer may have made it
-            raise KitError(f"--resume: no {CHECKPOINT} in {self.path} to resume from")
-        if self.ckpt_path.exists() and not self.resume:
-            raise KitError(f"{self.path} already holds a run: pass --resume to continue it, or another --run-dir")
+        self._check_checkpoint()  # again under the lock: another writer may have changed the folder meanwhile
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
         meta = {"command": self.command, "seed": cfg.seed, "version": replicate.__version__,
                 "git_commit": git_commit(), "torch": torch.__version__, "python": platform.python_version(),
