@@ -66,11 +66,29 @@ def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: i
 
 
 # ---------------------------------------------------------------------------------------------- bench train
-def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
+# `replicate bench train`: a real training run of the config, as `replicate train` runs it (train.workers DD-PPO
+# processes of ppo.num_envs envs each, train.threads each), from a fresh policy, so that episode resets come at the
+# rate the policy causes them. `warmup` updates first (imports, caches, allocator), then `updates` timed ones:
+#
+#   fps        timed frames / their wall-clock (rank 0's update-to-update time, logging and checkpoints included)
+#   split      rank 0's seconds per frame in sim / forward (policy.act and the frozen backbone's map) / update
+#              (the PPO epochs) / comm (every collective: the gradient all-reduce, frame counts, statistics;
+#              waiting for the other workers is in it) / other (the rest of the update-to-update time)
+#   alone      the same work timed alone in this process after the run, one part at a time, with nothing else
+#              running: a fresh env replays rank 0's actions from the same reset (sim), policy.act over rank 0's
+#              last rollout (forward), ppo_update on a copy of it from a copy of the policy (update)
+#   bound_fps  workers / (sim + forward + update alone, per frame): every worker on a core of its own, no overhead
+#   ratio      fps / bound_fps
+# The module runs as `python -m replicate.bench` too: `scripts/bench_compare.sh` times an old commit's training
+# code with this harness.
+BENCH_DUMP = "bench_rank0.pt"
+
+
+def bench_train(cfg, updates: int = 8, warmup: int = 2, workdir=None) -> dict:
     """_bench_train on the config's episodes (data.episodes_dir), or, where that split does not exist yet (a fresh
     checkout), on a small procedural set made for the bench in a temporary folder ("data": "generated")."""
     if (Path(cfg.data.episodes_dir) / cfg.train.split).exists():
-        return {**_bench_train(cfg, updates, workdir), "data": str(cfg.data.episodes_dir)}
+        return {**_bench_train(cfg, updates, warmup, workdir), "data": str(cfg.data.episodes_dir)}
     import tempfile
 
     from replicate.sim.scenes import write_scene_set
@@ -84,68 +102,160 @@ def bench_train(cfg, updates: int = 3, workdir=None) -> dict:
                                   episodes=dataclasses.replace(cfg.episodes, per_scene={cfg.train.split: n}))
         write_scene_set(root / "scenes", cfg.scenes.preset, 4, cfg.scenes.seed, (1.0, 0.0, 0.0))
         make_episodes(cfg, root / "scenes", root / "episodes", splits=(cfg.train.split,))
-        return {**_bench_train(cfg, updates, workdir), "data": "generated"}
+        return {**_bench_train(cfg, updates, warmup, workdir), "data": "generated"}
 
 
-def _bench_train(cfg, updates: int = 3, workdir=None) -> dict:
-    """Frames/s of a short training run, split into simulation / policy forward / update, against the bound
-    1 / (sim + forward + update seconds per frame), each measured alone on the run's own work:
-
-      sim      a fresh env (same seed, cold caches) replays the run's actions: the same steps and resets
-      forward  policy.act (and the frozen backbone's map) over the last rollout's observations
-      update   ppo_update on a copy of the last rollout, from a copy of the policy before that update
-    The first update is a warm-up: it is replayed but not timed. The run goes to a temporary folder."""
-    import copy
+def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
     import tempfile
 
     import torch
+    import yaml
 
-    from replicate.train import ddppo
-    from replicate.train.ppo import make_optimizer, ppo_update
+    from replicate.config import config_to_dict
     from replicate.train.runs import read_log
-    from replicate.task.episodes import split_episodes
-    from replicate.train.rollouts import observe
-    from replicate.train.trainer import train
 
-    n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
-    torch.set_num_threads(max(1, cfg.train.threads))
-    actions, last = [], {}
-
-    def after_update(record, buf, used, policy):  # the run's actions; a copy of the last rollout only (a copy
-        actions.extend(buf.actions[:used].cpu().numpy().copy())  # of every rollout would count in the run time)
-        if record["update"] == updates + 1:
-            last.update(buf=copy.deepcopy(buf), steps=used, policy=copy.deepcopy(policy))
-
+    assert updates >= 1 and warmup >= 1, "bench train needs at least one warm-up and one timed update"
+    workers = cfg.train.workers
+    frames_per_update = workers * cfg.ppo.num_envs * cfg.ppo.num_steps
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        tmp = Path(tmp)
         run_cfg = dataclasses.replace(cfg, train=dataclasses.replace(
-            cfg.train, total_frames=(updates + 1) * n * steps, max_minutes=0.0, checkpoint_every=10 ** 9))
+            cfg.train, total_frames=(warmup + updates) * frames_per_update, max_minutes=0.0,
+            checkpoint_every=10 ** 9))
         if cfg.agent.encoder == "pretrained" and not cfg.train.encoder_path:  # a random frozen backbone times the same
             from replicate.agent.policy import Policy
-            path = Path(tmp) / "encoder.pt"
+            path = tmp / "encoder.pt"
             torch.save({"backbone": Policy(cfg.agent, cfg.sim.height, cfg.sim.width).backbone_state_dict()}, path)
             run_cfg = dataclasses.replace(run_cfg, train=dataclasses.replace(run_cfg.train, encoder_path=str(path)))
-        train(run_cfg, Path(tmp) / "run", "bench", progress=after_update)
-        log = read_log(Path(tmp) / "run")[1:]
-    frames = sum(n * steps for _ in log)
-    wall = sum(n * steps / r["fps"] for r in log)
-    split = {k: sum(r[k] for r in log) / frames for k in ("time_sim", "time_forward", "time_update")}
+        if workers == 1:
+            _worker(run_cfg, tmp / "run", warmup)
+        else:
+            (tmp / "config.yaml").write_text(yaml.safe_dump(config_to_dict(run_cfg), sort_keys=False))
+            _run_workers(tmp / "config.yaml", tmp / "run", warmup, workers, cfg.train.threads)
+        dump = torch.load(tmp / "run" / BENCH_DUMP, weights_only=True)
+        log = read_log(tmp / "run")[warmup:]
+        alone = dump["alone"]
+        single = _alone(run_cfg, dump) if workers > 1 else alone  # rank 0's work again, nothing else running
+    n_frames = frames_per_update * len(log)
+    wall = float(sum(dump["update_s"][warmup:]))
+    per_frame = workers / n_frames  # rank 0's seconds per frame of its own envs
+    split = {k: sum(r.get(f"time_{k}", 0.0) for r in log) * per_frame for k in ("sim", "forward", "update", "comm")}
+    split["other"] = wall * per_frame - sum(split.values())
+    fps = n_frames / wall
+    bound = workers / sum(alone[k] for k in ("sim", "forward", "update"))
+    return {"width": cfg.sim.width, "height": cfg.sim.height, "workers": workers, "envs": cfg.ppo.num_envs,
+            "steps": cfg.ppo.num_steps, "threads": cfg.train.threads, "warmup": warmup, "updates": len(log),
+            "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": round(fps / bound, 3),
+            "split_s_per_frame": {k: round(v, 6) for k, v in split.items()},
+            "alone_s_per_frame": {k: round(v, 6) for k, v in alone.items() if k != "resets"},
+            "alone_single_s_per_frame": {k: round(v, 6) for k, v in single.items() if k != "resets"},
+            "episodes": sum(r["episodes"] for r in log), "replayed_resets": alone["resets"]}
 
-    # sim alone: the same actions from the same reset in a fresh env (its goal-field cache cold, as in the run)
-    seed = ddppo.worker_seed(cfg.seed, 0, n)
-    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, seed, World(cfg.sim, cfg.data.scenes_dir),
-                            privileged=True, goal_sensor=cfg.train.goal_sensor)
+
+def _run_workers(config_file: Path, run_dir: Path, warmup: int, workers: int, threads: int):
+    """`workers` processes of `python -m replicate.bench CONFIG RUN WARMUP` joined as DD-PPO ranks (the
+    environment variables torchrun sets; gloo over loopback), as `replicate train` starts them."""
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    from replicate.errors import KitError
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    procs = []
+    for rank in range(workers):
+        env = {**os.environ, "RANK": str(rank), "LOCAL_RANK": str(rank), "WORLD_SIZE": str(workers),
+               "LOCAL_WORLD_SIZE": str(workers), "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port),
+               "OMP_NUM_THREADS": str(threads), "GLOO_SOCKET_IFNAME": os.environ.get("GLOO_SOCKET_IFNAME", "lo")}
+        safe = ["-P"] if sys.flags.safe_path else []  # python -P (bench_compare.sh): the workers import this tree too
+        procs.append(subprocess.Popen([sys.executable, *safe, "-m", "replicate.bench", str(config_file),
+                                       str(run_dir), str(warmup)], env=env))
+    try:
+        codes = [p.wait() for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    if any(codes):
+        raise KitError(f"bench train: a worker failed (exit codes {codes}); its error is printed above")
+
+
+def _worker(cfg, run_dir: Path, warmup: int):
+    """One rank's training run, then its own work replayed alone (`_alone`; every rank at once, as they trained).
+    Rank 0 keeps its replay's inputs for a second replay with nothing else running, its update-to-update wall-clock
+    and the concurrent replay's times in RUN/bench_rank0.pt."""
+    import os
+
+    import torch
+
+    from replicate.train.trainer import train
+
+    actions, used_steps, last, stamps = [], [], {}, [time.perf_counter()]
+
+    def progress(record, buf, used, policy):  # copies of this rank's work, outside its timed parts
+        stamps.append(time.perf_counter())
+        actions.append(buf.actions[:used].cpu().clone())
+        used_steps.append(used)
+        last.update(buf={k: _copy(v) for k, v in vars(buf).items()}, steps=used,
+                    policy={k: v.clone() for k, v in policy.state_dict().items()})
+
+    train(cfg, run_dir, "bench", progress=progress)
+    rank = int(os.environ.get("RANK", "0"))
+    dump = {"actions": torch.cat(actions), "skip": sum(used_steps[:warmup]), "buf": last["buf"],
+            "steps": last["steps"], "policy": last["policy"], "rank": rank,
+            "update_s": [b - a for a, b in zip(stamps[:-1], stamps[1:])]}
+    dump["alone"] = _alone(cfg, dump)
+    if rank == 0:
+        torch.save(dump, Path(run_dir) / BENCH_DUMP)
+
+
+def _copy(v):
+    import torch
+
+    if isinstance(v, torch.Tensor):
+        return v.detach().cpu().clone()
+    if isinstance(v, dict):
+        return {k: _copy(x) for k, x in v.items()}
+    return v if isinstance(v, (int, float, str, bool)) else None
+
+
+def _alone(cfg, dump: dict) -> dict:
+    """Seconds per frame of sim, forward and update, each timed alone on rank 0's work (see the module notes)."""
+    import torch
+
+    from replicate.agent.policy import build_policy
+    from replicate.task.episodes import split_episodes
+    from replicate.train import ddppo
+    from replicate.train.ppo import make_optimizer, ppo_update
+    from replicate.train.rollouts import RolloutBuffer, observe
+
+    torch.set_num_threads(max(1, cfg.train.threads))
+    n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
+    actions = dump["actions"].numpy()
+    seed = ddppo.worker_seed(cfg.seed, dump["rank"], n)
+    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, seed,
+                            World(cfg.sim, cfg.data.scenes_dir), privileged=True, goal_sensor=cfg.train.goal_sensor)
     env.reset(seed=seed)
     sim_s, resets = 0.0, 0
     for k, a in enumerate(actions):
         t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step(a)
-        if k >= steps:  # after the warm-up update
+        if k >= dump["skip"]:  # after the warm-up updates, as in the run
             sim_s += time.perf_counter() - t0
             resets += int((term | trunc).sum())
-    sim = sim_s / max(1, (len(actions) - steps) * n)
+    sim = sim_s / max(1, (len(actions) - dump["skip"]) * n)
 
-    # forward and update alone on the last rollout
-    buf, used, policy = last["buf"], last["steps"], last["policy"]
+    b, used = dump["buf"], dump["steps"]
+    policy = build_policy(cfg)  # the run's config (its encoder file still exists), then the run's weights
+    policy.load_state_dict(dump["policy"])
+    buf = RolloutBuffer(b["num_steps"], b["num_envs"], {k: tuple(v.shape[2:]) for k, v in b["obs"].items()},
+                        b["state0"])
+    for k, v in b.items():
+        if isinstance(v, (torch.Tensor, dict)):
+            setattr(buf, k, v)
     state = {k: v.clone() for k, v in buf.state0.items()}
     policy.eval()
     t0 = time.perf_counter()
@@ -159,10 +269,12 @@ def _bench_train(cfg, updates: int = 3, workdir=None) -> dict:
     t0 = time.perf_counter()
     ppo_update(policy, opt, buf, cfg.ppo, cfg.agent, cfg.agent.beta, used)
     upd = (time.perf_counter() - t0) / (used * n)
-    bound = 1.0 / (sim + fwd + upd)
-    fps = frames / wall
-    return {"width": cfg.sim.width, "height": cfg.sim.height, "envs": n, "steps": steps, "updates": len(log),
-            "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": round(fps / bound, 3),
-            "split_s_per_frame": {k[5:]: round(v, 6) for k, v in split.items()},
-            "alone_s_per_frame": {"sim": round(sim, 6), "forward": round(fwd, 6), "update": round(upd, 6)},
-            "episodes": sum(r["episodes"] for r in log), "replayed_resets": resets, "threads": cfg.train.threads}
+    return {"sim": sim, "forward": fwd, "update": upd, "resets": resets}
+
+
+if __name__ == "__main__":  # a DD-PPO rank of _run_workers: CONFIG RUN_DIR WARMUP
+    import sys
+
+    from replicate.config import load_config
+
+    _worker(load_config(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]))

@@ -151,13 +151,17 @@ def eval_cmd(checkpoint: Path = typer.Argument(..., help="a checkpoint.pt of a p
 
 @bench_app.command("train")
 def bench_train_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
-                    updates: int = typer.Option(3, help="timed PPO updates (after one warm-up update)"),
+                    updates: int = typer.Option(8, help="timed PPO updates (after the warm-up updates)"),
+                    warmup: int = typer.Option(2, help="warm-up updates, not timed"),
                     as_json: bool = typer.Option(False, "--json", help="print one JSON object as the last line")):
-    """Training frames/s split into sim / forward / update, and ratio = fps / bound from the measured costs."""
+    """Training frames/s of the configured DD-PPO workers, split into sim / forward / update / comm / other, and
+    ratio = fps / the bound from the parts timed alone."""
     from replicate.bench import bench_train
 
-    cfg = _cfg(config or SHIPPED_CONFIGS / "mini" / "aux_ib.yaml", sets)
-    res = bench_train(cfg, updates)
+    cfg = _cfg(config or SHIPPED_CONFIGS / "mini" / "short" / "aux_ib.yaml", sets)
+    if updates < 1 or warmup < 1:
+        raise KitError(f"bench train: --updates and --warmup must be >= 1, got {updates} and {warmup}")
+    res = bench_train(cfg, updates, warmup)
     print(json.dumps(res)) if as_json else console.print(res)
 
 

@@ -1,20 +1,33 @@
 #!/usr/bin/env bash
-# Training frames/s of an old commit against this checkout, measured one after the other on this machine:
+# Training frames/s of an old commit against this checkout, on this machine, one after the other:
 #
-#   scripts/bench_compare.sh OLD_COMMIT [--config CFG] [more `replicate bench train` options, e.g. --updates 6]
+#   scripts/bench_compare.sh OLD_COMMIT [--config CFG] [--repeat R] [--updates U] [--set KEY=VALUE ...]
 #
-# CFG defaults to paper_configs/mini/short/aux_ib.yaml and is taken from each tree (the old commit's own file). The
-# old commit is checked out into a temporary git worktree; both benches run from this checkout's root, so they read
-# the same episodes (made first with this checkout's code if the config's split is missing) and the same cache, each
-# importing its own tree's `replicate` with this checkout's venv (python -P: the root is not put first on
-# sys.path). Prints both JSON lines and the speed-up.
+# Both sides are timed by this checkout's harness (replicate/bench.py, copied into the old tree), so they measure
+# the same thing: the config's DD-PPO workers training from a fresh policy, warm-up updates, then the timed ones.
+# What differs is the training code (trainer, env, policy, PPO) of each tree. CFG (default
+# paper_configs/mini/short/aux_ib.yaml) is taken from each tree. The old commit is checked out into a temporary git
+# worktree and run by its own `bench train` command with this harness (so pass only --updates and --set); both
+# run from this checkout's root with this checkout's venv (python -P: each imports its own tree), so
+# they read the same episodes (made first with this checkout's code if missing) and the same goal-field cache,
+# which one untimed old-side run warms first. Then R (default 2) old/new pairs; prints every JSON line, the mean
+# frames/s of each side and the speed-up.
 set -euo pipefail
-old=${1:?usage: scripts/bench_compare.sh OLD_COMMIT [--config CFG] [bench train options]}
+old=${1:?usage: scripts/bench_compare.sh OLD_COMMIT [--config CFG] [--repeat R] [--updates U] [--set K=V ...]}
 shift
 root=$(cd "$(dirname "$0")/.." && pwd)
 py=${PYTHON:-$root/.venv/bin/python}
 config=paper_configs/mini/short/aux_ib.yaml
-if [ "${1:-}" = "--config" ]; then config=$2; shift 2; fi
+repeat=2
+updates=8
+while [ $# -gt 0 ]; do
+  case $1 in
+    --config) config=$2; shift 2 ;;
+    --repeat) repeat=$2; shift 2 ;;
+    --updates) updates=$2; shift 2 ;;
+    *) break ;;
+  esac
+done
 cd "$root"
 
 episodes=$(PYTHONPATH="$root" "$py" -c "import sys; from replicate.config import load_config
@@ -28,18 +41,32 @@ fi
 tmp=$(mktemp -d)
 git worktree add -q --detach "$tmp/old" "$old"
 trap 'git -C "$root" worktree remove --force "$tmp/old"; rm -rf "$tmp"' EXIT
-for side in old new; do
-  tree=$root
-  [ "$side" = old ] && tree=$tmp/old
-  PYTHONPATH="$tree" "$py" -P -m replicate.cli bench train --config "$tree/$config" --json "$@" | tail -n 1 \
-    > "$tmp/$side.json"
-  echo "$side $(git -C "$tree" rev-parse --short HEAD): $(cat "$tmp/$side.json")"
+cp "$root/replicate/bench.py" "$tmp/old/replicate/bench.py"  # this checkout's harness over the old training code
+
+side() {  # side old|new [options]
+  local tree=$root
+  [ "$1" = old ] && tree=$tmp/old
+  shift
+  PYTHONPATH="$tree" "$py" -P -m replicate.cli bench train --config "$tree/$config" --updates "$updates" --json "$@" |
+    tail -n 1
+}
+echo "warming the goal-field cache (an untimed old-side run)" >&2
+side old "$@" > /dev/null
+for r in $(seq "$repeat"); do
+  for s in old new; do
+    side $s "$@" > "$tmp/$s$r.json"
+    echo "$s $r: $(cat "$tmp/$s$r.json")"
+  done
 done
-"$py" - "$tmp/old.json" "$tmp/new.json" <<'EOF'
+"$py" - "$tmp" "$repeat" "$(git -C "$tmp/old" rev-parse --short HEAD)" "$(git describe --always --dirty)" <<'PY'
 import json
 import sys
+from statistics import mean
 
-old, new = (json.load(open(p)) for p in sys.argv[1:])
-print(f"frames/s: old {old['fps']}, new {new['fps']}: {new['fps'] / old['fps']:.2f}x; "
-      f"ratio to the bound: old {old['ratio']}, new {new['ratio']}")
-EOF
+tmp, repeat, old_rev, new_rev = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
+runs = {s: [json.load(open(f"{tmp}/{s}{r}.json")) for r in range(1, repeat + 1)] for s in ("old", "new")}
+fps = {s: mean(x["fps"] for x in v) for s, v in runs.items()}
+ratio = {s: mean(x["ratio"] for x in v) for s, v in runs.items()}
+print(f"frames/s (mean of {repeat}): old {old_rev} {fps['old']:.1f}, new {new_rev} {fps['new']:.1f}: "
+      f"{fps['new'] / fps['old']:.2f}x; ratio to the bound: old {ratio['old']:.3f}, new {ratio['new']:.3f}")
+PY

@@ -128,10 +128,10 @@ def test_goal_field_disk_cache_round_trips_exactly(tmp_path, monkeypatch):
     assert grid.field_path(p3(g), 1) != path  # the upsampling is part of the key
     monkeypatch.undo()
     monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path))
-    path.write_bytes(b"not an npz")
+    path.write_bytes(b"not an npy")
     repaired = grid.distance_field(p3(g), 2, cache=True)
     np.testing.assert_array_equal(repaired.field, fresh.field)
-    assert np.load(path)["field"].shape == fresh.field.shape  # rewritten
+    assert np.load(path).shape == fresh.field.shape  # rewritten
 
 
 def test_unreachable_goal_field_is_cached_as_unreachable(tmp_path, monkeypatch):

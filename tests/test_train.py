@@ -24,7 +24,7 @@ TINY = ["sim.width=16", "sim.height=16", "agent.backbone_planes=4", "agent.backb
         "agent.hidden=16", "agent.aux_hidden=8", "agent.trunk_dim=16", "agent.ib_hidden=16", "ppo.num_envs=2",
         "ppo.num_steps=8", "ppo.ppo_epochs=1", "train.checkpoint_every=2", "train.total_frames=64",
         "episodes.per_scene={train: 4, val: 3, test: 3}", "scenes.count=3"]
-TIMING = {"fps", "time_sim", "time_forward", "time_update", "elapsed_s"}
+TIMING = {"fps", "time_sim", "time_forward", "time_update", "time_comm", "elapsed_s"}
 
 
 @pytest.fixture(scope="module")

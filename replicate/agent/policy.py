@@ -24,6 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from replicate.agent.encoder import VisualEncoder, feature_shape
+from replicate.agent.lstm import masked_lstm
 from replicate.config import AgentConfig
 from replicate.errors import KitError
 from replicate.io import load_checkpoint
@@ -127,7 +128,10 @@ class Policy(nn.Module):
 
     # ------------------------------------------------------------------ pieces
     def _lstm(self, x: torch.Tensor, masks: torch.Tensor, h: torch.Tensor, c: torch.Tensor):
-        """Row 9: LSTM over (T, N, D), state zeroed where mask_t = 0; one call per span without resets."""
+        """Row 9: LSTM over (T, N, D), state zeroed where mask_t = 0. On the CPU one masked pass per layer
+        (agent/lstm.py); on a GPU one cuDNN call per span without resets."""
+        if not x.is_cuda:
+            return masked_lstm(self.lstm, x, masks, h, c)
         T = x.shape[0]
         resets = (masks[1:] == 0).any(1).nonzero().squeeze(-1).add(1).tolist()
         bounds, outs = [0, *resets, T], []
@@ -174,13 +178,12 @@ class Policy(nn.Module):
     def forward(self, obs: dict, prev_actions: torch.Tensor, masks: torch.Tensor, state: dict | None = None,
                 generator: torch.Generator | None = None) -> dict:
         cfg = self.cfg
-        depth, pointgoal = obs["depth"], obs["pointgoal"].float()
-        assert depth.dim() == 5, f"depth must be time-major (T, N, H, W, 1), got {tuple(depth.shape)}"
-        T, N = depth.shape[:2]
-        assert tuple(pointgoal.shape) == (T, N, 2) and tuple(prev_actions.shape) == (T, N), \
-            f"pointgoal must be ({T}, {N}, 2) and prev_actions ({T}, {N})"
+        pointgoal = obs["pointgoal"].float()
+        assert pointgoal.dim() == 3, f"pointgoal must be time-major (T, N, 2), got {tuple(pointgoal.shape)}"
+        T, N = pointgoal.shape[:2]
+        assert tuple(prev_actions.shape) == (T, N), f"prev_actions must be ({T}, {N})"
         masks = masks.reshape(T, N).to(pointgoal.dtype)
-        state = self.initial_state(N, depth.device) if state is None else state
+        state = self.initial_state(N, pointgoal.device) if state is None else state
         m = masks.unsqueeze(-1)
 
         if "backbone_features" in obs:  # a frozen backbone's map, computed once per frame by the trainer
@@ -188,6 +191,8 @@ class Policy(nn.Module):
             f = obs["backbone_features"].float()
             v = self.encoder.compression(f.reshape(T * N, *f.shape[2:]))  # row 4
         else:
+            depth = obs["depth"]
+            assert depth.shape[:2] == (T, N), f"depth must be time-major ({T}, {N}, H, W, 1), got {tuple(depth.shape)}"
             v = self.encoder(depth.reshape(T * N, *depth.shape[2:]))  # rows 1-4
         v = v.reshape(T, N, *self.visual_shape)
         v_prev = torch.cat([state["prev_visual"].unsqueeze(0), v[:-1]], 0)

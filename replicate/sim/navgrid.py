@@ -208,8 +208,7 @@ class NavGrid:
         path = self.field_path(goal, upsample)
         if path.is_file():
             try:
-                with np.load(path, allow_pickle=False) as z:
-                    return DistanceField(self, goal, upsample, field=z["field"])
+                return DistanceField(self, goal, upsample, field=np.load(path, allow_pickle=False))
             except (OSError, ValueError, KeyError):
                 pass  # a damaged entry is computed again
         f = DistanceField(self, goal, upsample)
@@ -217,10 +216,10 @@ class NavGrid:
         return f
 
     def field_path(self, goal, upsample: int) -> Path:
-        """$REPLICATE_CACHE/fields/<grid key>/u<upsample>-<goal hash>.npz (the goal's exact float64 bytes)."""
+        """$REPLICATE_CACHE/fields/<grid key>/u<upsample>-<goal hash>.npy (the goal's exact float64 bytes)."""
 
         g = hashlib.sha1(np.asarray(goal, dtype=np.float64).tobytes()).hexdigest()[:20]
-        return cache_dir() / "fields" / str(self.cache_key) / f"u{int(upsample)}-{g}.npz"
+        return cache_dir() / "fields" / str(self.cache_key) / f"u{int(upsample)}-{g}.npy"
 
     def geodesic_distance(self, a, b) -> float:
         return float(self.distance_field(b).distance(a))
@@ -269,10 +268,11 @@ class DistanceField:
         self.field = self.field.astype(np.float32)  # halves the memory of cached fields
 
     def save(self, path):
-        """Write the field atomically (compressed .npz); an unwritable cache only costs time."""
+        """Write the field atomically (a plain .npy: float32 distances hardly compress, and an episode reset reads
+        one, ~0.1 ms, where decompressing took ~1 ms); an unwritable cache only costs time."""
 
         buf = io.BytesIO()
-        np.savez_compressed(buf, field=self.field)
+        np.save(buf, self.field, allow_pickle=False)
         try:
             atomic_write_bytes(path, buf.getvalue())
         except OSError:

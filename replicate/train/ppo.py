@@ -32,8 +32,9 @@ def lr_at(cfg: PPOConfig, progress: float) -> float:
 
 
 def make_optimizer(policy: nn.Module, cfg: PPOConfig) -> torch.optim.Adam:
-    """Adam over policy.trainable_parameters() only: the frozen backbone is never stepped (docs/agent.md §5 row 1)."""
-    return torch.optim.Adam(policy.trainable_parameters(), lr=cfg.lr, eps=cfg.eps)
+    """Adam over policy.trainable_parameters() only: the frozen backbone is never stepped (docs/agent.md §5 row 1).
+    foreach: one op per step for all parameters instead of a loop over them, the same numbers bit for bit."""
+    return torch.optim.Adam(policy.trainable_parameters(), lr=cfg.lr, eps=cfg.eps, foreach=True)
 
 
 def ppo_losses(new_logp: torch.Tensor, old_logp: torch.Tensor, adv: torch.Tensor, values: torch.Tensor,

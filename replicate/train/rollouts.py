@@ -135,10 +135,12 @@ class RolloutBuffer:
         per = N // num_minibatches
         dev = generator.device if generator is not None else torch.device("cpu")
         perm = torch.randperm(N, generator=generator, device=dev).to(self.device)
+        # with a frozen backbone's map stored the policy never reads the depth images: they are not gathered
+        keys = [k for k in self.obs if not (k == "depth" and "backbone_features" in self.obs)]
         for b in range(num_minibatches):
             idx = perm[b * per:(b + 1) * per]
             yield {
-                "obs": {k: v[:steps, idx] for k, v in self.obs.items()},
+                "obs": {k: self.obs[k][:steps, idx] for k in keys},
                 "prev_actions": self.prev_actions[:steps, idx],
                 "masks": self.masks[:steps, idx],
                 "actions": self.actions[:steps, idx],

@@ -58,11 +58,20 @@ def _restore(run_dir, policy, optimizer) -> tuple[int, int, float, dict]:
                        f"({Path(run_dir) / 'config.yaml'})") from None
 
 
+def _timed(clock: dict, fn, *args):
+    """fn(*args), its seconds added to clock["comm"] (the time in collectives, waiting for other workers included)."""
+    t0 = time.perf_counter()
+    out = fn(*args)
+    clock["comm"] += time.perf_counter() - t0
+    return out
+
+
 def _record(update, frames, fps, times, elapsed, lr, losses, finished, window) -> dict:
     """One log.jsonl line: progress, the time split, every loss term, and the training episodes' metrics (those
     finished during this update, and the moving window of the last 100)."""
     record = {"update": update, "frames": frames, "fps": round(fps, 1), "time_sim": round(times["sim"], 4),
               "time_forward": round(times["forward"], 4), "time_update": round(times["update"], 4),
+              "time_comm": round(times["comm"], 4),
               "elapsed_s": round(elapsed, 1), "episodes": len(finished), "lr": lr,
               **{k: round(v, 6) for k, v in losses.items()}}
     for k in EPISODE_KEYS:
@@ -97,7 +106,9 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         if resume:
             run.truncate_log(update)
     ddppo.broadcast_state(policy)
-    grad_hook = (lambda: ddppo.allreduce_grads(policy.trainable_parameters())) if dist.world_size > 1 else None
+    clock = {"comm": 0.0}  # seconds in collectives since the last record
+    params = policy.trainable_parameters()
+    grad_hook = (lambda: _timed(clock, ddppo.allreduce_grads, params)) if dist.world_size > 1 else None
     preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
     writer = _tensorboard(run.path) if rank0 else None
 
@@ -110,20 +121,21 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     t_start, record, window = time.time() - elapsed0, {}, []
     if resume:  # this rank's generator, envs, rollout start, recurrent state and episode window (exact resume)
         state, window = restore_rollouts(ckpt, dist.rank, dist.world_size, env, buf, state, window, gen)
-    while frames < cfg.train.total_frames and not _out_of_time(cfg, t_start):
+    while frames < cfg.train.total_frames and not _timed(clock, _out_of_time, cfg, t_start):
         t0 = time.perf_counter()
         steps, finished, state, times = collect_rollout(env, policy, buf, state, gen, preempt, cfg.ppo, device)
-        frames_all = ddppo.allreduce_sum(steps * env.num_envs)  # every worker's (preempted ones collect fewer)
+        frames_all = _timed(clock, ddppo.allreduce_sum, steps * env.num_envs)  # preempted workers collect fewer
         frames += frames_all
-        elapsed = ddppo.mean_over_workers(time.time() - t_start)  # every rank the same beta and lr
+        elapsed = _timed(clock, ddppo.mean_over_workers, time.time() - t_start)  # every rank the same beta and lr
         beta = beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed))  # docs/agent.md §7
         lr = lr_at(cfg.ppo, budget_progress(cfg, frames, elapsed))
         for group in optimizer.param_groups:
             group["lr"] = lr
-        u0 = time.perf_counter()
+        u0, c0 = time.perf_counter(), clock["comm"]
         losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook)
-        losses = ddppo.allreduce_mean(losses)  # log the mean over workers
-        times["update"] = time.perf_counter() - u0
+        times["update"] = time.perf_counter() - u0 - (clock["comm"] - c0)  # the gradient all-reduce is comm
+        losses = _timed(clock, ddppo.allreduce_mean, losses)  # log the mean over workers
+        times["comm"], clock["comm"] = clock["comm"], 0.0
         update += 1
         window = (window + finished)[-100:]
         record = _record(update, frames, frames_all / (time.perf_counter() - t0), times, elapsed, lr, losses,
