@@ -74,14 +74,16 @@ def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: i
 #   split      rank 0's seconds per frame in sim / forward (policy.act and the frozen backbone's map) / update
 #              (the PPO epochs) / comm (every collective: the gradient all-reduce, frame counts, statistics;
 #              waiting for the other workers is in it) / other (the rest of the update-to-update time)
-#   alone      the same work timed alone in this process after the run, one part at a time, with nothing else
-#              running: a fresh env replays rank 0's actions from the same reset (sim), policy.act over rank 0's
-#              last rollout (forward), ppo_update on a copy of it from a copy of the policy (update)
-#   bound_fps  workers / (sim + forward + update alone, per frame): every worker on a core of its own, no overhead
+#   alone      the same work timed alone after the run, one part at a time, every rank at once on its own work
+#              (as they trained side by side): a fresh env replays the rank's actions from the same reset (sim),
+#              policy.act over its last rollout (forward), ppo_update on it from the policy before that update
+#              (update); forward and update are the median of 3. alone_single: rank 0's replay again in this
+#              process with nothing else running (alone / alone_single = what the workers cost each other)
+#   bound_fps  workers / (sim + forward + update alone, per frame): the parts without comm and other overhead
 #   ratio      fps / bound_fps
 # The module runs as `python -m replicate.bench` too: `scripts/bench_compare.sh` times an old commit's training
 # code with this harness.
-BENCH_DUMP = "bench_rank0.pt"
+BENCH_DUMP = "bench_rank{}.pt"
 
 
 def bench_train(cfg, updates: int = 8, warmup: int = 2, workdir=None) -> dict:
@@ -119,9 +121,8 @@ def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
     frames_per_update = workers * cfg.ppo.num_envs * cfg.ppo.num_steps
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         tmp = Path(tmp)
-        run_cfg = dataclasses.replace(cfg, train=dataclasses.replace(
-            cfg.train, total_frames=(warmup + updates) * frames_per_update, max_minutes=0.0,
-            checkpoint_every=10 ** 9))
+        run_cfg = dataclasses.replace(cfg, train=dataclasses.replace(  # the config's checkpoints, as in training
+            cfg.train, total_frames=(warmup + updates) * frames_per_update, max_minutes=0.0))
         if cfg.agent.encoder == "pretrained" and not cfg.train.encoder_path:  # a random frozen backbone times the same
             from replicate.agent.policy import Policy
             path = tmp / "encoder.pt"
@@ -132,7 +133,9 @@ def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
         else:
             (tmp / "config.yaml").write_text(yaml.safe_dump(config_to_dict(run_cfg), sort_keys=False))
             _run_workers(tmp / "config.yaml", tmp / "run", warmup, workers, cfg.train.threads)
-        dump = torch.load(tmp / "run" / BENCH_DUMP, weights_only=True)
+        dump = torch.load(tmp / "run" / BENCH_DUMP.format(0), weights_only=True)
+        comm = [sum(torch.load(tmp / "run" / BENCH_DUMP.format(r), weights_only=True)["comm_s"][warmup:])
+                for r in range(workers)]
         log = read_log(tmp / "run")[warmup:]
         alone = dump["alone"]
         single = _alone(run_cfg, dump) if workers > 1 else alone  # rank 0's work again, nothing else running
@@ -147,6 +150,7 @@ def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
             "steps": cfg.ppo.num_steps, "threads": cfg.train.threads, "warmup": warmup, "updates": len(log),
             "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": round(fps / bound, 3),
             "split_s_per_frame": {k: round(v, 6) for k, v in split.items()},
+            "comm_s_per_frame_by_rank": [round(c * per_frame, 6) for c in comm],
             "alone_s_per_frame": {k: round(v, 6) for k, v in alone.items() if k != "resets"},
             "alone_single_s_per_frame": {k: round(v, 6) for k, v in single.items() if k != "resets"},
             "episodes": sum(r["episodes"] for r in log), "replayed_resets": alone["resets"]}
@@ -185,18 +189,19 @@ def _run_workers(config_file: Path, run_dir: Path, warmup: int, workers: int, th
 
 def _worker(cfg, run_dir: Path, warmup: int):
     """One rank's training run, then its own work replayed alone (`_alone`; every rank at once, as they trained).
-    Rank 0 keeps its replay's inputs for a second replay with nothing else running, its update-to-update wall-clock
-    and the concurrent replay's times in RUN/bench_rank0.pt."""
+    Every rank keeps its seconds in collectives per update in RUN/bench_rank<r>.pt; rank 0 also its replay's
+    inputs (for a second replay with nothing else running), its update-to-update wall-clock and replay times."""
     import os
 
     import torch
 
     from replicate.train.trainer import train
 
-    actions, used_steps, last, stamps = [], [], {}, [time.perf_counter()]
+    actions, used_steps, last, stamps, comm = [], [], {}, [time.perf_counter()], []
 
     def progress(record, buf, used, policy):  # copies of this rank's work, outside its timed parts
         stamps.append(time.perf_counter())
+        comm.append(record.get("time_comm", 0.0))  # this rank's own (its record is not the logged one)
         actions.append(buf.actions[:used].cpu().clone())
         used_steps.append(used)
         last.update(buf={k: _copy(v) for k, v in vars(buf).items()}, steps=used,
@@ -206,10 +211,9 @@ def _worker(cfg, run_dir: Path, warmup: int):
     rank = int(os.environ.get("RANK", "0"))
     dump = {"actions": torch.cat(actions), "skip": sum(used_steps[:warmup]), "buf": last["buf"],
             "steps": last["steps"], "policy": last["policy"], "rank": rank,
-            "update_s": [b - a for a, b in zip(stamps[:-1], stamps[1:])]}
-    dump["alone"] = _alone(cfg, dump)
-    if rank == 0:
-        torch.save(dump, Path(run_dir) / BENCH_DUMP)
+            "update_s": [b - a for a, b in zip(stamps[:-1], stamps[1:])], "comm_s": comm}
+    dump["alone"] = _alone(cfg, dump, lambda part: _barrier(Path(run_dir), part, rank, cfg.train.workers))
+    torch.save(dump if rank == 0 else {"comm_s": comm}, Path(run_dir) / BENCH_DUMP.format(rank))
 
 
 def _copy(v):
@@ -222,8 +226,30 @@ def _copy(v):
     return v if isinstance(v, (int, float, str, bool)) else None
 
 
-def _alone(cfg, dump: dict) -> dict:
-    """Seconds per frame of sim, forward and update, each timed alone on rank 0's work (see the module notes)."""
+def _barrier(run_dir: Path, part: str, rank: int, workers: int, timeout_s: float = 600.0):
+    """Wait until every rank has reached `part` (files in the run folder: the process group is gone by now)."""
+    (run_dir / f".{part}.{rank}").touch()
+    t0 = time.time()
+    while len(list(run_dir.glob(f".{part}.*"))) < workers:
+        if time.time() - t0 > timeout_s:
+            raise RuntimeError(f"bench train: the other workers did not reach '{part}' in {timeout_s:.0f} s")
+        time.sleep(0.005)
+
+
+def _median_s(fn, barrier, repeats: int = 3) -> float:
+    """The median wall-clock of `repeats` calls of fn (the first after `barrier`, the rest back to back)."""
+    barrier()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return sorted(times)[repeats // 2]
+
+
+def _alone(cfg, dump: dict, barrier=lambda part: None) -> dict:
+    """Seconds per frame of sim, forward and update of one rank's work (dump), each part timed alone; every rank
+    starts each part together (barrier), so the parts run side by side as the workers' training did."""
     import torch
 
     from replicate.agent.policy import build_policy
@@ -240,6 +266,7 @@ def _alone(cfg, dump: dict) -> dict:
                             World(cfg.sim, cfg.data.scenes_dir), privileged=True, goal_sensor=cfg.train.goal_sensor)
     env.reset(seed=seed)
     sim_s, resets = 0.0, 0
+    barrier("sim")
     for k, a in enumerate(actions):
         t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step(a)
@@ -256,19 +283,18 @@ def _alone(cfg, dump: dict) -> dict:
     for k, v in b.items():
         if isinstance(v, (torch.Tensor, dict)):
             setattr(buf, k, v)
-    state = {k: v.clone() for k, v in buf.state0.items()}
     policy.eval()
-    t0 = time.perf_counter()
-    with torch.no_grad():
+
+    def forward():  # policy.act over the rollout, as collect_rollout runs it (its observe included)
+        state = {k: v.clone() for k, v in buf.state0.items()}
         for t in range(used):
-            o = {k: v[t] for k, v in buf.obs.items() if k != "backbone_features"}
-            o = observe({k: v.numpy() for k, v in o.items()}, policy)
+            o = observe({k: v[t].numpy() for k, v in buf.obs.items() if k != "backbone_features"}, policy)
             state = policy.act(o, buf.prev_actions[t], buf.masks[t], state)["state"]
-    fwd = (time.perf_counter() - t0) / (used * n)
+
     opt = make_optimizer(policy, cfg.ppo)
-    t0 = time.perf_counter()
-    ppo_update(policy, opt, buf, cfg.ppo, cfg.agent, cfg.agent.beta, used)
-    upd = (time.perf_counter() - t0) / (used * n)
+    fwd = _median_s(forward, lambda: barrier("forward")) / (used * n)
+    upd = _median_s(lambda: ppo_update(policy, opt, buf, cfg.ppo, cfg.agent, cfg.agent.beta, used),
+                    lambda: barrier("update")) / (used * n)
     return {"sim": sim, "forward": fwd, "update": upd, "resets": resets}
 
 

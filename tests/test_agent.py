@@ -441,3 +441,19 @@ def test_build_policy_loads_a_frozen_backbone_from_encoder_path_or_file(tmp_path
             assert torch.equal(pol.backbone_state_dict()[k], v), (extra, k)
     with pytest.raises(KitError, match="encoder_path"):
         build_policy(load_config(None, sets))  # pretrained without a path
+
+
+def test_act_under_inference_mode_gives_the_numbers_of_forward_under_no_grad():
+    """Policy.act runs in torch.inference_mode (docs/performance.md §3): the same logits, values and state bit for
+    bit as forward on one step under no_grad, and its outputs can be stored into ordinary tensors."""
+    policy = tiny()
+    obs, pa, state = make_obs(1, 3), prev_actions(1, 3), random_state(policy, 3)
+    masks = torch.tensor([[1.0, 0.0, 1.0]])
+    out = policy.act({k: v[0] for k, v in obs.items()}, pa[0], masks[0], state, generator=torch.Generator())
+    with torch.no_grad():
+        ref = policy(obs, pa, masks, state, torch.Generator())
+    assert torch.equal(out["values"], ref["value"][0])
+    assert all(torch.equal(out["state"][k], ref["state"][k]) for k in ref["state"])
+    stored = torch.zeros(3)
+    stored.copy_(out["values"])  # a rollout buffer's copy
+    assert torch.equal(stored, ref["value"][0])

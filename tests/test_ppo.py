@@ -417,3 +417,41 @@ def test_advantage_normalisation_over_the_whole_rollout(monkeypatch, normalize):
     for epoch in (seen[:2], seen[2:]):  # each epoch sees both envs once, whatever the shuffle
         cols = sorted((a[:, 0].tolist() for a in epoch), key=lambda c: c[0])
         assert torch.allclose(torch.tensor(cols), torch.tensor(expect), atol=2e-6), cols
+
+
+# ---------------------------------------------------------------------------------------------- speed-ups, exact
+def test_the_foreach_adam_steps_exactly_as_the_per_parameter_loop():
+    """make_optimizer's Adam(foreach=True) (docs/performance.md §3): the same weights bit for bit after updates."""
+    cfg = PPOConfig(num_envs=4, num_steps=4, ppo_epochs=2, num_minibatches=2)
+    results = []
+    for make in (lambda p: make_optimizer(p, cfg),
+                 lambda p: torch.optim.Adam(p.trainable_parameters(), lr=cfg.lr, eps=cfg.eps, foreach=False)):
+        policy = tiny()
+        buf = filled_buffer(policy)
+        ppo_update(policy, make(policy), buf, cfg, policy.cfg, 10.0, generator=torch.Generator().manual_seed(0))
+        ppo_update(policy, make(policy), buf, cfg, policy.cfg, 10.0, generator=torch.Generator().manual_seed(1))
+        results.append(policy.state_dict())
+    assert make_optimizer(tiny(), cfg).defaults["foreach"] is True
+    assert all(torch.equal(results[0][k], results[1][k]) for k in results[0])
+
+
+def test_minibatches_leave_out_depth_only_where_the_frozen_map_is_stored():
+    """With obs["backbone_features"] in the rollout the policy never reads depth: minibatches skip gathering it,
+    and the policy's outputs on them are the same bit for bit as with depth."""
+    policy = tiny(encoder="pretrained")
+    g = torch.Generator().manual_seed(0)
+    shapes = {**OBS_SHAPES, "backbone_features": (64, 1, 1)}
+    buf = RolloutBuffer(4, 4, shapes, policy.initial_state(4))
+    for k, v in buf.obs.items():
+        v.copy_(torch.rand(v.shape, generator=g))
+    mb = next(buf.minibatches(2, generator=torch.Generator().manual_seed(0)))
+    assert "depth" not in mb["obs"] and "backbone_features" in mb["obs"]
+    perm = torch.randperm(4, generator=torch.Generator().manual_seed(0))[:2]
+    full = {k: v[:4, perm] for k, v in buf.obs.items()}  # the same envs, depth included
+    assert torch.equal(mb["obs"]["pointgoal"], full["pointgoal"])
+    with torch.no_grad():
+        a = policy(mb["obs"], mb["prev_actions"], mb["masks"], mb["state0"], torch.Generator().manual_seed(3))
+        b = policy(full, mb["prev_actions"], mb["masks"], mb["state0"], torch.Generator().manual_seed(3))
+    assert torch.equal(a["logits"], b["logits"]) and torch.equal(a["value"], b["value"])
+    no_map = RolloutBuffer(4, 4, OBS_SHAPES, policy.initial_state(4))  # a trained backbone needs the depth
+    assert "depth" in next(no_map.minibatches(2))["obs"]

@@ -238,13 +238,18 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
 
     _, sets = data
     cfg = cfg_for(sets, "agent.encoder=pretrained", "ppo.num_envs=4")  # 4 envs: a per-env mis-scaling is 4x
-    res = bench_train(cfg, updates=2)
-    assert res["updates"] == 2 and res["fps"] > 0 and res["bound_fps"] > 0
+    res = bench_train(cfg, updates=2, warmup=1)
+    assert res["updates"] == 2 and res["workers"] == 1 and res["fps"] > 0 and res["bound_fps"] > 0
     assert res["ratio"] == pytest.approx(res["fps"] / res["bound_fps"], rel=1e-2)
-    assert set(res["split_s_per_frame"]) == {"sim", "forward", "update"}
+    split = res["split_s_per_frame"]
+    assert set(split) == {"sim", "forward", "update", "comm", "other"} and split["comm"] < 1e-3  # one process
+    # the parts add up to the measured wall-clock per frame (rounding of the logged times aside)
+    assert sum(split.values()) == pytest.approx(1.0 / res["fps"], rel=2e-2)
+    assert min(split.values()) >= -1e-5  # "other" is what is left: never negative beyond rounding
     alone = res["alone_s_per_frame"]
     assert res["bound_fps"] == pytest.approx(1.0 / (alone["sim"] + alone["forward"] + alone["update"]), rel=1e-2)
-    assert res["replayed_resets"] == res["episodes"]  # the alone-timed sim replays exactly the run's episodes
+    assert res["alone_single_s_per_frame"] == alone  # one worker: the replay ran with nothing else running
+    assert res["replayed_resets"] == res["episodes"]  # the alone-timed sim replays exactly the timed episodes
 
     # the sim part against a timing made here: env seconds per frame of a fresh env on the same episodes,
     # after one rollout of warm-up (as the bench skips its warm-up update), with uniform actions (an untrained
@@ -343,6 +348,23 @@ def test_linear_lr_decay_follows_the_budget_and_is_off_by_default(data, tmp_path
         cfg_for(sets, "ppo.lr_decay=cosine")
 
 
+def test_bench_train_runs_the_configured_workers(data):
+    """train.workers = 2: two DD-PPO processes train, the frames are both workers', the collectives are timed,
+    and the replay of rank 0's work finds the same episodes as its run."""
+    from replicate.bench import bench_train
+
+    _, sets = data
+    cfg = cfg_for(sets, "agent.encoder=scratch", "train.workers=2")
+    res = bench_train(cfg, updates=2, warmup=1)
+    assert res["workers"] == 2 and res["updates"] == 2 and res["fps"] > 0
+    split = res["split_s_per_frame"]
+    assert split["comm"] > 0  # the gradient all-reduce of every minibatch at least
+    assert sum(split.values()) == pytest.approx(2.0 / res["fps"], rel=2e-2)  # rank 0's seconds per frame of its own
+    assert res["bound_fps"] == pytest.approx(2.0 / sum(res["alone_s_per_frame"][k] for k in
+                                                       ("sim", "forward", "update")), rel=1e-2)
+    assert res["replayed_resets"] >= 0 and res["episodes"] >= res["replayed_resets"]  # rank 0's are part of all
+
+
 def test_bench_train_on_a_fresh_checkout_makes_its_own_episodes(tmp_path, monkeypatch):
     """No episodes under data.episodes_dir (a fresh checkout): the bench makes a small procedural set of its own
     in a temporary folder instead of stopping, and removes it afterwards."""
@@ -351,7 +373,7 @@ def test_bench_train_on_a_fresh_checkout_makes_its_own_episodes(tmp_path, monkey
     monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
     cfg = cfg_for(TINY, f"data.episodes_dir={tmp_path / 'none'}", f"data.scenes_dir={tmp_path / 'none'}",
                   "agent.encoder=scratch")
-    res = bench_train(cfg, updates=1, workdir=tmp_path)
+    res = bench_train(cfg, updates=1, warmup=1, workdir=tmp_path)
     assert res["data"] == "generated" and res["updates"] == 1 and res["fps"] > 0
     assert res["replayed_resets"] == res["episodes"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]  # the generated set is gone

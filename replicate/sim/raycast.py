@@ -33,6 +33,7 @@ class RayScene:
         self._o3d = o3d
         self.scene = o3d.t.geometry.RaycastingScene()
         self.offsets: list[float] = []  # x offset of each added mesh, by geometry id
+        self.threads = 0  # cast_rays threads; 0 = all cores (the trainer sets train.threads)
 
     def add(self, mesh, offset_x: float = 0.0) -> int:
         o3d = self._o3d
@@ -46,7 +47,8 @@ class RayScene:
 
     def cast_tensor(self, rays: np.ndarray):
         """Bare `cast_rays` on a float32 (..., 6) array; returns open3d's dict of tensors."""
-        return self.scene.cast_rays(self._o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays, np.float32)))
+        rays = self._o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays, np.float32))
+        return self.scene.cast_rays(rays, nthreads=self.threads)
 
     def cast(self, rays: np.ndarray) -> dict:
         out = self.cast_tensor(rays)

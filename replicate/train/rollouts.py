@@ -199,6 +199,6 @@ def observe(obs: dict, policy, device=None) -> dict:
     the PPO epochs do not run the backbone again (docs/agent.md §2 "Pretrained, frozen encoder")."""
     out = to_torch(obs, device)
     if policy.encoder.frozen:
-        with torch.no_grad():
+        with torch.inference_mode():
             out["backbone_features"] = policy.encoder.features(out["depth"])
     return out

@@ -95,6 +95,9 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     gen = torch.Generator(device=device).manual_seed(seed)
     episodes = split_episodes(cfg.data.episodes_dir, cfg.train.split)
     world = World(cfg.sim, cfg.data.scenes_dir)
+    # as many raycast threads as torch threads (train.threads): with all cores each, the DD-PPO workers' casts
+    # would take the cores the other workers' policy and update run on
+    world.rays.threads = cfg.train.threads
     world.check_scenes(e.scene_id for e in episodes)  # now, not when a later episode first needs its mesh
     policy = build_policy(cfg).to(device)
     optimizer = make_optimizer(policy, cfg.ppo)
