@@ -1,4 +1,6 @@
-"""`replicate bench sim`: environment frames per second against bare `cast_rays` on the same rays.
+"""`replicate bench sim` and `replicate bench train` (docs/performance.md §1).
+
+bench sim: environment frames per second against bare `cast_rays` on the same rays.
 
 ratio = env_fps / raycast_fps says how much of a step is rendering (the bare casts replay the env's own rays of
 the last 32 timed steps, each once): everything else (motion, step filter, metrics,
@@ -259,11 +261,13 @@ def _alone(cfg, dump: dict, barrier=lambda part: None) -> dict:
     from replicate.train.rollouts import RolloutBuffer, observe
 
     torch.set_num_threads(max(1, cfg.train.threads))
-    n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
+    n = cfg.ppo.num_envs
     actions = dump["actions"].numpy()
     seed = ddppo.worker_seed(cfg.seed, dump["rank"], n)
-    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, seed,
-                            World(cfg.sim, cfg.data.scenes_dir), privileged=True, goal_sensor=cfg.train.goal_sensor)
+    world = World(cfg.sim, cfg.data.scenes_dir)
+    world.rays.threads = cfg.train.threads  # as the trainer sets it (an older RayScene just ignores it)
+    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, seed, world,
+                            privileged=True, goal_sensor=cfg.train.goal_sensor)
     env.reset(seed=seed)
     sim_s, resets = 0.0, 0
     barrier("sim")

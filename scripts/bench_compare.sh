@@ -6,12 +6,12 @@
 # Both sides are timed by this checkout's harness (replicate/bench.py, copied into the old tree), so they measure
 # the same thing: the config's DD-PPO workers training from a fresh policy, warm-up updates, then the timed ones.
 # What differs is the training code (trainer, env, policy, PPO) of each tree. CFG (default
-# paper_configs/mini/short/aux_ib.yaml) is taken from each tree. The old commit is checked out into a temporary git
-# worktree and run by its own `bench train` command with this harness (so pass only --updates and --set); both
-# run from this checkout's root with this checkout's venv (python -P: each imports its own tree), so
-# they read the same episodes (made first with this checkout's code if missing) and the same goal-field cache,
-# which one untimed old-side run warms first. Then R (default 2) old/new pairs; prints every JSON line, the mean
-# frames/s of each side and the speed-up.
+# paper_configs/mini/short/aux_ib.yaml) is read from each tree; an absolute path is the same file for both. The old
+# commit is checked out into a temporary git worktree and run by its own `bench train` command with this harness
+# (so pass only --updates and --set). Both run from this checkout's root with this checkout's venv (python -P:
+# each imports its own tree), so they read the same episodes (made first with this checkout's code if missing) and
+# the same goal-field cache, which one untimed old-side run warms first. Then R (default 2) old/new pairs; prints
+# every JSON line, the mean frames/s of each side and the speed-up (docs/performance.md §1).
 set -euo pipefail
 old=${1:?usage: scripts/bench_compare.sh OLD_COMMIT [--config CFG] [--repeat R] [--updates U] [--set K=V ...]}
 shift
@@ -29,6 +29,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 cd "$root"
+in_tree() { case $config in /*) echo "$config" ;; *) echo "$1/$config" ;; esac; }  # CFG as TREE reads it
 
 episodes=$(PYTHONPATH="$root" "$py" -c "import sys; from replicate.config import load_config
 c = load_config(sys.argv[1]); print(c.data.episodes_dir + '/' + c.train.split)" "$config")
@@ -47,8 +48,8 @@ side() {  # side old|new [options]
   local tree=$root
   [ "$1" = old ] && tree=$tmp/old
   shift
-  PYTHONPATH="$tree" "$py" -P -m replicate.cli bench train --config "$tree/$config" --updates "$updates" --json "$@" |
-    tail -n 1
+  PYTHONPATH="$tree" "$py" -P -m replicate.cli bench train --config "$(in_tree "$tree")" --updates "$updates" \
+    --json "$@" | tail -n 1
 }
 echo "warming the goal-field cache (an untimed old-side run)" >&2
 side old "$@" > /dev/null

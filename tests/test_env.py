@@ -583,3 +583,20 @@ def test_env_state_round_trips_exactly_through_a_checkpoint(world, overrides, tm
     assert a.get_state() == b.get_state()
     with pytest.raises(KitError, match="does not fit"):
         VectorPointNavEnv(cfg, EPS, 2, 0, world).set_state(state)
+
+
+def test_the_goal_field_memory_cache_is_bounded_in_bytes_and_changes_nothing(world):
+    """field_cache_mb bounds the goal fields kept in memory (least recently used out, docs/performance.md §3); a
+    cache too small for one field keeps just the last, and the episodes run the same either way."""
+    cfg = load_config(None, SMALL)
+    runs = {}
+    for mb in (1e-6, 1024):
+        venv = VectorPointNavEnv(cfg, EPS, num_envs=2, seed=3, world=world, field_cache_mb=mb)
+        venv.reset(seed=3)
+        rng = np.random.default_rng(0)
+        rewards = [venv.step(rng.integers(0, 4, 2))[1] for _ in range(40)]
+        runs[mb] = (np.array(rewards), len(venv._fields), venv._field_bytes)
+    field_bytes = world.get("room").grid.distance_field(np.array(EPS[0].goal_position), 2).field.nbytes
+    assert runs[1e-6][1] == 1 and runs[1e-6][2] == field_bytes
+    assert runs[1024][1] == len({tuple(e.goal_position) for e in EPS}) and runs[1024][2] == runs[1024][1] * field_bytes
+    np.testing.assert_array_equal(runs[1e-6][0], runs[1024][0])

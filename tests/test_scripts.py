@@ -1,6 +1,7 @@
 """The diagnostic scripts under scripts/: the true-goal replacement by hand values, self_tracking on a tiny run."""
 
 import importlib.util
+import json
 import math
 import subprocess
 import sys
@@ -60,3 +61,62 @@ def test_self_tracking_reports_exact_clean_steps(tmp_path, monkeypatch):
     assert "steps in episode" in r.stdout and "previous action" in r.stdout
     clean = [line for line in r.stdout.splitlines() if line.startswith("forward steps, clean")]
     assert clean and "true 0.250 m" in clean[0], r.stdout
+
+
+TINY_YAML = """\
+sim: {width: 16, height: 16}
+agent: {backbone_planes: 4, backbone_groups: 2, avg_pool: 1, compression_channels: "4", visual_dim: 16,
+        flow_hidden: 16, flow_dim: 8, hidden: 16, aux_hidden: 8, trunk_dim: 16, ib_hidden: 16, encoder: pretrained}
+ppo: {num_envs: 2, num_steps: 8, ppo_epochs: 1}
+train: {checkpoint_every: 2, total_frames: 32}
+scenes: {preset: mini, count: 2}
+episodes: {per_scene: {train: 4, val: 2, test: 2}}
+data: {scenes_dir: DIR/scenes, episodes_dir: DIR/episodes}
+"""
+
+
+def _tiny_config(tmp_path):
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(TINY_YAML.replace("DIR", str(tmp_path)))
+    return cfg
+
+
+def _script(name, *args, tmp_path):
+    env = {**__import__("os").environ, "REPLICATE_CACHE": str(tmp_path / "cache"), "PYTHON": sys.executable}
+    return subprocess.run(["bash", str(SCRIPTS / name), *args], capture_output=True, text=True, env=env,
+                          timeout=600)
+
+
+def test_bench_compare_times_an_old_commit_and_this_checkout(tmp_path):
+    """HEAD against this checkout on a tiny config: the data is made first, both sides print a bench line with
+    the same episodes, and the summary line gives the speed-up; the temporary worktree is removed."""
+    def worktrees():
+        return subprocess.run(["git", "-C", str(SCRIPTS.parent), "worktree", "list"], capture_output=True,
+                              text=True).stdout
+
+    before = worktrees()
+    r = _script("bench_compare.sh", "HEAD", "--config", str(_tiny_config(tmp_path)), "--repeat", "1",
+                "--updates", "1", tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    old, new = (json.loads(line.split(": ", 1)[1]) for line in lines if line.startswith(("old 1:", "new 1:")))
+    assert old["workers"] == new["workers"] == 1 and old["updates"] == new["updates"] == 1
+    assert old["episodes"] == new["episodes"]  # the same code and seed: the same training episodes
+    assert lines[-1].startswith("frames/s (mean of 1): old ") and "x; ratio to the bound" in lines[-1]
+    assert worktrees() == before
+
+
+def test_same_learning_of_a_commit_with_itself_is_exactly_zero(tmp_path):
+    """HEAD against itself (the same training code, seeds and encoder): every paired difference is 0."""
+    out = tmp_path / "runs"
+    r = _script("same_learning.sh", "HEAD", "--config", str(_tiny_config(tmp_path)), "--seeds", "0 1",
+                "--frames", "48", "--out", str(out), tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = [line for line in r.stdout.splitlines() if line.startswith("| ") and "frames" not in line]
+    assert rows and all(row.endswith("| +0.0000 ± 0.0000 |") for row in rows), r.stdout
+    softspl = [float(row.split("|")[3]) for row in rows if "| softspl |" in row]
+    assert softspl and max(softspl) > 0  # a metric that is not 0 anyway: the zeros are the same runs
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["new-s0", "new-s1", "old-s0", "old-s1"]
+    again = _script("same_learning.sh", "HEAD", "--config", str(_tiny_config(tmp_path)), "--seeds", "0 1",
+                    "--frames", "48", "--out", str(out), tmp_path=tmp_path)
+    assert again.returncode == 0 and "seed" not in again.stderr  # finished runs are not trained again

@@ -2,10 +2,10 @@
 
 An nn.LSTM call cannot reset its state in the middle of a sequence, so a chunk with resets needs one call per span
 between resets; with a STOP-happy early policy that is a call for almost every step, and on a CPU each call of
-the small mini LSTM costs ~0.2 ms forward and ~0.3 ms backward, whatever its length (docs/agent.md §12). Here every
-layer is one loop over the chunk's steps that zeroes the state where mask_t = 0, with a hand-written backward
-(backpropagation through time, below), so the per-step cost is a few tensor ops. The maths is nn.LSTM's (PyTorch's
-gate order i, f, g, o; biases b_ih + b_hh), with the nn.LSTM module's own weights:
+the small mini LSTM costs ~0.2 ms forward and ~0.3 ms backward, whatever its length (docs/performance.md §3).
+Here every layer is one loop over the chunk's steps that zeroes the state where mask_t = 0, with a hand-written
+backward (backpropagation through time, below), so the per-step cost is a few tensor ops. The maths is nn.LSTM's
+(PyTorch's gate order i, f, g, o; biases b_ih + b_hh), with the nn.LSTM module's own weights:
 
   h, c  <- m_t * h, m_t * c                              (m_t = 0: step t starts an episode)
   i, f, g, o = sigmoid, sigmoid, tanh, sigmoid of  x_t W_ih^T + h W_hh^T + b_ih + b_hh

@@ -49,7 +49,7 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
 
     def __init__(self, cfg, episodes, num_envs: int = 1, seed: int = 0, world: World | None = None,
-                 privileged: bool = True, shuffle: bool = True, autoreset: bool = True, field_cache: int = 2048,
+                 privileged: bool = True, shuffle: bool = True, autoreset: bool = True, field_cache_mb: float = 1024,
                  goal_sensor: str = "pointgoal"):
         if not episodes:
             raise KitError("no episodes to run (is the split empty? make some with `replicate episodes`)")
@@ -68,7 +68,7 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.actuation = make_actuation(self.sim)
         self._fields: OrderedDict = OrderedDict()
-        self._field_cache = field_cache
+        self._field_bytes, self._field_cache_bytes = 0, field_cache_mb * 2 ** 20  # goal fields kept in memory
         self._shuffle = shuffle
         self._seed(seed)
 
@@ -105,24 +105,26 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         f = scene.grid.distance_field(np.asarray(ep.goal_position), self.sim.geodesic_upsample,
                                       cache=self.sim.goal_field_cache)
         self._fields[key] = f
-        if len(self._fields) > self._field_cache:
-            self._fields.popitem(last=False)
+        self._field_bytes += f.field.nbytes
+        while self._field_bytes > self._field_cache_bytes and len(self._fields) > 1:  # least recently used out
+            self._field_bytes -= self._fields.popitem(last=False)[1].field.nbytes
         return f
 
     def _start(self, i: int, ep):
         scene = self.world.get(ep.scene_id)
         field = self._field(scene, ep)
         pos = np.asarray(ep.start_position, dtype=np.float64)
+        yaw = float(ep.start_yaw)  # from the episode's quaternion: once per episode
         d0 = float(field.distance(pos))
         if not math.isfinite(d0):
             raise KitError(f"episode {ep.episode_id} ({ep.scene_id}): the goal is not reachable from the start "
                            f"on this scene's navigable grid")
         self.ep[i], self.scene[i], self.field[i] = ep, scene, field
-        self.pos[i], self.yaw[i] = pos, float(ep.start_yaw)
-        self.start_pos[i], self.start_yaw[i] = pos.copy(), float(ep.start_yaw)
+        self.pos[i], self.yaw[i] = pos, yaw
+        self.start_pos[i], self.start_yaw[i] = pos.copy(), yaw
         goal = np.asarray(ep.goal_position, dtype=np.float64)
-        self.pointgoal[i] = sensors.pointgoal(pos, ep.start_yaw, goal, self.task.goal_coords)  # constant (§4.4)
-        self.pointgoal_cart[i] = sensors.pointgoal(pos, ep.start_yaw, goal, "cartesian")
+        self.pointgoal[i] = sensors.pointgoal(pos, yaw, goal, self.task.goal_coords)  # constant (§4.4)
+        self.pointgoal_cart[i] = sensors.pointgoal(pos, yaw, goal, "cartesian")
         self.steps[i], self.collisions[i], self.is_collision[i] = 0, 0, False
         self.dist[i] = d0
         self.metrics[i] = EpisodeMetrics(self.task.success_distance, self.task.success_cmp, self.task.softspl_clamp)

@@ -1,0 +1,61 @@
+"""Two versions of the code trained with the same config and seeds: are their learning curves the same within the
+noise? (`scripts/same_learning.sh`, docs/performance.md §4)
+
+A run's training Success in a frame window is the mean over the training episodes that finished in it (each
+update's logged mean weighted by its episode count). For each window the per-seed difference new - old is paired
+(the same seed gives both sides the same first weights and the same first episodes); its mean over seeds and a
+95 % t interval (n - 1 degrees of freedom) say whether the change moved the curve.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from pathlib import Path
+
+from scipy import stats
+
+from replicate.errors import KitError
+from replicate.train.runs import read_log
+
+
+def window_mean(log: list[dict], lo: float, hi: float, metric: str = "success") -> float:
+    """The mean of train_<metric> over the episodes finished in frames (lo, hi]; nan if none finished there."""
+    num = den = 0.0
+    for r in log:
+        value = r.get(f"train_{metric}")
+        if lo < r["frames"] <= hi and r.get("episodes") and value is not None:
+            num += value * r["episodes"]
+            den += r["episodes"]
+    return num / den if den else math.nan
+
+
+def paired_t(diffs: list[float]) -> tuple[float, float]:
+    """Mean of the paired differences and the half-width of its 95 % t interval (nan for one pair)."""
+    n = len(diffs)
+    mean = statistics.fmean(diffs)
+    if n < 2:
+        return mean, math.nan
+    return mean, float(stats.t.ppf(0.975, n - 1)) * statistics.stdev(diffs) / math.sqrt(n)
+
+
+def same_learning(out_dir, seeds, windows: int = 3, metrics=("success", "spl", "softspl")) -> str:
+    """A Markdown table: per frame window (equal thirds of the shortest run) and metric, the mean over seeds of
+    old-s<seed> and new-s<seed> under out_dir, and the paired difference new - old with its 95 % interval."""
+    out_dir = Path(out_dir)
+    seeds = [str(s) for s in seeds]
+    logs = {(side, s): read_log(out_dir / f"{side}-s{s}") for side in ("old", "new") for s in seeds}
+    if any(not log for log in logs.values()):
+        raise KitError(f"{out_dir}: a run has an empty log.jsonl; rerun scripts/same_learning.sh to finish it")
+    total = min(log[-1]["frames"] for log in logs.values())
+    edges = [total * k / windows for k in range(windows + 1)]
+    rows = ["| frames | metric | old (mean of seeds) | new (mean of seeds) | new - old, paired (95 % CI) |",
+            "|---|---|---|---|---|"]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        for m in metrics:
+            old = [window_mean(logs["old", s], lo, hi, m) for s in seeds]
+            new = [window_mean(logs["new", s], lo, hi, m) for s in seeds]
+            diff, half = paired_t([b - a for a, b in zip(old, new)])
+            rows.append(f"| {lo:,.0f}-{hi:,.0f} | {m} | {statistics.fmean(old):.4f} | {statistics.fmean(new):.4f} | "
+                        f"{diff:+.4f} ± {half:.4f} |")
+    return "\n".join([f"{len(seeds)} seeds ({', '.join(seeds)}), {total:,} frames each", "", *rows])

@@ -1,0 +1,46 @@
+"""replicate.analysis.learning (scripts/same_learning.sh): window means and the paired t interval by hand."""
+
+import json
+import math
+
+import pytest
+
+from replicate.analysis.learning import paired_t, same_learning, window_mean
+from replicate.errors import KitError
+
+
+def _log(rows):
+    return [{"update": k + 1, "frames": f, "episodes": n, "train_success": s,
+             "train_spl": None if s is None else s / 2}
+            for k, (f, n, s) in enumerate(rows)]
+
+
+def test_window_mean_weights_each_update_by_its_episodes():
+    log = _log([(100, 2, 0.5), (200, 6, 0.0), (300, 0, None), (400, 2, 1.0)])
+    assert window_mean(log, 0, 200) == pytest.approx((2 * 0.5 + 6 * 0.0) / 8)  # 0.125, not the plain mean 0.25
+    assert window_mean(log, 200, 400) == pytest.approx(1.0)  # (lo, hi]: the update at 200 is not in it
+    assert math.isnan(window_mean(log, 250, 350))  # no episode finished there
+    assert window_mean(log, 0, 400, "spl") == pytest.approx((2 * 0.25 + 6 * 0.0 + 2 * 0.5) / 10)
+
+
+def test_paired_t_by_hand():
+    mean, half = paired_t([0.01, -0.02, 0.04])
+    sd = math.sqrt(((0.01 - 0.01) ** 2 + (-0.02 - 0.01) ** 2 + (0.04 - 0.01) ** 2) / 2)  # 0.03
+    assert mean == pytest.approx(0.01) and half == pytest.approx(4.302653 * sd / math.sqrt(3), rel=1e-6)
+    assert math.isnan(paired_t([0.5])[1])
+
+
+def test_same_learning_table(tmp_path):
+    for side, offset in (("old", 0.0), ("new", 0.1)):
+        for seed in (0, 1):
+            run = tmp_path / f"{side}-s{seed}"
+            run.mkdir()
+            rows = [(f, 4, min(1.0, f / 600 + offset + 0.05 * seed)) for f in range(100, 700, 100)]
+            run.joinpath("log.jsonl").write_text("".join(json.dumps(r) + "\n" for r in _log(rows)))
+    table = same_learning(tmp_path, [0, 1], windows=2, metrics=("success",))
+    lines = table.splitlines()
+    assert lines[0] == "2 seeds (0, 1), 600 frames each"
+    # window (0, 300]: old seed 0 = mean(1/6, 2/6, 3/6) = 1/3, seed 1 = 1/3 + 0.05; new = old + 0.1 in both seeds
+    assert lines[4] == "| 0-300 | success | 0.3583 | 0.4583 | +0.1000 ± 0.0000 |"
+    with pytest.raises(KitError, match="log.jsonl"):
+        same_learning(tmp_path, [0, 2])
