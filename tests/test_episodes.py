@@ -449,4 +449,4 @@ def test_generation_fills_the_goal_field_cache_with_the_kept_targets_only(rooms,
     assert len(files) == len(goals) == 6
     for e in eps:
         path = grid.field_path(np.asarray(e.goal_position), 2)  # the float64 goal read back from the dataset
-        np.testing.assert_array_equal(np.load(path)["field"], rooms.distance_field(np.asarray(e.goal_position)).field)
+        np.testing.assert_array_equal(np.load(path), rooms.distance_field(np.asarray(e.goal_position)).field)
