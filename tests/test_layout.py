@@ -91,8 +91,8 @@ def test_no_import_cycle_between_modules():
 
 @pytest.mark.skipif(os.environ.get("REPLICATE_SKIP_INSTALL_TEST") == "1", reason="asked to skip")
 def test_a_plain_install_finds_the_shipped_configs(tmp_path):
-    """`pip install .` (not editable) carries paper_configs/ as package data, and `--config paper_configs/...`
-    resolves to it from a folder that has no paper_configs/ of its own."""
+    """`pip install .` (not editable) carries paper_configs/ and the paper's numbers as package data, and
+    `--config paper_configs/...` resolves to it from a folder that has no paper_configs/ of its own."""
     target = tmp_path / "site"
     build = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "--quiet",
                             "--target", str(target), str(ROOT)], capture_output=True, text=True, timeout=300,
@@ -103,10 +103,12 @@ def test_a_plain_install_finds_the_shipped_configs(tmp_path):
     work = tmp_path / "elsewhere"
     work.mkdir()
     code = ("import replicate.config as c; from replicate.config import load_config;"
+            "from replicate.analysis.paper_numbers import TABLE4;"  # analysis/paper_numbers.yaml is package data too
             "cfg = load_config('paper_configs/mini/short/aux_ib.yaml');"
-            "print(c.__file__); print(cfg.agent.goal_update, cfg.sim.width, cfg.task.max_episode_steps)")
+            "print(c.__file__);"
+            "print(cfg.agent.goal_update, cfg.sim.width, cfg.task.max_episode_steps, TABLE4['vo']['spl'])")
     run = subprocess.run([sys.executable, "-c", code], cwd=work, capture_output=True, text=True, timeout=120,
                          env={**os.environ, "PYTHONPATH": str(target)})
     assert run.returncode == 0, run.stderr[-2000:]
     where, values = run.stdout.split("\n")[:2]
-    assert where.startswith(str(target)) and values == "gps_and_compass 64 50"
+    assert where.startswith(str(target)) and values == "gps_and_compass 64 50 52.5"
