@@ -179,12 +179,14 @@ def _run_workers(config_file: Path, run_dir: Path, warmup: int, workers: int, th
         safe = ["-P"] if sys.flags.safe_path else []  # python -P (bench_compare.sh): the workers import this tree too
         procs.append(subprocess.Popen([sys.executable, *safe, "-m", "replicate.bench", str(config_file),
                                        str(run_dir), str(warmup)], env=env))
-    try:
-        codes = [p.wait() for p in procs]
+    try:  # one worker failing stops the others (they would wait in a collective for gloo's timeout)
+        while (codes := [p.poll() for p in procs]) and not any(codes) and None in codes:
+            time.sleep(0.1)
     finally:
         for p in procs:
             if p.poll() is None:
                 p.kill()
+    codes = [p.wait() for p in procs]
     if any(codes):
         raise KitError(f"bench train: a worker failed (exit codes {codes}); its error is printed above")
 

@@ -377,3 +377,24 @@ def test_bench_train_on_a_fresh_checkout_makes_its_own_episodes(tmp_path, monkey
     assert res["data"] == "generated" and res["updates"] == 1 and res["fps"] > 0
     assert res["replayed_resets"] == res["episodes"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]  # the generated set is gone
+
+
+def test_bench_train_workers_that_fail_stop_the_others(tmp_path, monkeypatch):
+    """A bench worker that fails ends the bench at once with one error naming the exit codes, and the worker still
+    running (it would wait in a collective until gloo's timeout) is stopped."""
+    import sys
+
+    from replicate import bench
+
+    fake = tmp_path / "python"  # stands in for the interpreter: rank 1 fails after 1 s, rank 0 would run 2 min
+    fake.write_text("#!/bin/bash\nif [ \"$RANK\" = 1 ]; then sleep 1; exit 3; fi\n"
+                    "echo $$ > \"$(dirname $0)/rank0.pid\"\nexec sleep 120\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(fake))
+    t0 = time.time()
+    with pytest.raises(KitError, match=r"a worker failed \(exit codes \[-9, 3\]\)"):
+        bench._run_workers(tmp_path / "config.yaml", tmp_path / "run", 1, 2, 1)
+    assert time.time() - t0 < 30
+    pid = int((tmp_path / "rank0.pid").read_text())
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
