@@ -69,15 +69,15 @@ class _MaskedLSTMLayer(torch.autograd.Function):
         d_out = d_out.unbind(0) if d_out is not None else [None] * T
         steps = zip(d_out, d_gates.unbind(0), from_c.unbind(0), from_h.unbind(0), c_to_h.unbind(0),
                     keep_c.unbind(0), masks.unbind(0))
-        for d_o, dg, fc, fh, ch, kc, m_t in reversed(list(steps)):
+        for d_o, dg, fc, fh, ch, kc, m_t in reversed(list(steps)):  # t = T-1 ... 0; dh, dc arrive from step t+1
             if d_o is not None:
-                dh = dh + d_o
-            dc = torch.addcmul(dc, dh, ch)
-            torch.mul(fc, dc.unsqueeze(1), out=dg[:, :3 * H].view(N, 3, H))
-            torch.mul(fh, dh, out=dg[:, 3 * H:])
-            dh = torch.mm(dg, w_hh).mul_(m_t)
-            dc = dc * kc
-        flat = d_gates.view(T * N, 4 * H)
+                dh = dh + d_o  # h_t is also this step's output
+            dc = torch.addcmul(dc, dh, ch)  # + dh_t * o * (1 - tanh^2 c_t)
+            torch.mul(fc, dc.unsqueeze(1), out=dg[:, :3 * H].view(N, 3, H))  # i, f, g pre-activations
+            torch.mul(fh, dh, out=dg[:, 3 * H:])  # o pre-activation
+            dh = torch.mm(dg, w_hh).mul_(m_t)  # to h_{t-1} through h W_hh^T and the reset mask
+            dc = dc * kc  # to c_{t-1} through f * (m_t * c_{t-1})
+        flat = d_gates.view(T * N, 4 * H)  # the weights' gradients: one matmul over all steps
         d_x = torch.mm(flat, w_ih).view_as(x)
         d_w_ih = torch.mm(flat.t(), x.reshape(T * N, -1))
         d_w_hh = torch.mm(flat.t(), prev_h.view(T * N, H))
