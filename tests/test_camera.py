@@ -210,3 +210,17 @@ def test_postprocess_depth_values_and_shape():
     assert postprocess_depth(np.zeros((2, 3, 4), np.float32)).shape == (2, 3, 4, 1)
     # other limits (HC2019: 0 / 10 m)
     np.testing.assert_allclose(postprocess_depth(np.array([0.0, 2.5]), 0.0, 10.0)[..., 0], [0.0, 0.25])
+
+
+def test_the_raycast_thread_count_changes_no_depth():
+    """RayScene.threads (the trainer sets train.threads, docs/performance.md §3) only splits the rays between
+    threads: one thread and all cores give the same depth bit for bit."""
+    scene = RayScene()
+    scene.add(room_mesh(6.0, 6.0))
+    cam = DepthCamera(scene, 64, 48, HFOV, CAM_H)
+    poses = np.array([[1.0, 0.0, 1.5], [3.0, 0.0, 3.0], [5.2, 0.0, 0.7]]), np.array([0.3, -2.0, 3.1])
+    depth = {}
+    for threads in (0, 1):
+        scene.threads = threads
+        depth[threads] = cam.render(*poses).copy()
+    assert depth[0].min() > 0 and np.array_equal(depth[0], depth[1])
