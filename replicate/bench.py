@@ -83,8 +83,8 @@ def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: i
 #              process with nothing else running (alone / alone_single = what the workers cost each other)
 #   bound_fps  workers / (sim + forward + update alone, per frame): the parts without comm and other overhead
 #   ratio      fps / bound_fps
-# The module runs as `python -m replicate.bench` too: `scripts/bench_compare.sh` times an old commit's training
-# code with this harness.
+# The workers run this module (`python -m replicate.bench`, started by launch.run_workers): scripts/bench_compare.sh
+# times an old commit's training code with this harness (this file and train/launch.py).
 BENCH_DUMP = "bench_rank{}.pt"
 
 
@@ -134,7 +134,13 @@ def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
             _worker(run_cfg, tmp / "run", warmup)
         else:
             (tmp / "config.yaml").write_text(yaml.safe_dump(config_to_dict(run_cfg), sort_keys=False))
-            _run_workers(tmp / "config.yaml", tmp / "run", warmup, workers, cfg.train.threads)
+            from replicate.errors import KitError
+            from replicate.train.launch import run_workers
+
+            rc = run_workers([str(tmp / "config.yaml"), str(tmp / "run"), str(warmup)], workers, cfg.train.threads,
+                             module="replicate.bench")  # the DD-PPO ranks `replicate train` would start
+            if rc:
+                raise KitError(f"bench train: a worker failed (exit code {rc}); its error is printed above")
         dump = torch.load(tmp / "run" / BENCH_DUMP.format(0), weights_only=True)
         comm = [sum(torch.load(tmp / "run" / BENCH_DUMP.format(r), weights_only=True)["comm_s"][warmup:])
                 for r in range(workers)]
@@ -156,39 +162,6 @@ def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
             "alone_s_per_frame": {k: round(v, 6) for k, v in alone.items() if k != "resets"},
             "alone_single_s_per_frame": {k: round(v, 6) for k, v in single.items() if k != "resets"},
             "episodes": sum(r["episodes"] for r in log), "replayed_resets": alone["resets"]}
-
-
-def _run_workers(config_file: Path, run_dir: Path, warmup: int, workers: int, threads: int):
-    """`workers` processes of `python -m replicate.bench CONFIG RUN WARMUP` joined as DD-PPO ranks (the
-    environment variables torchrun sets; gloo over loopback), as `replicate train` starts them."""
-    import os
-    import socket
-    import subprocess
-    import sys
-
-    from replicate.errors import KitError
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    procs = []
-    for rank in range(workers):
-        env = {**os.environ, "RANK": str(rank), "LOCAL_RANK": str(rank), "WORLD_SIZE": str(workers),
-               "LOCAL_WORLD_SIZE": str(workers), "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port),
-               "OMP_NUM_THREADS": str(threads), "GLOO_SOCKET_IFNAME": os.environ.get("GLOO_SOCKET_IFNAME", "lo")}
-        safe = ["-P"] if sys.flags.safe_path else []  # python -P (bench_compare.sh): the workers import this tree too
-        procs.append(subprocess.Popen([sys.executable, *safe, "-m", "replicate.bench", str(config_file),
-                                       str(run_dir), str(warmup)], env=env))
-    try:  # one worker failing stops the others (they would wait in a collective for gloo's timeout)
-        while (codes := [p.poll() for p in procs]) and not any(codes) and None in codes:
-            time.sleep(0.1)
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-    codes = [p.wait() for p in procs]
-    if any(codes):
-        raise KitError(f"bench train: a worker failed (exit codes {codes}); its error is printed above")
 
 
 def _worker(cfg, run_dir: Path, warmup: int):
@@ -304,9 +277,11 @@ def _alone(cfg, dump: dict, barrier=lambda part: None) -> dict:
     return {"sim": sim, "forward": fwd, "update": upd, "resets": resets}
 
 
-if __name__ == "__main__":  # a DD-PPO rank of _run_workers: CONFIG RUN_DIR WARMUP
+if __name__ == "__main__":  # a DD-PPO rank that launch.run_workers started: CONFIG RUN_DIR WARMUP
     import sys
 
     from replicate.config import load_config
+    from replicate.train.launch import guard_launcher
 
+    guard_launcher()  # ends with the bench that started it
     _worker(load_config(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]))

@@ -3,8 +3,9 @@
 #
 #   scripts/bench_compare.sh OLD_COMMIT [--config CFG] [--repeat R] [--updates U] [--set KEY=VALUE ...]
 #
-# Both sides are timed by this checkout's harness (replicate/bench.py, copied into the old tree), so they measure
-# the same thing: the config's DD-PPO workers training from a fresh policy, warm-up updates, then the timed ones.
+# Both sides are timed by this checkout's harness (replicate/bench.py and train/launch.py, copied into the old
+# tree), so they measure the same thing: the config's DD-PPO workers training from a fresh policy, warm-up
+# updates, then the timed ones.
 # What differs is the training code (trainer, env, policy, PPO) of each tree. CFG (default
 # paper_configs/mini/short/aux_ib.yaml) is read from each tree; an absolute path is the same file for both. The old
 # commit is checked out into a temporary git worktree and run by its own `bench train` command with this harness
@@ -42,7 +43,9 @@ fi
 tmp=$(mktemp -d)
 git worktree add -q --detach "$tmp/old" "$old"
 trap 'git -C "$root" worktree remove --force "$tmp/old"; rm -rf "$tmp"' EXIT
-cp "$root/replicate/bench.py" "$tmp/old/replicate/bench.py"  # this checkout's harness over the old training code
+for f in bench.py train/launch.py; do  # this checkout's harness (and its worker launcher) over the old training code
+  cp "$root/replicate/$f" "$tmp/old/replicate/$f"
+done
 
 side() {  # side old|new [options]
   local tree=$root

@@ -380,7 +380,7 @@ def test_bench_train_on_a_fresh_checkout_makes_its_own_episodes(tmp_path, monkey
 
 
 def test_bench_train_workers_that_fail_stop_the_others(tmp_path, monkeypatch):
-    """A bench worker that fails ends the bench at once with one error naming the exit codes, and the worker still
+    """A bench worker that fails ends the bench at once with one error naming its exit code, and the worker still
     running (it would wait in a collective until gloo's timeout) is stopped."""
     import sys
 
@@ -392,8 +392,11 @@ def test_bench_train_workers_that_fail_stop_the_others(tmp_path, monkeypatch):
     fake.chmod(0o755)
     monkeypatch.setattr(sys, "executable", str(fake))
     t0 = time.time()
-    with pytest.raises(KitError, match=r"a worker failed \(exit codes \[-9, 3\]\)"):
-        bench._run_workers(tmp_path / "config.yaml", tmp_path / "run", 1, 2, 1)
+    cfg = cfg_for(TINY, "train.workers=2", f"data.episodes_dir={tmp_path}", f"data.scenes_dir={tmp_path}",
+                  "agent.encoder=scratch")
+    (tmp_path / "train").mkdir()  # the split exists: no episodes are generated before the workers start
+    with pytest.raises(KitError, match=r"a worker failed \(exit code 3\)"):
+        bench._bench_train(cfg, 1, 1, workdir=tmp_path)
     assert time.time() - t0 < 30
     pid = int((tmp_path / "rank0.pid").read_text())
     with pytest.raises(ProcessLookupError):

@@ -92,9 +92,11 @@ def guard_launcher() -> int | None:
     return pid
 
 
-def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2) -> int:
-    """Run `python -m replicate.cli *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1);
-    returns the first non-zero exit code, or 0."""
+def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2,
+                module: str = "replicate.cli") -> int:
+    """Run `python -m <module> *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1;
+    `replicate bench train` runs replicate.bench); returns the first non-zero exit code, or 0. Under `python -P`
+    the workers get -P too, so that they import the same tree (scripts/bench_compare.sh)."""
     port = free_port()
     logs = Path(tempfile.mkdtemp(prefix="replicate-workers-"))
     procs, files = [], []
@@ -108,7 +110,8 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
         if rank:
             out = open(logs / f"rank{rank}.log", "w")
             files.append(out)
-        procs.append(subprocess.Popen([sys.executable, "-m", "replicate.cli", *args], env=env,
+        safe = ["-P"] if sys.flags.safe_path else []
+        procs.append(subprocess.Popen([sys.executable, *safe, "-m", module, *args], env=env,
                                       stdout=out if rank else None, stderr=subprocess.STDOUT if rank else None))
     rc = 0
     try:
