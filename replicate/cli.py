@@ -198,20 +198,33 @@ def compare(evals: List[Path] = typer.Argument(..., help="A B [A2 B2 ...]: eval 
 
 
 @app.command()
-def ablate(encoder: Path = typer.Option(..., help="a pretrain run's encoder.pt (frozen in every variant)"),
-           variants: str = typer.Option("aux_ib,no_info_bot,no_aux,no_both", help="comma-separated config names"),
-           config_dir: Path = typer.Option(Path("paper_configs/mini"), help="where the variants' YAML files are"),
-           run_root: Path = typer.Option(Path("runs/ablate"), help="one run directory per variant under this"),
-           minutes: float = typer.Option(0.0, help="wall-clock budget per variant (0 = the config's)"),
-           sets: Optional[List[str]] = SetOpt,
-           as_json: bool = typer.Option(False, "--json", help="print the results as one JSON line, last")):
-    """Train each variant on the frozen encoder, evaluate without GPS+Compass, compare with the paper's Table 1."""
-    from replicate.experiments import ablate as run_ablate
+def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a grid file (paper_configs/grids/)"),
+           jobs: int = typer.Option(1, "--jobs", "-j", help="cells run side by side (local backend)"),
+           backend: str = typer.Option("local", help="local (processes here) | slurm (one submitit job per cell)"),
+           partition: Optional[str] = typer.Option(None, help="slurm: the partition"),
+           gpus: int = typer.Option(0, help="slurm: GPUs per cell (= DD-PPO workers under torchrun)"),
+           cpus: int = typer.Option(8, help="slurm: CPUs per cell"),
+           hours: float = typer.Option(24.0, help="slurm: time limit per cell"),
+           cluster: Optional[str] = typer.Option(None, hidden=True, help="submitit cluster (local: for testing)"),
+           as_json: bool = typer.Option(False, "--json", help="print {cell: state} as one JSON line, last")):
+    """Run a grid of experiments x seeds: train, then evaluate each cell on the val split at its snapshots and its
+    end; compact results and the tidy table RESULTS/evals.csv. Resumable: a rerun skips finished cells and resumes
+    interrupted ones (docs/grid.md)."""
+    from replicate.grid import load_grid, run_grid
 
-    names = [v.strip() for v in variants.split(",") if v.strip()]
-    results = run_ablate(encoder, names, config_dir, run_root, minutes, sets or [], console)
+    if backend not in ("local", "slurm"):
+        raise KitError(f"--backend must be local or slurm, got {backend!r}")
+    grid = load_grid(grid_file)
+    slurm = {"timeout_min": int(hours * 60), "cpus_per_task": cpus, "gpus_per_node": gpus, "tasks_per_node": 1,
+             "nodes": 1, **({"slurm_partition": partition} if partition else {}),
+             **({"cluster": cluster} if cluster else {})}
+    if cluster == "local":
+        slurm = {"timeout_min": int(hours * 60), "cluster": "local"}
+    states = run_grid(grid, jobs, backend, console, slurm=slurm)
     if as_json:
-        print(json.dumps(results))
+        print(json.dumps({f"{n}/seed{s}": st for (n, s), st in states.items()}))
+    if any(st in ("failed", "skipped") for st in states.values()):
+        raise typer.Exit(1)
 
 
 @app.command()

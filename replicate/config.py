@@ -1,7 +1,8 @@
 """Typed configuration: every section of a run as a dataclass, loaded from YAML (a safe loader with YAML 1.2 booleans and floats: `off` is a
 string, `1e-3` a number), with `--set a.b=c` overrides.
 
-A YAML file may name a parent with `inherit: other.yaml` (relative to itself); its keys then override the parent's.
+A YAML file may name a parent with `inherit: other.yaml` (relative to itself), or several, `inherit: [a.yaml, b.yaml]`
+(later ones override earlier ones); its own keys then override the parents'.
 Unknown keys, wrong types, values out of range and renamed option values are one-line `KitError`s naming the file
 and the key: validation happens here, at the boundary, and the code below trusts its config. This module imports
 nothing else of the kit but `errors`, so every layer (sim < task < agent < train < analysis < cli) may import it.
@@ -302,6 +303,7 @@ class TrainConfig:
     goal_sensor: str = "pointgoal"  # pretrain: pointgoal_with_gps_compass (the GPS+Compass agent)
     encoder_path: str = ""  # backbone for agent.encoder=pretrained (a pretrain run's encoder.pt)
     checkpoint_every: int = 250  # updates (the authors' YAML)
+    snapshot_every: int = 0  # frames: keep the policy as snapshots/frames_N.pt each time (0 = none; val curves)
     threads: int = 1  # torch intra-op threads per worker
     workers: int = 1  # DD-PPO worker processes `replicate pretrain|train` starts on this machine (ppo.num_envs each)
     sync_frac: float = 0.6  # DD-PPO straggler rule (docs/agent.md §5)
@@ -310,6 +312,8 @@ class TrainConfig:
     def __post_init__(self):
         _positive_ints("train", self, ("total_frames", "checkpoint_every", "threads", "workers"))
         _one_of("train", self, {"goal_sensor": ("pointgoal", "pointgoal_with_gps_compass")})
+        if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
+            raise KitError(f"train.snapshot_every must be an integer >= 0 (frames; 0 = none), got {self.snapshot_every!r}")
         if not (math.isfinite(self.max_minutes) and self.max_minutes >= 0):
             raise KitError(f"train.max_minutes must be a number >= 0 (0 = no limit), got {self.max_minutes!r}")
         if not 0.0 < self.sync_frac <= 1.0 or not 0.0 <= self.min_rollout_frac <= 1.0:
@@ -468,12 +472,14 @@ def read_yaml(path: Path, _seen=()) -> dict:
         raise KitError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise KitError(f"{path}: expected a mapping of config sections at the top level")
-    parent = data.pop("inherit", None)
-    if parent is not None and not isinstance(parent, str):
-        raise KitError(f"{path}: 'inherit' must be a file name, got {parent!r}")
-    if parent:
-        data = _merge(read_yaml(path.parent / parent, (*_seen, path.resolve())), data)
-    return data
+    parents = data.pop("inherit", None) or []
+    parents = [parents] if isinstance(parents, str) else parents
+    if not isinstance(parents, list) or not all(isinstance(p, str) and p for p in parents):
+        raise KitError(f"{path}: 'inherit' must be a file name or a list of them, got {parents!r}")
+    base: dict = {}
+    for parent in parents:  # later parents override earlier ones; the file itself overrides them all
+        base = _merge(base, read_yaml(path.parent / parent, (*_seen, path.resolve())))
+    return _merge(base, data)
 
 
 def parse_override(text: str) -> tuple[list[str], object]:

@@ -58,6 +58,7 @@ def progress_bar(cfg, label: str, console):
 
 def train_command(command: str, config, sets, run_dir, seed, resume: bool, console) -> dict | None:
     """`replicate pretrain | train`: in this process or as train.workers DD-PPO processes; returns the last record."""
+    sets = list(sets or [])  # typer gives None for no --set
     cfg = load_config(config, sets)
     if seed is not None:
         cfg.seed = seed

@@ -76,3 +76,14 @@ def load_error(e: Exception, limit: int = 200) -> str:
     lines = [x.strip() for x in str(e).splitlines() if x.strip()] or [e.__class__.__name__]
     line = lines[1] if len(lines) > 1 and lines[0].startswith("Error(s) in loading") else lines[0]
     return line[:limit]
+
+
+def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes, in hex (meta.json records the encoder's and the Redwood table's)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -33,12 +33,14 @@ import torch
 import replicate
 from replicate.config import dump_config
 from replicate.errors import KitError
-from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text, file_sha256
+from replicate.sim.redwood import resolve_table_path
 from replicate.train import ddppo
 
 CHECKPOINT = "checkpoint.pt"
 LOCK = ".lock"
 ROLLOUTS = "rollouts"  # checkpoint key: every worker's rollout_state, by rank
+SNAPSHOTS = "snapshots"  # folder of policy snapshots every train.snapshot_every frames (the val curves)
 
 
 def git_commit() -> str:
@@ -48,6 +50,16 @@ def git_commit() -> str:
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def git_dirty() -> bool | None:
+    """True when tracked files of the kit's checkout differ from git_commit() (None outside a checkout)."""
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                             text=True, timeout=10, cwd=Path(__file__).resolve().parent)
+        return bool(out.stdout.strip()) if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
 
 
 class RunLock:
@@ -123,6 +135,20 @@ def check_no_live_writer(run_dir):
         os.close(fd)
 
 
+def input_checksums(cfg) -> dict:
+    """SHA-256 of the files a run reads besides its config: the frozen encoder (agent.encoder=pretrained or file:)
+    and the Redwood distortion table (sim.redwood != off), so a result names exactly what it was made from."""
+    out = {}
+    enc = cfg.agent.encoder
+    path = cfg.train.encoder_path if enc == "pretrained" else enc[5:] if enc.startswith("file:") else ""
+    if path and Path(path).is_file():
+        out["encoder_path"], out["encoder_sha256"] = str(path), file_sha256(path)
+    table = resolve_table_path(cfg.sim.redwood_table or None) if cfg.sim.redwood != "off" else None
+    if table is not None and table.is_file():
+        out["redwood_table"], out["redwood_table_sha256"] = str(table), file_sha256(table)
+    return out
+
+
 class RunDir:
     """Checks the folder on construction (writes nothing); `create()` writes it once the run's inputs are validated,
     so a run rejected at validation leaves no half-made run directory."""
@@ -150,8 +176,8 @@ class RunDir:
         self._check_checkpoint()  # again under the lock: another writer may have changed the folder meanwhile
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
         meta = {"command": self.command, "seed": cfg.seed, "version": replicate.__version__,
-                "git_commit": git_commit(), "torch": torch.__version__, "python": platform.python_version(),
-                "started": time.time()}
+                "git_commit": git_commit(), "git_dirty": git_dirty(), "torch": torch.__version__, "python": platform.python_version(),
+                "started": time.time(), **input_checksums(cfg)}
         if not self.resume:
             atomic_write_json(self.path / "meta.json", meta)
 

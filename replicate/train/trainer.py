@@ -27,7 +27,7 @@ from replicate.task.metrics import EPISODE_KEYS
 from replicate.train import ddppo
 from replicate.train.ppo import lr_at, make_optimizer, ppo_update
 from replicate.train.rollouts import RolloutBuffer, observe
-from replicate.train.runs import ROLLOUTS, RunDir, gather_rollouts, restore_rollouts
+from replicate.train.runs import ROLLOUTS, SNAPSHOTS, RunDir, gather_rollouts, restore_rollouts
 
 
 def budget_progress(cfg: Config, frames: int, elapsed_s: float) -> float:
@@ -155,6 +155,11 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                     writer.add_scalar(k, v, frames)
             if due:
                 _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
+            every = cfg.train.snapshot_every
+            if every and frames // every > (frames - frames_all) // every:  # crossed a multiple: a val-curve point
+                run.save_checkpoint({"policy": policy.state_dict(), "config": _plain(config_to_dict(cfg)),
+                                     "frames": frames, "update": update, "command": command},
+                                    f"{SNAPSHOTS}/frames_{frames:010d}.pt")
     rollouts = gather_rollouts(env, buf, window, gen)
     if rank0:
         _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)

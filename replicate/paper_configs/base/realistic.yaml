@@ -1,8 +1,8 @@
-# The paper's realistic setting (= HC2020, docs/agent.md §1): LoCoBot Proportional x0.5 actuation noise, Redwood depth
-# noise, no sliding. Redwood mode v017_cuda is the habitat-sim 0.1.7 CUDA behaviour the paper most likely ran
+# What the realistic setting (= HC2020, docs/agent.md §1) adds to base/semi_idealized.yaml: LoCoBot Proportional x0.5
+# actuation noise, Redwood depth noise, no sliding. A base the realistic/ experiment files inherit after their
+# semi-idealized twin. Redwood mode v017_cuda is the habitat-sim 0.1.7 CUDA behaviour the paper most likely ran
 # (docs/simulator.md §2.3); `fixed` is the corrected model. The distortion table is not shipped: give its path with
 # sim.redwood_table or $REPLICATE_REDWOOD_TABLE.
-inherit: semi_idealized.yaml
 sim:
   allow_sliding: false
   actuation: pyrobot

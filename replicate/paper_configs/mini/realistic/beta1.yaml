@@ -1,0 +1,2 @@
+# Mini twin of ../../realistic/beta1.yaml (sizes and budget of ../base/sizes.yaml).
+inherit: [../../realistic/beta1.yaml, ../base/sizes.yaml]

@@ -1,3 +1,0 @@
-# Mini No Info Bot on short episodes: aux losses, no IB.
-inherit: aux_ib.yaml
-agent: {use_ib: false}
