@@ -158,7 +158,7 @@ def bench_train_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]
     ratio = fps / the bound from the parts timed alone."""
     from replicate.bench import bench_train
 
-    cfg = _cfg(config or SHIPPED_CONFIGS / "mini" / "short" / "aux_ib.yaml", sets)
+    cfg = _cfg(config or SHIPPED_CONFIGS / "mini" / "semi_idealized" / "aux_ib.yaml", sets)
     if updates < 1 or warmup < 1:
         raise KitError(f"bench train: --updates and --warmup must be >= 1, got {updates} and {warmup}")
     res = bench_train(cfg, updates, warmup)

@@ -41,7 +41,7 @@ class Experiment:
     name: str  # "semi_idealized/aux_ib": also its folder under run_root and results
     config: str
     kind: str = "train"
-    encoder: str = ""  # the pretrain experiment whose encoder.pt (seed 0) this one freezes
+    encoder: str = ""  # the pretrain experiment whose encoder.pt (seed 0) this one freezes, or an encoder.pt file
     seeds: list[int] = field(default_factory=list)
     sets: list[str] = field(default_factory=list)
 
@@ -73,7 +73,9 @@ class Grid:
 
     def encoder_of(self, name: str) -> Path | None:
         enc = self.experiments[name].encoder
-        return self.result_dir(enc, 0) / "encoder.pt" if enc else None
+        if not enc:
+            return None
+        return Path(enc) if enc.endswith(".pt") else self.result_dir(enc, 0) / "encoder.pt"
 
     def load(self, name: str, seed: int):
         """(config path, overrides, Config) of a cell."""
@@ -130,9 +132,11 @@ def load_grid(path, root: Path | None = None) -> Grid:
     if not exps:
         raise KitError(f"{path}: no experiments")
     for exp in exps.values():
-        if exp.encoder and (exp.encoder not in exps or exps[exp.encoder].kind != "pretrain"):
-            raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: '{exp.encoder}' is not a pretrain "
-                           f"experiment of this grid")
+        if exp.encoder.endswith(".pt"):
+            exp.encoder = str(root / exp.encoder) if not Path(exp.encoder).is_absolute() else exp.encoder
+        elif exp.encoder and (exp.encoder not in exps or exps[exp.encoder].kind != "pretrain"):
+            raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: '{exp.encoder}' is neither a "
+                           f"pretrain experiment of this grid nor an encoder.pt file")
     sets = data.get("sets", []) or []
     if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
         raise KitError(f"{_where(path, 'sets')} must be a list of key=value strings, got {sets!r}")
@@ -313,6 +317,8 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
         enc = grid.experiments[cell[0]].encoder
         if not enc:
             return "yes"
+        if enc.endswith(".pt"):
+            return "yes" if Path(enc).is_file() else "never"
         st = states[(enc, 0)] if (enc, 0) in states else ("done" if is_done(grid, enc, 0) else "missing")
         return "yes" if st == "done" else "never" if st in ("failed", "skipped", "missing") else "wait"
 
@@ -322,7 +328,7 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
             for cell in [c for c, st in states.items() if st == "pending"]:
                 r = ready(cell)
                 if r == "never":
-                    say(cell, "skipped", f"its encoder {grid.experiments[cell[0]].encoder} did not finish")
+                    say(cell, "skipped", f"its encoder {grid.encoder_of(cell[0])} is not there (its cell failed, or no such file)")
                 elif r == "yes" and len(running) < (jobs if executor is None else len(states)):
                     running[cell] = _start(grid, cell, executor)
                     say(cell, "running")
