@@ -47,8 +47,8 @@ def test_defaults_are_the_paper_and_habitat_numbers():
 
 def test_shipped_paper_configs_are_the_two_settings():
     """docs/agent.md §1: realistic = semi-idealized + pyrobot actuation, Redwood depth noise, no sliding."""
-    semi = load_config(REPO / "paper_configs" / "semi_idealized.yaml")
-    real = load_config(REPO / "paper_configs" / "realistic.yaml")
+    semi = load_config(REPO / "paper_configs" / "semi_idealized" / "aux_ib.yaml")
+    real = load_config(REPO / "paper_configs" / "realistic" / "aux_ib.yaml")
     assert (semi.sim.allow_sliding, semi.sim.actuation, semi.sim.redwood) == (True, "none", "off")
     assert (real.sim.allow_sliding, real.sim.actuation) == (False, "pyrobot")
     assert real.sim.redwood != "off" and real.sim.noise_multiplier == 0.5
@@ -229,33 +229,15 @@ def test_invalid_value_caught_by_a_section_is_a_kit_error_naming_the_file(tmp_pa
 
 
 # ---------------------------------------------------------------------------------------------- shipped YAML
-SHIPPED = sorted((REPO / "paper_configs").rglob("*.yaml"))
+CONFIGS = REPO / "paper_configs"
+SHIPPED = sorted(p for p in CONFIGS.rglob("*.yaml") if p.relative_to(CONFIGS).parts[0] != "grids")
+EXPERIMENTS = [p for p in SHIPPED if "base" not in p.relative_to(CONFIGS).parts]  # what a grid cell runs
+PAPER = [p for p in EXPERIMENTS if p.relative_to(CONFIGS).parts[0] != "mini"]
+MINI = [p for p in EXPERIMENTS if p.relative_to(CONFIGS).parts[0] == "mini"]
+_rel = lambda p: str(p.relative_to(CONFIGS))  # noqa: E731
 KEPT_SIM = ("forward_step", "turn_angle", "agent_radius", "agent_height", "sensor_height", "hfov", "allow_sliding",
             "actuation", "noise_robot", "noise_controller", "noise_multiplier", "redwood", "redwood_multiplier",
             "min_depth", "max_depth", "max_climb")
-
-
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(REPO / "paper_configs")))
-def test_every_shipped_config_loads(path):
-    """A typo in a shipped YAML (an unknown key, a wrong type, a bad inherit path) fails here, not in a user's run."""
-    c = load_config(path)
-    assert isinstance(c, Config)
-
-
-@pytest.mark.parametrize("path", sorted((REPO / "paper_configs" / "mini").rglob("*.yaml")),
-                         ids=lambda p: str(p.relative_to(REPO / "paper_configs")))
-def test_mini_twins_keep_the_task_semantics(path):
-    """The issue's rule for the mini scale: it may change resolution, widths, scenes, episode distances and budget;
-    it keeps actions, step sizes, agent size, success distance, reward and noise models of its paper-scale setting."""
-    mini = load_config(path)
-    setting = "realistic.yaml" if path.name == "realistic.yaml" else "semi_idealized.yaml"
-    paper = load_config(REPO / "paper_configs" / setting)
-    for key in KEPT_SIM:
-        assert getattr(mini.sim, key) == getattr(paper.sim, key), f"{path.name}: sim.{key} differs from {setting}"
-    assert mini.task.success_distance == paper.task.success_distance == 0.36
-    assert (mini.task.success_cmp, mini.task.goal_coords) == (paper.task.success_cmp, paper.task.goal_coords)
-    assert mini.task.reward == paper.task.reward
-    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # docs/simulator.md §3 (independent of the YAML)
 
 
 def _flat(d, prefix=""):
@@ -265,14 +247,132 @@ def _flat(d, prefix=""):
     return out
 
 
-@pytest.mark.parametrize("folder", ["mini", "mini/short", "."])
-def test_ablation_variants_differ_only_in_the_method_switches(folder):
-    """docs/agent.md §8: the four agents of Table 1 differ in use_aux / use_ib only (same data, budget, sizes, PPO)."""
+def _resolved(path) -> dict:
+    """Every key of the config a file resolves to (its inherit chain and the defaults), flattened: {"sim.width": 64}."""
     import dataclasses
 
-    base = REPO / "paper_configs" / folder
-    flat = {n: _flat(dataclasses.asdict(load_config(base / f"{n}.yaml")))
-            for n in ("aux_ib", "no_info_bot", "no_aux", "no_both")}
+    return _flat(dataclasses.asdict(load_config(path)))
+
+
+def _paper_twin(mini):
+    return CONFIGS / mini.relative_to(CONFIGS / "mini")
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=_rel)
+def test_every_shipped_config_loads(path):
+    """A typo in a shipped YAML (an unknown key, a wrong type, a bad inherit path) fails here, not in a user's run."""
+    c = load_config(path)
+    assert isinstance(c, Config)
+
+
+def test_every_paper_scale_experiment_has_a_mini_twin_and_back():
+    """The mini folder mirrors the paper-scale experiment files one to one (docs/grid.md: the mini grid is the
+    paper's grid at mini scale)."""
+    assert sorted(_rel(_paper_twin(p)) for p in MINI) == sorted(_rel(p) for p in PAPER) and len(PAPER) == 17
+
+
+@pytest.mark.parametrize("path", MINI, ids=_rel)
+def test_mini_twins_keep_the_task_semantics(path):
+    """The issue's rule for the mini scale: it may change resolution, widths, scenes, episode distances and budget;
+    it keeps actions, step sizes, agent size, success distance, reward and noise models of its paper-scale file."""
+    mini, paper = load_config(path), load_config(_paper_twin(path))
+    for key in KEPT_SIM:
+        assert getattr(mini.sim, key) == getattr(paper.sim, key), f"{_rel(path)}: sim.{key} differs"
+    assert mini.task.success_distance == paper.task.success_distance == 0.36
+    assert (mini.task.success_cmp, mini.task.goal_coords) == (paper.task.success_cmp, paper.task.goal_coords)
+    assert mini.task.reward == paper.task.reward
+    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # docs/simulator.md §3 (independent of the YAML)
+
+
+# What a mini twin may change from its paper-scale file: sizes and budgets (mini/base/sizes.yaml), nothing else.
+MINI_SIZES = {"sim.width", "sim.height", "sim.goal_field_cache", "task.max_episode_steps", "episodes.per_scene",
+              "episodes.generator.furthest_dist_limit", "eval.num_envs",
+              *(f"agent.{k}" for k in ("backbone_planes", "backbone_groups", "avg_pool", "compression_channels",
+                                       "visual_dim", "flow_hidden", "flow_dim", "hidden", "lstm_layers",
+                                       "aux_hidden", "trunk_dim")),
+              *(f"ppo.{k}" for k in ("num_envs", "num_steps", "num_minibatches", "lr")),
+              *(f"train.{k}" for k in ("total_frames", "max_minutes", "checkpoint_every", "snapshot_every",
+                                       "workers", "threads"))}
+MINI_PREFIXES = ("scenes.", "data.")
+BETA_DECAY = {"agent.beta_decay_start", "agent.beta_decay_steps"}  # frames: scaled with the budget
+SWITCHES = ("agent.goal_update", "agent.privileged", "agent.aux_reduction", "agent.beta", "agent.beta_schedule",
+            "agent.use_aux", "agent.use_ib", "agent.encoder", "ppo.ppo_epochs", "ppo.lr_decay")
+
+
+@pytest.mark.parametrize("path", MINI, ids=_rel)
+def test_mini_twin_differs_from_its_paper_file_only_in_sizes_and_budgets(path):
+    """Resolved key by key, a mini twin and its paper-scale file differ only in the allowed size and budget keys
+    (beta's decay window too for beta_decay, whose frames scale with the budget); the method is the same."""
+    mini, paper = _resolved(path), _resolved(_paper_twin(path))
+    assert mini.keys() == paper.keys()
+    allowed = MINI_SIZES | (BETA_DECAY if path.stem == "beta_decay" else set())
+    differ = {k for k in mini if mini[k] != paper[k]}
+    extra = {k for k in differ - allowed if not k.startswith(MINI_PREFIXES)}
+    assert not extra, f"{_rel(path)} differs from its paper-scale file in {sorted(extra)}"
+    for key in SWITCHES:
+        assert mini[key] == paper[key], key
+    assert {k: v for k, v in mini.items() if k.startswith("task.reward.")} == \
+        {k: v for k, v in paper.items() if k.startswith("task.reward.")}
+
+
+def test_mini_beta_decay_covers_the_paper_share_of_its_budget():
+    """docs/agent.md §7: beta decays over frames 25M-50M of 350M at paper scale; the mini twin over the same share
+    of its own budget."""
+    paper = load_config(CONFIGS / "realistic" / "beta_decay.yaml").agent
+    mini = load_config(CONFIGS / "mini" / "realistic" / "beta_decay.yaml")
+    assert (paper.beta_decay_start, paper.beta_decay_steps) == (25e6, 25e6)
+    share = 25e6 / 350e6
+    assert mini.agent.beta_decay_start == pytest.approx(share * mini.train.total_frames, abs=1)
+    assert mini.agent.beta_decay_steps == pytest.approx(share * mini.train.total_frames, abs=1)
+
+
+def _budget(rel: str) -> int:
+    """The paper's frame budget of an experiment (docs/agent.md §11/§12; paper Sec. 5, Tables 1-3)."""
+    if rel.startswith("realistic/"):
+        return 350_000_000
+    return 300_000_000 if rel.endswith("_dsr.yaml") else 120_000_000  # pretrain and the Table-1 runs: 120M
+
+
+@pytest.mark.parametrize("path", PAPER, ids=_rel)
+def test_paper_scale_experiments_have_the_paper_ddppo_shape_and_budget(path):
+    """Paper Sec. 5: 8 DD-PPO workers x 6 envs x 96 steps (4,608 frames per update) at 640x360, and the frame
+    budget of the table or figure the file feeds."""
+    c = load_config(path)
+    assert (c.train.workers, c.ppo.num_envs, c.ppo.num_steps) == (8, 6, 96)
+    assert c.train.total_frames == _budget(_rel(path)), _rel(path)
+    assert (c.sim.width, c.sim.height, c.task.max_episode_steps) == (640, 360, 500)
+
+
+@pytest.mark.parametrize("path", [p for p in PAPER if _rel(p).startswith("realistic/")] +
+                         [CONFIGS / "pretrain_realistic.yaml"], ids=_rel)
+def test_realistic_experiments_have_the_realistic_noise(path):
+    """docs/agent.md §1: every realistic experiment runs with base/realistic.yaml's noise: no sliding, LoCoBot
+    Proportional x0.5 actuation (pyrobot) and Redwood depth noise as habitat-sim 0.1.7 CUDA ran it."""
+    c = load_config(path).sim
+    assert (c.allow_sliding, c.actuation, c.noise_robot, c.noise_controller, c.noise_multiplier) == \
+        (False, "pyrobot", "LoCoBot", "Proportional", 0.5)
+    assert (c.redwood, c.redwood_multiplier) == ("v017_cuda", 1.0)
+
+
+@pytest.mark.parametrize("path", EXPERIMENTS, ids=_rel)
+def test_every_experiment_file_says_which_table_or_figure_it_feeds(path):
+    """An experiment's leading comment names the table or figure of the paper it feeds."""
+    lines = path.read_text().splitlines()
+    comment = " ".join(ln for ln in lines[:next(i for i, ln in enumerate(lines) if not ln.startswith("#"))])
+    if _rel(path).startswith("mini/"):  # a twin says whose twin it is; that file names the table or figure
+        assert f"Mini twin of ../{'../' if '/' in str(path.relative_to(CONFIGS / 'mini')) else ''}" \
+               f"{path.relative_to(CONFIGS / 'mini')}" in comment, comment
+        path = _paper_twin(path)
+        lines = path.read_text().splitlines()
+        comment = " ".join(ln for ln in lines[:next(i for i, ln in enumerate(lines) if not ln.startswith("#"))])
+    assert "Table" in comment or "Fig" in comment, f"{_rel(path)}: {comment}"
+
+
+@pytest.mark.parametrize("folder", ["semi_idealized", "realistic", "mini/semi_idealized", "mini/realistic"])
+def test_ablation_variants_differ_only_in_the_method_switches(folder):
+    """docs/agent.md §8: the four agents of Table 1 differ in use_aux / use_ib only (same data, budget, sizes, PPO)."""
+    base = CONFIGS / folder
+    flat = {n: _resolved(base / f"{n}.yaml") for n in ("aux_ib", "no_info_bot", "no_aux", "no_both")}
     switches = {"no_info_bot": {"agent.use_ib"}, "no_aux": {"agent.use_aux"},
                 "no_both": {"agent.use_aux", "agent.use_ib"}}
     for name, keys in switches.items():
@@ -280,14 +380,28 @@ def test_ablation_variants_differ_only_in_the_method_switches(folder):
         assert differ == keys, f"{folder}/{name}.yaml differs from aux_ib.yaml in {sorted(differ)}"
 
 
-def test_short_mini_setting_is_the_measured_one():
-    """The overrides of the issue-3 short-episode runs (figures/README.md) are what mini/short/aux_ib.yaml holds."""
-    c = load_config(REPO / "paper_configs" / "mini" / "short" / "aux_ib.yaml")
-    assert (c.episodes.generator.furthest_dist_limit, c.task.max_episode_steps) == (3.0, 50)
-    assert (c.agent.goal_update, c.agent.beta_schedule, c.agent.beta) == ("gps_and_compass", "constant", 10.0)
-    assert (c.agent.aux_reduction, c.ppo.lr_decay, c.ppo.ppo_epochs) == ("mean", "linear", 4)
-    assert (c.sim.width, c.sim.height, c.train.workers, c.ppo.num_envs, c.train.max_minutes) == (64, 64, 2, 8, 15)
-    assert c.data.episodes_dir == "data/episodes/mini3" and c.data.scenes_dir == "data/scenes/mini"
+def test_mini_sizes_are_the_measured_mini_setting():
+    """mini/base/sizes.yaml holds the mini scale of figures/README.md's runs: 64x64 depth, the narrow agent, 1-3 m
+    episodes of at most 50 steps, 500 val episodes, 409,600 frames of 2 workers x 8 envs x 32 steps (512 frames
+    per update), a snapshot every quarter."""
+    c = load_config(CONFIGS / "mini" / "base" / "sizes.yaml")
+    a = c.agent
+    assert (c.sim.width, c.sim.height, c.sim.goal_field_cache) == (64, 64, True)
+    assert (a.backbone_planes, a.backbone_groups, a.avg_pool, a.compression_channels) == (8, 4, 1, "16")
+    assert (a.visual_dim, a.flow_hidden, a.flow_dim, a.hidden, a.lstm_layers, a.aux_hidden, a.trunk_dim) == \
+        (96, 64, 32, 128, 2, 64, 64)
+    assert (c.episodes.generator.closest_dist_limit, c.episodes.generator.furthest_dist_limit) == (1.0, 3.0)
+    assert c.task.max_episode_steps == 50
+    assert (c.scenes.preset, c.scenes.count) == ("mini", 12)
+    assert c.data.scenes_dir == "data/scenes/mini" and c.data.episodes_dir == "data/episodes/mini"
+    from replicate.sim.scenes import split_counts
+
+    val_scenes = split_counts(c.scenes.count, c.scenes.splits)[1]
+    assert val_scenes * c.episodes.per_scene["val"] == 500
+    assert c.train.total_frames == 409_600 and c.train.max_minutes == 0
+    assert (c.train.workers, c.train.threads, c.ppo.num_envs, c.ppo.num_steps) == (2, 1, 8, 32)
+    assert c.train.total_frames % (2 * 8 * 32) == 0 and c.train.total_frames // 512 == 800
+    assert c.train.snapshot_every == 102_400 == c.train.total_frames // 4
 
 
 @pytest.mark.parametrize("key,old", [(k, o) for k, names in RENAMED.items() for o in names])
