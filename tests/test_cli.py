@@ -183,8 +183,16 @@ def kit(tmp_path_factory):
     shutil.copytree(root / "scenes", root / "missingscene")
     for f in (root / "missingscene" / "val").iterdir():
         f.unlink()
-    (root / "variants").mkdir()
-    (root / "variants" / "no_both.yaml").write_text("agent: {use_aux: false, use_ib: false, encoder: pretrained}\n")
+    (root / "grids").mkdir()  # grid files `replicate ablate` refuses (docs/grid.md), around a valid experiment
+    (root / "grids" / "no_both.yaml").write_text("agent: {use_aux: false, use_ib: false, encoder: pretrained}\n")
+    (root / "grids" / "typo.yaml").write_text("agent: {use_ibb: false}\n")
+    exp = f"{{config: {root}/grids/no_both.yaml, encoder: {root}/pre/encoder.pt}}"
+    for name, text in {"unknown-key": f"runroot: x\nexperiments: {{a: {exp}}}\n",
+                       "no-config": f"experiments:\n  a: {{config: {root}/grids/none.yaml}}\n",
+                       "encoder-not-pretrain": f"experiments:\n  a: {exp}\n  b: {{config: {root}/grids/no_both.yaml,"
+                                               " encoder: a}\n",
+                       "config-unknown-key": f"experiments:\n  a: {{config: {root}/grids/typo.yaml}}\n"}.items():
+        (root / "grids" / f"{name}.grid.yaml").write_text(text)
     yield root, cache, sets
     mp.undo()
 
@@ -200,7 +208,6 @@ def snapshot(root):
 
 PRE = "{sets} --set agent.encoder=scratch --set agent.use_ib=false --set agent.use_aux=false"  # pretrain.yaml's agent
 ENC = "--set agent.encoder=pretrained --set train.encoder_path="
-ABLATE = "ablate --encoder {r}/pre/encoder.pt --variants no_both --config-dir {r}/variants --run-root {o}"
 EVAL = "eval {r}/pre/checkpoint.pt --out {o}"
 BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {sets} = the tiny config; needle)
     ("pretrain-unknown-key", "pretrain --run-dir {o} " + PRE + " --set sim.widht=3", "unknown key 'sim.widht'"),
@@ -249,15 +256,14 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("eval-no-scene-meshes", EVAL + " {sets} --set data.scenes_dir={r}/noscenes", "point data.scenes_dir at"),
     ("eval-negative-episodes", EVAL + " {sets} --episodes -1", ">= 0"),
     ("eval-no-envs", EVAL + " {sets} --set eval.num_envs=0", "eval.num_envs must be a positive integer"),
-    ("ablate-unknown-key", ABLATE + " {sets} --set ppo.lrr=1", "unknown key 'ppo.lrr'"),
-    ("ablate-wrong-type", ABLATE + " {sets} --set ppo.lr=fast", "ppo.lr: expected a number"),
-    ("ablate-encoder-missing", ABLATE.replace("pre/encoder.pt", "none/encoder.pt") + " {sets}", "not found"),
-    ("ablate-encoder-not-a-checkpoint", ABLATE.replace("pre/encoder.pt", "junk/encoder.pt") + " {sets}",
-     "not a checkpoint written"),
-    ("ablate-encoder-other-sizes", ABLATE.replace("pre/", "pre8/") + " {sets}", "agent.backbone_planes=8"),
-    ("ablate-empty-split", ABLATE + " {sets} --set data.episodes_dir={r}/empty", "has no episodes"),
-    ("ablate-no-scene-meshes", ABLATE + " {sets} --set data.scenes_dir={r}/noscenes", "point data.scenes_dir at"),
-    ("ablate-unknown-variant", ABLATE.replace("no_both", "no_both,nosuch") + " {sets}", "no config"),
+    ("ablate-no-grid-file", "ablate {r}/grids/none.yaml", "grid file {r}/grids/none.yaml not found"),
+    ("ablate-grid-unknown-key", "ablate {r}/grids/unknown-key.grid.yaml", "unknown keys ['runroot']"),
+    ("ablate-grid-config-missing", "ablate {r}/grids/no-config.grid.yaml",
+     "experiments.a.config: file {r}/grids/none.yaml not found"),
+    ("ablate-grid-encoder-not-a-pretrain-experiment", "ablate {r}/grids/encoder-not-pretrain.grid.yaml",
+     "experiments.b.encoder: 'a' is neither a pretrain experiment of this grid nor an encoder.pt file"),
+    ("ablate-grid-config-unknown-key", "ablate {r}/grids/config-unknown-key.grid.yaml",
+     "experiments.a: {r}/grids/typo.yaml: unknown key 'agent.use_ibb'"),
     ("episodes-unknown-key", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.sed=1",
      "unknown key 'episodes.sed'"),
     ("episodes-wrong-type", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.seed=x",
@@ -285,6 +291,7 @@ def test_every_command_rejects_bad_input_in_one_line_and_leaves_no_file(kit, lin
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2, r.stderr[-3000:]
     assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]
+    needle = needle.replace("{r}", str(root))
     assert needle in lines[0] and "Traceback" not in r.stderr and "weights_only" not in r.stderr, lines[0]
     after = snapshot(root)
     changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))

@@ -474,13 +474,13 @@ def test_semi_idealized_and_realistic_settings(world, monkeypatch):
     ep = EPS[3]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        semi = make(world, [ep], path=REPO / "paper_configs" / "semi_idealized.yaml")
+        semi = make(world, [ep], path=REPO / "paper_configs" / "semi_idealized" / "aux_ib.yaml")
         s_obs, _ = semi.reset(seed=0)
     assert not [c for c in caught if "edwood" in str(c.message)]
     assert semi.vec.sim.allow_sliding and semi.vec.actuation is None and semi.vec.redwood is None
 
     with pytest.warns(UserWarning, match="table"):  # v017_cuda without a distortion table: a warning, no crash
-        real = make(world, [ep], path=REPO / "paper_configs" / "realistic.yaml")
+        real = make(world, [ep], path=REPO / "paper_configs" / "realistic" / "aux_ib.yaml")
         r_obs, _ = real.reset(seed=0)
     assert not real.vec.sim.allow_sliding and real.vec.actuation is not None and real.vec.redwood is not None
     assert not np.array_equal(s_obs["depth"], r_obs["depth"])  # noisy depth at the same start pose

@@ -216,23 +216,6 @@ def test_bad_inputs_are_clear_errors(data, tmp_path):
         evaluate(cfg_for(sets), tmp_path / "junk.pt", None, "val")
 
 
-def test_ablate_trains_evaluates_and_tabulates_against_the_paper(data, tmp_path):
-    from replicate.experiments import run_variant, write_table
-
-    _, sets = data
-    pre = cfg_for(sets, "agent.encoder=scratch", "train.total_frames=16")
-    train(pre, tmp_path / "p", "pretrain")
-    cfg_file = tmp_path / "no_both.yaml"
-    cfg_file.write_text("agent: {use_aux: false, use_ib: false, encoder: pretrained}\n")
-    extra = sets + [f"train.encoder_path={tmp_path / 'p' / 'encoder.pt'}", "train.total_frames=32"]
-    res = run_variant(cfg_file, extra, tmp_path / "no_both")
-    assert res["frames"] == 32 and res["episodes"] == 3
-    assert run_variant(cfg_file, extra, tmp_path / "no_both") == res  # a finished variant is not rerun
-    write_table({"no_both": res}, tmp_path / "table.md")
-    row = (tmp_path / "table.md").read_text().splitlines()[2]
-    assert row.startswith("| No Both | 32 |") and "| 11.47 |" in row and "| 10.95 |" in row and "| 68.3 |" in row
-
-
 def test_bench_train_reports_the_split_and_the_ratio(data):
     from replicate.bench import bench_train
 
