@@ -56,6 +56,8 @@ class Grid:
     sets: list[str]
     eval_episodes: int = 0  # the final eval: 0 = the whole split
     curve_episodes: int = 100  # each snapshot's eval: the split's first N episodes
+    root: Path = Path(".")  # what the grid file's relative paths are relative to (its cells load it with the same)
+    trajectories: int = 10  # the final eval keeps the agent's path in the split's first N episodes (Fig. A8)
 
     def cells(self) -> list[tuple[str, int]]:
         """(experiment, seed): pretraining first (the others wait for their encoder), then seed by seed in file
@@ -111,8 +113,8 @@ def load_grid(path, root: Path | None = None) -> Grid:
     if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
         raise KitError(f"{_where(path, 'seeds')} must be a non-empty list of integers >= 0, got {seeds!r}")
     ev = data.get("eval", {}) or {}
-    if not isinstance(ev, dict) or set(ev) - {"episodes", "curve_episodes"}:
-        raise KitError(f"{_where(path, 'eval')} takes episodes and curve_episodes, got {ev!r}")
+    if not isinstance(ev, dict) or set(ev) - {"episodes", "curve_episodes", "trajectories"}:
+        raise KitError(f"{_where(path, 'eval')} takes episodes, curve_episodes and trajectories, got {ev!r}")
     exps = {}
     for name, spec in (data.get("experiments") or {}).items():
         if not isinstance(spec, dict) or "config" not in spec or set(spec) - {"config", "kind", "encoder", "seeds",
@@ -141,8 +143,9 @@ def load_grid(path, root: Path | None = None) -> Grid:
     if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
         raise KitError(f"{_where(path, 'sets')} must be a list of key=value strings, got {sets!r}")
     grid = Grid(path=path, run_root=root / data.get("run_root", "runs/grid"), results=root / data.get("results",
-                "results/grid"), experiments=exps, seeds=seeds, sets=sets,
-                eval_episodes=int(ev.get("episodes", 0)), curve_episodes=int(ev.get("curve_episodes", 100)))
+                "results/grid"), experiments=exps, seeds=seeds, sets=sets, root=root,
+                eval_episodes=int(ev.get("episodes", 0)), curve_episodes=int(ev.get("curve_episodes", 100)),
+                trajectories=int(ev.get("trajectories", 10)))
     for name, seed in grid.cells():  # every cell's config is valid before the first one starts
         try:
             grid.load(name, seed)
@@ -182,6 +185,7 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
 
     res = grid.result_dir(name, seed)
     if (res / DONE).is_file():
+        _backfill_trajectories(grid, name, seed)
         return json.loads((res / DONE).read_text())
     exp = grid.experiments[name]
     config, sets, cfg = grid.load(name, seed)
@@ -208,7 +212,9 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
         n = grid.eval_episodes if final else grid.curve_episodes
         log(f"{name} seed {seed}: eval at {frames:,} frames ({n or 'all'} val episodes)")
         tmp = run_dir / "eval_tmp"
-        summary = evaluate(cfg, path, tmp, num_episodes=n)
+        summary = evaluate(cfg, path, tmp, num_episodes=n, trace=grid.trajectories if final else 0)
+        if final and grid.trajectories:
+            _write_trajectories(res, summary.pop("trajectories"), frames)
         records = (tmp / f"eval_{summary['split']}_episodes.jsonl").read_bytes()
         atomic_write_bytes(evals / f"frames_{frames:010d}_episodes.jsonl.gz", _gz(records))
         summary.update(frames=frames, final=final, checkpoint=str(path.relative_to(run_dir)))
@@ -227,6 +233,27 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     atomic_write_json(res / DONE, done)
     write_table(grid.results)
     return done
+
+
+TRAJECTORIES = "trajectories.json.gz"
+
+
+def _write_trajectories(res: Path, trajectories: list, frames: int) -> None:
+    data = json.dumps({"frames": frames, "episodes": trajectories}).encode()
+    atomic_write_bytes(res / TRAJECTORIES, _gz(data))
+
+
+def _backfill_trajectories(grid: Grid, name: str, seed: int) -> None:
+    """A done cell made before trajectories were kept: trace them now if its run folder is still here."""
+    from replicate.train.evaluate import evaluate
+
+    res, ckpt = grid.result_dir(name, seed), grid.run_dir(name, seed) / "checkpoint.pt"
+    if not grid.trajectories or (res / TRAJECTORIES).is_file() or not ckpt.is_file():
+        return
+    _, _, cfg = grid.load(name, seed)
+    n = grid.trajectories
+    summary = evaluate(cfg, ckpt, None, num_episodes=n, trace=n)
+    _write_trajectories(res, summary["trajectories"], _checkpoints(grid.run_dir(name, seed))[-1][0])
 
 
 def _torchrun(command, config, sets, run_dir, cfg, resume, seed):
@@ -262,7 +289,8 @@ def write_table(results: Path) -> Path:
 
 # ---------------------------------------------------------------------------------------------- the scheduler
 def cell_command(grid: Grid, name: str, seed: int, launcher: str = "local") -> list[str]:
-    return [sys.executable, "-m", "replicate.grid", str(grid.path), name, str(seed), "--launcher", launcher]
+    return [sys.executable, "-m", "replicate.grid", str(grid.path), name, str(seed), "--root", str(grid.root),
+            "--launcher", launcher]
 
 
 def _state_table(grid: Grid, states: dict, notes: dict):
@@ -311,7 +339,8 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
     def say(cell, state, note=""):
         states[cell], notes[cell] = state, note or notes.get(cell, "")
         if not live:  # a line per change when the output is not a terminal
-            console.print(f"[grid] {cell[0]} seed {cell[1]}: {state}{' - ' + note if note else ''}")
+            console.print(f"[grid] {cell[0]} seed {cell[1]}: {state}{' - ' + note if note else ''}", markup=False,
+                          highlight=False, soft_wrap=True)  # the note is plain text (paths, brackets), unwrapped
 
     def ready(cell):
         enc = grid.experiments[cell[0]].encoder
@@ -364,7 +393,8 @@ class _nothing:
 def _start(grid: Grid, cell, executor):
     name, seed = cell
     if executor is not None:
-        return executor.submit(slurm_cell, str(grid.path), str(Path.cwd()), name, seed)
+        return executor.submit(slurm_cell, str(grid.path.resolve()), str(Path.cwd()), name, seed,
+                               str(grid.root.resolve()))
     out = grid.run_root / name / f"seed{seed}.out"
     out.parent.mkdir(parents=True, exist_ok=True)
     f = open(out, "ab")
@@ -423,10 +453,11 @@ def main(argv=None) -> int:
     return 0
 
 
-def slurm_cell(grid_path: str, root: str, name: str, seed: int) -> dict:
-    """A SLURM job's body (pickled by submitit): one cell, DD-PPO under torchrun on the job's node."""
-    os.chdir(root)
-    return run_cell(load_grid(grid_path, Path(root)), name, seed, launcher="torchrun")
+def slurm_cell(grid_path: str, cwd: str, name: str, seed: int, root: str | None = None) -> dict:
+    """A SLURM job's body (pickled by submitit): one cell, DD-PPO under torchrun on the job's node, in the folder
+    `ablate` ran in (the configs' data paths are relative to it), the grid's paths relative to `root`."""
+    os.chdir(cwd)
+    return run_cell(load_grid(grid_path, Path(root or cwd)), name, seed, launcher="torchrun")
 
 
 if __name__ == "__main__":

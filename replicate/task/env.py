@@ -279,6 +279,7 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         mask[finished] = True
         ep = {k: np.array([self.last[i][k] if mask[i] else 0.0 for i in range(self.num_envs)])
               for k in ("distance_to_goal", "success", "spl", "softspl", "path_length")}
+        ep["position"] = self.pos.copy()  # where each finished episode ended (before the autoreset moves it)
         ep["steps"] = np.where(mask, self.steps, 0)
         ep["collisions"] = np.where(mask, self.collisions, 0)
         ep["episode_id"] = [self.ep[i].episode_id if mask[i] else "" for i in range(self.num_envs)]

@@ -60,7 +60,11 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
     return policy, goal_sensor
 
 
-def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None) -> dict:
+def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
+             trace: int = 0) -> dict:
+    """Run `checkpoint` on the split's first num_episodes (0 = all) episodes; with out_dir, write the per-episode
+    records and the summary there. trace=K also returns, under "trajectories", the agent's (x, z) positions step by
+    step in the split's first K episodes (the top-down figure, Fig. A8)."""
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
@@ -82,6 +86,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     prev = torch.zeros(num_envs, dtype=torch.long, device=device)
     masks = torch.zeros(num_envs, device=device)
     records = []
+    traced = {(e.scene_id, e.episode_id) for e in episodes[:trace]}
+    paths = [[env.pos[i][[0, 2]].round(3).tolist()] for i in range(num_envs)]
+    trajectories = []
     while env.active.any():
         with torch.no_grad():
             out = policy.act(to_torch(eval_observation(obs), device), prev, masks, state,
@@ -91,13 +98,19 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
         obs, _, term, trunc, info = env.step(actions.cpu().numpy())
         done = term | trunc
         prev, masks = actions, torch.from_numpy((~done).astype(np.float32)).to(device)
-        if "episode" in info:
-            for i in np.flatnonzero(info["_episode"]):
-                rec = {k: float(info["episode"][k][i]) for k in EPISODE_KEYS}
-                rec.update(episode_id=info["episode"]["episode_id"][i], scene_id=info["episode"]["scene_id"][i],
-                           steps=int(info["episode"]["steps"][i]), collisions=int(info["episode"]["collisions"][i]),
-                           path_length=float(info["episode"]["path_length"][i]))
-                records.append(rec)
+        ended = info["_episode"] if "episode" in info else np.zeros(num_envs, bool)
+        if traced:
+            for i in np.flatnonzero(info["active"] & ~ended):
+                paths[i].append(info["position"][i][[0, 2]].round(3).tolist())
+        for i in np.flatnonzero(ended):
+            rec = {k: float(info["episode"][k][i]) for k in EPISODE_KEYS}
+            rec.update(episode_id=info["episode"]["episode_id"][i], scene_id=info["episode"]["scene_id"][i],
+                       steps=int(info["episode"]["steps"][i]), collisions=int(info["episode"]["collisions"][i]),
+                       path_length=float(info["episode"]["path_length"][i]))
+            records.append(rec)
+            if (rec["scene_id"], rec["episode_id"]) in traced:
+                trajectories.append({**rec, "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()]})
+            paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
@@ -106,6 +119,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},
                **{k: mean_ci([r[k] for r in records]) for k in EPISODE_KEYS}}
+    if trace:
+        trajectories.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])
+        summary["trajectories"] = trajectories
     if out_dir is not None:
         out_dir = Path(out_dir)
         atomic_write_text(out_dir / f"eval_{split}_episodes.jsonl", "".join(json.dumps(r) + "\n" for r in records))

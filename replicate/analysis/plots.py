@@ -1,0 +1,93 @@
+"""The notebooks' figures (docs/grid.md §5 lists which paper figure each rebuilds): val curves over frames, training-
+log curves (KL, aux losses), and top-down trajectories; each saved as PNG and PDF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from replicate.analysis import results as R  # noqa: E402
+
+YLABEL = {"success": "Success", "spl": "SPL", "softspl": "SoftSPL", "information": "KL(p(z|s,g) || N(0, I))",
+          "aux_loss": "aux losses (sum)"}
+
+
+def save(fig, out) -> list[Path]:
+    """out.png and out.pdf (out without a suffix); returns both paths."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = [out.with_suffix(".png"), out.with_suffix(".pdf")]
+    for p in paths:
+        fig.savefig(p, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def val_curves(results, experiments, metrics, out, title: str = "", xmax: float | None = None) -> list[Path]:
+    """Val metric vs frames, one panel per metric: the mean over seeds, the band between the seeds' min and max
+    (the paper's Figs. 3, A1-A5 show one run per agent)."""
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6), squeeze=False)
+    for ax, m in zip(axes[0], metrics):
+        df = R.val_curves(results, experiments, m)
+        for exp in experiments:
+            d = df[df["experiment"] == exp]
+            if xmax is not None:
+                d = d[d["frames"] <= xmax]
+            line, = ax.plot(d["frames"], 100 * d["mean"], marker="o", ms=3, label=R.label(exp))
+            ax.fill_between(d["frames"], 100 * d["min"], 100 * d["max"], color=line.get_color(), alpha=0.15)
+        ax.set_xlabel("frames")
+        ax.set_ylabel(f"val {YLABEL.get(m, m)} (%)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return save(fig, out)
+
+
+def log_curves(results, panels: list[tuple[str, list[str]]], key: str, out, title: str = "", window: int = 20,
+               logy: bool = False, xmax: float | None = None) -> list[Path]:
+    """A training-log key vs frames: one panel per (panel title, experiments), mean over seeds with min / max."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
+    for ax, (name, experiments) in zip(axes[0], panels):
+        for exp in experiments:
+            d = R.log_curve(results, exp, key, window=window)
+            if xmax is not None:
+                d = d[d["frames"] <= xmax]
+            line, = ax.plot(d["frames"], d["mean"], label=R.label(exp))
+            ax.fill_between(d["frames"], d["min"], d["max"], color=line.get_color(), alpha=0.15)
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("frames")
+        ax.set_ylabel(YLABEL.get(key, key))
+        if logy:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return save(fig, out)
+
+
+def trajectories(panels: list[tuple[str, dict]], grid_map, out, title: str = "") -> list[Path]:
+    """Top-down views of one episode (Fig. A8): for each (title, trajectory) the navigable map, the agent's path
+    (blue) and the oracle shortest path (green). A trajectory is a dict with "agent" [[x, z], ...], "oracle",
+    "start", "goal" and metrics; grid_map is (occupancy image, extent) of the scene."""
+    image, extent = grid_map
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 4.5), squeeze=False)
+    for ax, (name, tr) in zip(axes[0], panels):
+        ax.imshow(image, cmap="gray", extent=extent, origin="lower")
+        o, a = tr["oracle"], tr["agent"]
+        ax.plot([p[0] for p in o], [p[1] for p in o], color="tab:green", lw=2, label="oracle path")
+        ax.plot([p[0] for p in a], [p[1] for p in a], color="tab:blue", lw=1.5, label="agent")
+        ax.plot(*tr["start"], "o", color="tab:blue")
+        ax.plot(*tr["goal"], "*", color="tab:red", ms=12)
+        ax.set_title(f"{name}\nSuccess {tr['success']:.0f}, SPL {tr['spl']:.2f}", fontsize=10)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    axes[0][0].legend(fontsize=8, loc="lower left")
+    if title:
+        fig.suptitle(title)
+    return save(fig, out)

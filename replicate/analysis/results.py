@@ -1,0 +1,239 @@
+"""A grid's results folder read back (docs/grid.md §3): the tidy table `evals.csv`, each cell's per-episode eval
+records and its training log, and the statistics the notebooks show: interval estimates over seeds (rliable's
+stratified bootstrap over the seeds of each episode, docs/grid.md §4), paired per-episode differences, val curves
+over frames, and the paper's tables with the kit's numbers beside them.
+
+Experiments are named as in the grid files, "SETTING/AGENT" (e.g. "realistic/aux_ib"); metrics are in [0, 1] here
+and in % in the tables the notebooks print, as in the paper.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from replicate.analysis.paper_numbers import NAMES, load as paper
+
+METRICS = ("success", "spl", "softspl")
+GRID_HINT = "replicate ablate paper_configs/grids/mini.yaml"  # what makes every experiment the notebooks read
+# the paper's table rows and the kit's experiment that fills each (None: the kit has no such agent)
+TABLE_EXPERIMENTS = {
+    "table1": {a: f"semi_idealized/{a}" for a in ("no_both", "no_info_bot", "no_aux", "aux_ib")},
+    "table2": {"baseline": "semi_idealized/no_both", "odometry_baseline": None, "aux_ib": "semi_idealized/aux_ib",
+               "aux_ib_dsr": "semi_idealized/aux_ib_dsr"},
+    "table3": {"baseline": "realistic/no_both", "odometry_baseline": None, "aux_ib": "realistic/aux_ib",
+               "aux_ib_dsr": "realistic/aux_ib_dsr"},
+}
+
+
+class Missing(Exception):
+    """Runs a table, figure or claim needs are not in the results folder: the message names them and the command
+    that makes them."""
+
+
+def label(experiment: str) -> str:
+    """"realistic/aux_ib_dsr" -> "AUX+IB+DSR (realistic)"."""
+    setting, _, agent = experiment.partition("/")
+    extra = {"aux_ib_scratch": "AUX+IB, scratch encoder", "no_info_bot_dsr": "No Info Bot+DSR",
+             "beta1": "AUX+IB+DSR, β = 1", "beta_decay": "AUX+IB+DSR, β decay",
+             "semi_idealized": "GPS+Compass agent", "realistic": "GPS+Compass agent"}
+    name = NAMES.get(agent) or extra.get(agent, agent)
+    return f"{name} ({setting.replace('_', '-')})"
+
+
+# ---------------------------------------------------------------------------------------------- reading
+def load_evals(results) -> pd.DataFrame:
+    """The tidy table: a row per cell and evaluated checkpoint (experiment, seed, frames, final, episodes, the
+    metrics' means and 95 % half-widths, and the per-episode records' file)."""
+    path = Path(results) / "evals.csv"
+    if not path.is_file():
+        raise Missing(f"{path} not found: no grid has written results there ({GRID_HINT})")
+    return pd.read_csv(path)
+
+
+def require(evals: pd.DataFrame, experiments, min_seeds: int = 1) -> None:
+    """Raise Missing naming every experiment with fewer than min_seeds finished seeds."""
+    final = evals[evals["final"]]
+    short = [e for e in experiments if final[final["experiment"] == e]["seed"].nunique() < min_seeds]
+    if short:
+        raise Missing(f"missing runs: {', '.join(short)} (need {min_seeds} seed(s) each; make them with "
+                      f"`{GRID_HINT}`)")
+
+
+def _read_records(path: Path) -> list[dict]:
+    return [json.loads(line) for line in gzip.decompress(path.read_bytes()).decode().splitlines() if line]
+
+
+@lru_cache(maxsize=256)
+def _records_cached(path: str, mtime: float) -> tuple:
+    return tuple(_read_records(Path(path)))
+
+
+def records(results, row) -> list[dict]:
+    """The per-episode eval records of one row of the tidy table."""
+    p = Path(results) / row["records"]
+    return list(_records_cached(str(p), p.stat().st_mtime))
+
+
+def episode_matrix(results, experiment: str, metric: str, evals: pd.DataFrame | None = None
+                   ) -> tuple[np.ndarray, list[int], list[tuple]]:
+    """(scores [seeds x episodes], seeds, episode keys) of an experiment's final evals, on the episodes every seed
+    was evaluated on (the whole val split for a grid's final evals)."""
+    evals = load_evals(results) if evals is None else evals
+    rows = evals[(evals["experiment"] == experiment) & evals["final"]].sort_values("seed")
+    if rows.empty:
+        raise Missing(f"missing runs: {experiment} ({GRID_HINT})")
+    per_seed = [{(r["scene_id"], r["episode_id"]): r[metric] for r in records(results, row)}
+                for _, row in rows.iterrows()]
+    keys = sorted(set.intersection(*(set(d) for d in per_seed)))
+    return np.array([[d[k] for k in keys] for d in per_seed], dtype=float), list(rows["seed"]), keys
+
+
+def log(results, experiment: str, seed: int) -> list[dict]:
+    """A cell's training log (one record per PPO update)."""
+    path = Path(results) / experiment / f"seed{seed}" / "log.jsonl.gz"
+    if not path.is_file():
+        raise Missing(f"missing runs: {experiment} seed {seed} ({GRID_HINT})")
+    return _read_records(path)
+
+
+# ---------------------------------------------------------------------------------------------- statistics
+def interval(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> dict:
+    """Mean and IQM of a [seeds x episodes] score matrix with 95 % stratified-bootstrap intervals (rliable: the
+    seeds are resampled within each episode, the episodes being rliable's tasks)."""
+    from rliable import library as rly
+    from rliable import metrics as rm
+
+    point, ci = rly.get_interval_estimates(
+        {"x": scores}, lambda s: np.array([rm.aggregate_mean(s), rm.aggregate_iqm(s)]), reps=reps,
+        random_state=np.random.RandomState(seed))
+    (mean, iqm), ((lo, ilo), (hi, ihi)) = point["x"], ci["x"]
+    return {"mean": float(mean), "lo": float(lo), "hi": float(hi), "iqm": float(iqm), "iqm_lo": float(ilo),
+            "iqm_hi": float(ihi), "seeds": int(scores.shape[0]), "episodes": int(scores.shape[1])}
+
+
+def interval_table(results, experiments, metrics=METRICS, reps: int = 2000) -> pd.DataFrame:
+    """A row per experiment and metric: mean, IQM and their 95 % intervals over seeds x episodes (in [0, 1])."""
+    evals = load_evals(results)
+    require(evals, experiments)
+    rows = []
+    for exp in experiments:
+        frames = int(evals[(evals["experiment"] == exp) & evals["final"]]["frames"].median())
+        for m in metrics:
+            scores, _, _ = episode_matrix(results, exp, m, evals)
+            rows.append({"experiment": exp, "metric": m, "frames": frames, **interval(scores, reps)})
+    return pd.DataFrame(rows)
+
+
+def paired(results, a: str, b: str, metric: str, reps: int = 2000) -> dict:
+    """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
+    same first episodes): the mean difference with its stratified-bootstrap 95 % interval, and each seed's mean."""
+    evals = load_evals(results)
+    sa, seeds_a, ka = episode_matrix(results, a, metric, evals)
+    sb, seeds_b, kb = episode_matrix(results, b, metric, evals)
+    seeds = sorted(set(seeds_a) & set(seeds_b))
+    if not seeds:
+        raise Missing(f"missing runs: {a} and {b} share no seed ({GRID_HINT})")
+    keys = sorted(set(ka) & set(kb))
+    ia, ib = [ka.index(k) for k in keys], [kb.index(k) for k in keys]
+    diff = np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds])
+    est = interval(diff, reps)
+    return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
+            "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": len(keys)}
+
+
+def val_curves(results, experiments, metric: str) -> pd.DataFrame:
+    """Val curves: for each experiment and evaluated frame count, the mean over seeds and its min / max (the
+    snapshots are evaluated on the split's first episodes, the end on all of them: docs/grid.md §2)."""
+    evals = load_evals(results)
+    require(evals, experiments)
+    rows = []
+    for exp in experiments:
+        sub = evals[evals["experiment"] == exp]
+        for frames, g in sub.groupby("frames"):
+            rows.append({"experiment": exp, "frames": int(frames), "mean": g[metric].mean(), "min": g[metric].min(),
+                         "max": g[metric].max(), "seeds": g["seed"].nunique(), "final": bool(g["final"].all())})
+    return pd.DataFrame(rows).sort_values(["experiment", "frames"]).reset_index(drop=True)
+
+
+def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) -> pd.DataFrame:
+    """A training-log key against frames, each seed smoothed by a moving average of `window` updates, then the
+    mean over seeds at the frames every seed logged (updates are aligned by index: same frames per update)."""
+    evals = load_evals(results)
+    seeds = seeds if seeds is not None else sorted(evals[evals["experiment"] == experiment]["seed"].unique())
+    if not len(seeds):
+        raise Missing(f"missing runs: {experiment} ({GRID_HINT})")
+    curves = []
+    for s in seeds:
+        recs = [r for r in log(results, experiment, int(s)) if r.get(key) is not None]
+        if not recs:
+            raise Missing(f"{experiment} seed {s}: its log has no '{key}'")
+        y = np.array([r[key] for r in recs], dtype=float)
+        k = min(window, len(y))
+        smooth = np.convolve(y, np.ones(k) / k, mode="valid")
+        curves.append((np.array([r["frames"] for r in recs])[k - 1:], smooth))
+    n = min(len(c[1]) for c in curves)
+    ys = np.stack([c[1][:n] for c in curves])
+    return pd.DataFrame({"frames": curves[0][0][:n], "mean": ys.mean(0), "min": ys.min(0), "max": ys.max(0)})
+
+
+def window_mean(results, experiment: str, key: str, lo: float, hi: float) -> float:
+    """The mean of a log key over the updates whose budget share frames/total is in [lo, hi), over seeds."""
+    evals = load_evals(results)
+    vals = []
+    for s in sorted(evals[evals["experiment"] == experiment]["seed"].unique()):
+        recs = log(results, experiment, int(s))
+        total = recs[-1]["frames"]
+        vals += [r[key] for r in recs if lo <= r["frames"] / total < hi and r.get(key) is not None]
+    if not vals:
+        raise Missing(f"missing runs: {experiment} ({GRID_HINT})")
+    return float(np.mean(vals))
+
+
+# ---------------------------------------------------------------------------------------------- the paper's tables
+def paper_table(name: str, results=None, reps: int = 2000) -> pd.DataFrame:
+    """One of the paper's Tables 1-4: a row per agent with the paper's value of each metric (%), and for Tables 1-3
+    the kit's mean with its 95 % interval (%) from `results` (rows the kit has no run for say so)."""
+    table = paper()["tables"][name]
+    metrics = [m for m in ("success", "spl", "softspl", "distance_to_goal") if any(m in r for r in
+                                                                                   table["rows"].values())]
+    kit = TABLE_EXPERIMENTS.get(name, {}) if results is not None else {}
+    have = set(load_evals(results)["experiment"]) if kit else set()
+    rows = []
+    for agent, values in table["rows"].items():
+        row = {"agent": NAMES.get(agent, agent)}
+        exp = kit.get(agent)
+        est = {}
+        if exp in have:
+            scores = {m: episode_matrix(results, exp, m)[0] for m in metrics}
+            est = {m: interval(s, reps) for m, s in scores.items()}
+            row["seeds"] = est[metrics[0]]["seeds"]
+        for m in metrics:
+            scale = 1.0 if m == "distance_to_goal" else 100.0
+            if exp in have:
+                e = est[m]
+                row[f"{m} (kit)"] = f"{scale * e['mean']:.1f} [{scale * e['lo']:.1f}, {scale * e['hi']:.1f}]" \
+                    if scale == 100 else f"{e['mean']:.2f} [{e['lo']:.2f}, {e['hi']:.2f}]"
+            elif kit:
+                row[f"{m} (kit)"] = "no run" if exp is None else "missing"
+            row[f"{m} (paper)"] = values.get(m)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def markdown(df: pd.DataFrame) -> str:
+    """A DataFrame as a Markdown table (no extra dependency)."""
+    cols = list(df.columns)
+
+    def fmt(v):
+        if isinstance(v, float):
+            return "" if np.isnan(v) else f"{v:g}"
+        return "" if v is None else str(v)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
