@@ -284,7 +284,10 @@ def write_table(results: Path) -> Path:
     w = csv.DictWriter(buf, fieldnames=TABLE_KEYS, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    return atomic_write_text(Path(results) / TABLE, buf.getvalue())
+    out = Path(results) / TABLE
+    if out.is_file() and out.read_text() == buf.getvalue():
+        return out  # unchanged: a rerun of a finished grid writes nothing
+    return atomic_write_text(out, buf.getvalue())
 
 
 # ---------------------------------------------------------------------------------------------- the scheduler

@@ -1,0 +1,292 @@
+"""`replicate ablate GRID.yaml` (replicate/grid.py): a grid of tiny cells trained, evaluated at their snapshots and at
+their end, their results written; a rerun skips, re-evaluates or resumes; a failing cell stays in its cell; --jobs
+and the submitit backend give the same results."""
+
+import csv
+import gzip
+import hashlib
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from replicate.config import load_config
+from replicate.grid import load_grid, run_cell, run_grid
+from test_train import TINY
+
+REPO = Path(__file__).resolve().parents[1]
+TIMING = ("train_s", "eval_s", "elapsed_train_s")  # done.json's wall-clock fields
+PRE = "agent: {encoder: scratch, use_ib: false, use_aux: false, no_aux_goal: raw}\n" \
+      "train: {goal_sensor: pointgoal_with_gps_compass}\n"  # pretrain.yaml's agent
+CONFIGS = {"pre.yaml": PRE, "no_both.yaml": "agent: {use_aux: false, use_ib: false}\n", "aux_ib.yaml": "{}\n",
+           "scratch.yaml": "agent: {encoder: scratch}\n"}
+THREE = {"pre": {"config": "pre.yaml", "kind": "pretrain"}, "no_both": {"config": "no_both.yaml", "encoder": "pre"},
+         "aux_ib": {"config": "aux_ib.yaml", "encoder": "pre"}}
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """Tiny scenes and episodes (1 val scene x 3 val episodes), the grid-level --set of the tiny config, and a
+    working folder that is not the checkout (a cell writing relative to the wrong folder shows)."""
+    from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
+
+    root = tmp_path_factory.mktemp("grid_data")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("REPLICATE_CACHE", str(root / "cache"))
+    for k in ("RANK", "WORLD_SIZE", "LOCAL_RANK", "LOCAL_WORLD_SIZE", "MASTER_ADDR", "MASTER_PORT"):
+        mp.delenv(k, raising=False)
+    mp.chdir(tmp_path_factory.mktemp("elsewhere"))
+    sets = TINY + [f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}",
+                   "train.workers=1", "train.snapshot_every=32"]  # 64 frames: a snapshot at 32, the end at 64
+    write_scene_set(root / "scenes", "mini", 3, 0)
+    make_episodes(load_config(None, sets), root / "scenes", root / "episodes")
+    yield root, sets
+    mp.undo()
+
+
+def write_grid(folder: Path, sets, experiments, seeds=(0,), **extra) -> Path:
+    """A grid file and its experiment configs in `folder`, paths relative to it (JSON is YAML)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in CONFIGS.items():
+        (folder / name).write_text(text)
+    grid = {"run_root": "runs", "results": "results", "seeds": list(seeds), "sets": list(sets),
+            "eval": {"episodes": 0, "curve_episodes": 2}, "experiments": experiments, **extra}
+    (folder / "grid.yaml").write_text(json.dumps(grid, indent=1))
+    return folder / "grid.yaml"
+
+
+def run_here(path: Path, jobs: int = 1):
+    """run_grid on the grid file, its paths relative to its folder; (states, what it printed)."""
+    from rich.console import Console
+
+    out = io.StringIO()
+    states = run_grid(load_grid(path, path.parent), jobs, console=Console(file=out, width=200), poll_s=0.1)
+    return states, out.getvalue()
+
+
+def ablate(folder: Path, *args):
+    """`replicate ablate grid.yaml ARGS --json` run in the grid's folder, as a user runs it."""
+    env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    return subprocess.run([sys.executable, "-m", "replicate.cli", "ablate", "grid.yaml", *args, "--json"], cwd=folder,
+                          env={**env, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=300)
+
+
+def mtimes(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): p.stat().st_mtime_ns for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def evals(cell: Path) -> dict:
+    """{frames: eval summary} of a results cell."""
+    return {int(p.stem.split("_")[1]): json.loads(p.read_text()) for p in (cell / "eval").glob("frames_*[0-9].json")}
+
+
+def metrics(done: dict) -> dict:
+    return {k: v for k, v in done.items() if k not in TIMING}
+
+
+@pytest.fixture(scope="module")
+def finished(data, tmp_path_factory):
+    """A pretrain and two train experiments on its encoder, one seed, run to the end with --jobs 1."""
+    folder = tmp_path_factory.mktemp("finished")
+    states, out = run_here(write_grid(folder, data[1], THREE))
+    return folder, states, out
+
+
+# ---------------------------------------------------------------------------------------------- the cells
+def test_cells_list_pretraining_first_then_seed_by_seed(data, tmp_path):
+    """docs/grid.md: every pretrain cell first (the others wait for their encoder), then seed by seed in file
+    order, so a grid stopped part way holds every experiment's first seeds."""
+    exps = {"a": {"config": "aux_ib.yaml", "encoder": "p"}, "p": {"config": "pre.yaml", "kind": "pretrain",
+                                                                   "seeds": [0]},
+            "b": {"config": "no_both.yaml", "encoder": "q", "seeds": [2, 0]},
+            "q": {"config": "pre.yaml", "kind": "pretrain", "seeds": [1, 0]}}
+    grid = load_grid(write_grid(tmp_path, data[1], exps, seeds=[0, 1, 2]), tmp_path)
+    assert grid.cells() == [("p", 0), ("q", 1), ("q", 0), ("a", 0), ("b", 0), ("a", 1), ("a", 2), ("b", 2)]
+
+
+def test_a_grid_writes_every_cell_its_results(finished, data):
+    """Each cell: done.json, config.yaml, meta.json (a train cell's names the pretrain cell's encoder by its
+    SHA-256), log.jsonl.gz = the run's log.jsonl, and an eval at the snapshot (32 frames) and at the end (64)."""
+    folder, states, _ = finished
+    assert states == {("pre", 0): "done", ("no_both", 0): "done", ("aux_ib", 0): "done"}
+    encoder = folder / "results" / "pre" / "seed0" / "encoder.pt"
+    assert encoder.read_bytes() == (folder / "runs" / "pre" / "seed0" / "encoder.pt").read_bytes()
+    for name in THREE:
+        cell, run = folder / "results" / name / "seed0", folder / "runs" / name / "seed0"
+        assert (cell / "config.yaml").read_text() == (run / "config.yaml").read_text()
+        assert load_config(cell / "config.yaml").train.total_frames == 64
+        meta = json.loads((cell / "meta.json").read_text())
+        assert meta["seed"] == 0 and meta["command"] == ("pretrain" if name == "pre" else "train")
+        if name != "pre":
+            assert meta["encoder_sha256"] == hashlib.sha256(encoder.read_bytes()).hexdigest()
+        assert gzip.decompress((cell / "log.jsonl.gz").read_bytes()) == (run / "log.jsonl").read_bytes()
+        assert sorted(p.name for p in (cell / "eval").iterdir()) == [
+            "frames_0000000032.json", "frames_0000000032_episodes.jsonl.gz",
+            "frames_0000000064.json", "frames_0000000064_episodes.jsonl.gz"]
+        done = json.loads((cell / "done.json").read_text())
+        final = evals(cell)[64]
+        assert (done["experiment"], done["seed"], done["frames"]) == (name, 0, 64)
+        assert {k: done[k] for k in ("success", "spl", "softspl")} == {k: final[k]["mean"] for k in
+                                                                       ("success", "spl", "softspl")}
+
+
+def test_snapshots_are_evaluated_on_the_curve_episodes_and_the_end_on_the_whole_split(finished, data):
+    """eval.curve_episodes = 2 for the snapshot, eval.episodes = 0 (the whole val split: 3 episodes) at the end;
+    each summary's means are the means of its own episode records."""
+    split = json.loads(gzip.decompress((data[0] / "episodes" / "val" / "val.json.gz").read_bytes()))["episodes"]
+    assert len(split) == 3
+    for name in THREE:
+        cell = finished[0] / "results" / name / "seed0"
+        for frames, s in evals(cell).items():
+            recs = [json.loads(x) for x in gzip.decompress(
+                (cell / "eval" / f"frames_{frames:010d}_episodes.jsonl.gz").read_bytes()).splitlines()]
+            want = 2 if frames == 32 else 3
+            assert (s["frames"], s["final"], s["split"], s["episodes"], len(recs)) == \
+                (frames, frames == 64, "val", want, want)
+            assert [r["episode_id"] for r in recs] == [str(e["episode_id"]) for e in split[:want]]
+            for k in ("success", "spl", "softspl", "distance_to_goal"):
+                assert s[k]["mean"] == pytest.approx(sum(r[k] for r in recs) / want, abs=1e-4), (name, frames, k)
+
+
+def test_evals_csv_has_a_row_per_cell_and_evaluated_checkpoint(finished):
+    """RESULTS/evals.csv: one row per (cell, checkpoint), snapshot rows included, its numbers the eval files'."""
+    results = finished[0] / "results"
+    with open(results / "evals.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted((r["experiment"], r["seed"], r["frames"], r["final"]) for r in rows) == sorted(
+        (n, "0", fr, str(fr == "64")) for n in THREE for fr in ("32", "64"))
+    for r in rows:
+        s = evals(results / r["experiment"] / "seed0")[int(r["frames"])]
+        assert int(r["episodes"]) == s["episodes"] and r["split"] == "val"
+        for k in ("success", "spl", "softspl", "distance_to_goal"):
+            assert float(r[k]) == s[k]["mean"], (r["experiment"], r["frames"], k)
+        assert float(r["spl_ci95"]) == s["spl"]["ci95"]
+        assert (results / r["records"]).is_file()
+
+
+# ---------------------------------------------------------------------------------------------- reruns
+def test_a_rerun_skips_finished_cells(finished, tmp_path):
+    """Every cell done: no cell starts, nothing under results or runs is written again."""
+    folder = tmp_path / "copy"
+    shutil.copytree(finished[0], folder)
+    before = mtimes(folder)
+    states, out = run_here(folder / "grid.yaml")
+    assert set(states.values()) == {"done"} and ": running" not in out, out
+    assert mtimes(folder) == before
+
+
+def test_a_cell_whose_results_were_deleted_is_evaluated_again_not_retrained(finished, tmp_path):
+    """Its run folder holds a finished run: the rerun evaluates it and writes its results (the same numbers),
+    the run's log and checkpoint stay as they were."""
+    folder = tmp_path / "copy"
+    shutil.copytree(finished[0], folder)
+    cell, run = folder / "results" / "no_both" / "seed0", folder / "runs" / "no_both" / "seed0"
+    done = json.loads((cell / "done.json").read_text())
+    shutil.rmtree(cell)
+    before = {f: (run / f).stat().st_mtime_ns for f in ("log.jsonl", "checkpoint.pt")}
+    log = (run / "log.jsonl").read_bytes()
+    states, _ = run_here(folder / "grid.yaml")
+    assert states[("no_both", 0)] == "done"
+    assert {f: (run / f).stat().st_mtime_ns for f in before} == before and (run / "log.jsonl").read_bytes() == log
+    assert metrics(json.loads((cell / "done.json").read_text())) == metrics(done)
+    assert sorted(evals(cell)) == [32, 64]
+    out = (folder / "runs" / "no_both" / "seed0.out").read_text()
+    assert out.count("training in") == 1 and "resuming" not in out  # the first run's training only
+
+
+def test_an_interrupted_cell_resumes_from_its_checkpoint(data, tmp_path):
+    """A cell whose run stopped at 32 of its 64 frames: the grid resumes it; its log goes on from the checkpoint
+    (updates 1-4, no gap, no duplicate, the first two records as they were) and both checkpoints are evaluated."""
+    exps = {"a": {"config": "scratch.yaml"}}
+    grid = load_grid(write_grid(tmp_path, [*data[1], "train.total_frames=32"], exps), tmp_path)
+    run_cell(grid, "a", 0, log=lambda m: None)  # stopped part way: 32 frames
+    shutil.rmtree(tmp_path / "results")
+    run = tmp_path / "runs" / "a" / "seed0"
+    first = (run / "log.jsonl").read_text().splitlines()
+    lines = []
+    grid = load_grid(write_grid(tmp_path, data[1], exps), tmp_path)
+    done = run_cell(grid, "a", 0, log=lines.append)
+    assert any("resuming" in x for x in lines) and not any("training in" in x for x in lines)
+    log = [json.loads(x) for x in (run / "log.jsonl").read_text().splitlines()]
+    assert [r["update"] for r in log] == [1, 2, 3, 4] and [r["frames"] for r in log] == [16, 32, 48, 64]
+    assert (run / "log.jsonl").read_text().splitlines()[:2] == first
+    assert done["frames"] == 64
+    cell = tmp_path / "results" / "a" / "seed0"
+    assert {f: (s["final"], s["episodes"]) for f, s in evals(cell).items()} == {32: (False, 2), 64: (True, 3)}
+
+
+# ---------------------------------------------------------------------------------------------- failures
+def test_a_failing_cell_is_reported_and_the_other_cells_finish(data, tmp_path):
+    """A pretrain cell that fails (no episodes), a train cell on its encoder (skipped), a cell whose encoder file
+    does not exist (fails), and a good cell (done): `replicate ablate` exits 1 and names each failure."""
+    exps = {"pre_bad": {"config": "pre.yaml", "kind": "pretrain", "sets": [f"data.episodes_dir={tmp_path}/none"]},
+            "on_bad": {"config": "no_both.yaml", "encoder": "pre_bad"},
+            "no_file": {"config": "aux_ib.yaml", "sets": ["agent.encoder=file:/nonexistent.pt"]},
+            "good": {"config": "scratch.yaml"}}
+    write_grid(tmp_path, data[1], exps)
+    r = ablate(tmp_path, "--jobs", "2")
+    assert r.returncode == 1, r.stderr[-3000:]
+    states = json.loads(r.stdout.strip().splitlines()[-1])
+    assert states == {"pre_bad/seed0": "failed", "on_bad/seed0": "skipped", "no_file/seed0": "failed",
+                      "good/seed0": "done"}
+    lines = {ln.split(":")[0]: ln for ln in r.stderr.splitlines() if ln.startswith("[grid] ")}
+    assert "make them with `replicate episodes`" in lines["[grid] pre_bad seed 0"]
+    assert "failed - error: " in lines["[grid] no_file seed 0"] and "/nonexistent.pt" in lines["[grid] no_file seed 0"]
+    assert "skipped - its encoder" in lines["[grid] on_bad seed 0"]
+    results = tmp_path / "results"
+    assert sorted(p.parent.parent.name for p in results.glob("*/seed0/done.json")) == ["good"]
+    assert not (tmp_path / "runs" / "on_bad").exists()  # never started
+
+
+# ---------------------------------------------------------------------------------------------- backends
+def test_jobs_2_gives_the_results_of_jobs_1(finished, data, tmp_path):
+    """Cells side by side change no number (train.workers = 1 on CPU is deterministic): the same done.json and
+    eval summaries, timings aside."""
+    states, _ = run_here(write_grid(tmp_path, data[1], THREE), jobs=2)
+    assert set(states.values()) == {"done"}
+    for name in THREE:
+        ours, ref = tmp_path / "results" / name / "seed0", finished[0] / "results" / name / "seed0"
+        assert metrics(json.loads((ours / "done.json").read_text())) == \
+            metrics(json.loads((ref / "done.json").read_text()))
+        assert evals(ours) == evals(ref)
+
+
+def test_the_submitit_local_executor_runs_the_cells(data, tmp_path):
+    """--backend slurm --cluster local: each cell a submitit job (here a local process), with its job folder."""
+    write_grid(tmp_path, data[1], {"a": {"config": "scratch.yaml"}})
+    r = ablate(tmp_path, "--backend", "slurm", "--cluster", "local")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1]) == {"a/seed0": "done"}
+    done = json.loads((tmp_path / "results" / "a" / "seed0" / "done.json").read_text())
+    assert done["frames"] == 64 and sorted(evals(tmp_path / "results" / "a" / "seed0")) == [32, 64]
+    jobs = [p for p in (tmp_path / "runs" / "slurm").glob("*/*_result.pkl")]
+    assert len(jobs) == 1  # the cell ran as one submitit job
+
+
+# ---------------------------------------------------------------------------------------------- shipped grids
+GRIDS = sorted((REPO / "paper_configs" / "grids").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", GRIDS, ids=lambda p: p.name)
+def test_every_shipped_grid_loads_and_pairs_each_experiment_with_its_config_and_encoder(path, tmp_path, monkeypatch):
+    """From any folder: each experiment SETTING/NAME runs paper_configs/[mini/]SETTING/NAME.yaml on the encoder
+    of pretrain/SETTING (the scratch-encoder one on none), a pretrain experiment runs the pretrain file."""
+    monkeypatch.chdir(tmp_path)
+    grid = load_grid(path)
+    configs = REPO / "replicate" / "paper_configs" / ("" if path.stem == "paper" else "mini")
+    assert grid.experiments
+    for name, exp in grid.experiments.items():
+        setting, variant = name.split("/")
+        if exp.kind == "pretrain":
+            assert variant in ("semi_idealized", "realistic") and setting == "pretrain"
+            want = configs / ("pretrain.yaml" if variant == "semi_idealized" else "pretrain_realistic.yaml")
+        else:
+            want = configs / setting / f"{variant}.yaml"
+            assert exp.encoder == ("" if variant == "aux_ib_scratch" else f"pretrain/{setting}"), name
+        assert Path(exp.config).resolve() == want.resolve(), name
