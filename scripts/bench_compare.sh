@@ -7,7 +7,8 @@
 # tree), so they measure the same thing: the config's DD-PPO workers training from a fresh policy, warm-up
 # updates, then the timed ones.
 # What differs is the training code (trainer, env, policy, PPO) of each tree. CFG (default
-# paper_configs/mini/short/aux_ib.yaml) is read from each tree; an absolute path is the same file for both. The old
+# paper_configs/mini/semi_idealized/aux_ib.yaml) is read from each tree; an absolute path is the same file for both
+# (a tree from before that file existed, then paper_configs/mini/short/aux_ib.yaml, needs one it can read). The old
 # commit is checked out into a temporary git worktree and run by its own `bench train` command with this harness
 # (so pass only --updates and --set). Both run from this checkout's root with this checkout's venv (python -P:
 # each imports its own tree), so they read the same episodes (made first with this checkout's code if missing) and
@@ -18,7 +19,7 @@ old=${1:?usage: scripts/bench_compare.sh OLD_COMMIT [--config CFG] [--repeat R] 
 shift
 root=$(cd "$(dirname "$0")/.." && pwd)
 py=${PYTHON:-$root/.venv/bin/python}
-config=paper_configs/mini/short/aux_ib.yaml
+config=paper_configs/mini/semi_idealized/aux_ib.yaml
 repeat=2
 updates=8
 while [ $# -gt 0 ]; do

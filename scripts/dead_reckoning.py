@@ -46,7 +46,7 @@ def episodes(steps: int, n: int, g: torch.Generator):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--config", default="paper_configs/mini/aux_ib.yaml")
+    p.add_argument("--config", default="paper_configs/mini/semi_idealized/aux_ib.yaml")
     p.add_argument("--set", dest="sets", action="append", default=[], help="config override, e.g. agent.hidden=256")
     p.add_argument("--episode-steps", type=int, default=64)
     p.add_argument("--chunk-steps", type=int, default=64)

@@ -9,7 +9,7 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader || true
 D=${OUT:-/tmp}/gpu_data
 SETS=(--set data.scenes_dir=$D/scenes --set data.episodes_dir=$D/episodes --set scenes.count=4
       --set "episodes.per_scene={train: 30, val: 5, test: 5}")
-.venv/bin/replicate scenes --config paper_configs/aux_ib.yaml "${SETS[@]}"
-.venv/bin/replicate episodes --config paper_configs/aux_ib.yaml "${SETS[@]}"
-.venv/bin/replicate bench train --config paper_configs/aux_ib.yaml "${SETS[@]}" --set ppo.num_steps=32 \
+.venv/bin/replicate scenes --config paper_configs/semi_idealized/aux_ib.yaml "${SETS[@]}"
+.venv/bin/replicate episodes --config paper_configs/semi_idealized/aux_ib.yaml "${SETS[@]}"
+.venv/bin/replicate bench train --config paper_configs/semi_idealized/aux_ib.yaml "${SETS[@]}" --set ppo.num_steps=32 \
   --updates 3 --json | tail -1 | tee ${OUT:-/tmp}/gpu_bench_train.json

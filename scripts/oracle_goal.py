@@ -6,7 +6,7 @@ privileged training observations. The training-episode metrics in log.jsonl then
 navigate if its self-tracking were exact. `replicate eval` cannot run such a checkpoint honestly (eval has no
 privileged input), so compare the `window_success` curves with an ordinary run instead.
 
-  .venv/bin/python scripts/oracle_goal.py --config paper_configs/mini/no_both.yaml \\
+  .venv/bin/python scripts/oracle_goal.py --config paper_configs/mini/semi_idealized/no_both.yaml \\
       --set train.encoder_path=runs/pre/encoder.pt --set ppo.num_envs=16 --run-dir runs/oracle_goal
 
 The arguments are those of `replicate train`. It always runs one process (`train.workers=1` is appended: DD-PPO

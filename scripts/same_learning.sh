@@ -4,8 +4,9 @@
 #
 #   scripts/same_learning.sh OLD_COMMIT [--config CFG] [--seeds "0 1 2"] [--frames N] [--out DIR]
 #
-# CFG defaults to paper_configs/mini/short/aux_ib.yaml (its shipped 2 DD-PPO workers; a relative CFG is read from
-# each tree, an absolute one is the same file for both). The encoder is a random frozen backbone saved once and
+# CFG defaults to paper_configs/mini/semi_idealized/aux_ib.yaml (its shipped 2 DD-PPO workers; a relative CFG is
+# read from each tree, an absolute one is the same file for both; a tree from before that file existed, then
+# paper_configs/mini/short/aux_ib.yaml, needs one it can read). The encoder is a random frozen backbone saved once and
 # given to both sides; N defaults to 122880 frames. Runs go to DIR (default runs/same_learning) as old-s<seed> and
 # new-s<seed>; a rerun skips finished runs and resumes killed ones. Each side runs from its own tree (python -P),
 # on this checkout's episodes. Prints the comparison (replicate.analysis.learning
@@ -15,7 +16,7 @@ old=${1:?usage: scripts/same_learning.sh OLD_COMMIT [--config CFG] [--seeds "0 1
 shift
 root=$(cd "$(dirname "$0")/.." && pwd)
 py=${PYTHON:-$root/.venv/bin/python}
-config=paper_configs/mini/short/aux_ib.yaml
+config=paper_configs/mini/semi_idealized/aux_ib.yaml
 seeds="0 1 2"
 frames=122880
 out=$root/runs/same_learning
