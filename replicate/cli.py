@@ -228,15 +228,25 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
 
 
 @app.command()
-def demo(run_dir: Path = typer.Option(Path("runs/demo"), help="where the demo writes everything"),
-         minutes: float = typer.Option(15.0, help="wall-clock budget for the three training runs together"),
-         sets: Optional[List[str]] = SetOpt):
-    """The short end-to-end replication on the mini scale: scenes -> episodes -> pretrain the GPS+Compass encoder
-    -> AUX+IB and No Both on it -> eval without GPS+Compass -> a table next to the paper's. Resumable: rerun the
-    same command to continue."""
+def report(results: Path = typer.Option(Path("results/mini"), help="a grid's results folder"),
+           out: Path = typer.Option(Path("figures/mini"), help="where the figures, tables and REPORT.md go"),
+           reps: int = typer.Option(2000, help="bootstrap resamples of each interval")):
+    """Execute the notebooks (notebooks/*.ipynb) headless on a results folder: every table and figure of the paper
+    that the runs feed, the claims with their verdicts, and OUT/REPORT.md."""
+    from replicate.report import report as run_report
+
+    path = run_report(results, out, reps, log=console.print)
+    console.print(f"report: {path}")
+
+
+@app.command()
+def demo():
+    """The main job (~30 min on 2 cores): the report from the committed reference runs, then AUX+IB and No Both
+    trained live on the reference's encoder, their val numbers beside the reference's at the same frame counts.
+    Resumable: rerun the same command to continue."""
     from replicate.experiments import demo as run_demo
 
-    run_demo(run_dir, minutes, sets or [], console)
+    run_demo(console)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

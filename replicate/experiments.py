@@ -1,11 +1,9 @@
-"""Experiments made of several runs: `replicate ablate` (agent variants on one frozen encoder, each evaluated on the
-val split without GPS+Compass, next to the paper's Table 1) and `replicate demo` (the short end-to-end replication),
-plus the progress bar every training command shows."""
+"""`replicate demo` (the short end-to-end replication: the report from the committed reference runs, then a live
+AUX+IB vs No Both pair beside them), the `pretrain` / `train` commands' driver and the progress bar they show."""
 
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import time
 from pathlib import Path
@@ -13,12 +11,9 @@ from pathlib import Path
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from replicate.analysis.paper_numbers import NAMES, TABLE1
-from replicate.config import SHIPPED_CONFIGS, load_config, resolve_config_path
+from replicate.config import SHIPPED_CONFIGS, load_config
 from replicate.errors import KitError
-from replicate.io import atomic_write_json, atomic_write_text
 from replicate.train import launch
-from replicate.train.evaluate import evaluate
 from replicate.train.runs import check_no_live_writer, read_log
 from replicate.train.trainer import budget_progress
 
@@ -74,112 +69,64 @@ def train_command(command: str, config, sets, run_dir, seed, resume: bool, conso
     return rec
 
 
-# ---------------------------------------------------------------------------------------------- ablation
-def run_variant(config_path, sets, run_dir, progress=None) -> dict:
-    """Train one variant (resuming a run killed part way) and evaluate its last checkpoint on eval.split."""
-    cfg = load_config(config_path, sets)
-    run_dir = Path(run_dir)
-    done = run_dir / "done.json"
-    if done.is_file():
-        return json.loads(done.read_text())
-    launch.train_here_or_in_workers("train", config_path, sets, run_dir, cfg, (run_dir / "checkpoint.pt").is_file(),
-                                    progress)
-    summary = evaluate(cfg, run_dir / "checkpoint.pt", run_dir)
-    summary["frames"] = read_log(run_dir)[-1]["frames"]
-    atomic_write_json(done, summary)
-    return summary
-
-
-def table(results: dict[str, dict], title: str) -> Table:
-    t = Table(title=title)
-    t.add_column("agent")
-    t.add_column("frames", justify="right")
-    for m in ("success", "spl", "softspl"):
-        t.add_column(f"{m} (kit, 95% CI)", justify="right")
-        t.add_column(f"{m} (paper)", justify="right")
-    for name, r in results.items():
-        row = [NAMES.get(name, name), f"{r.get('frames', 0):,}"]
-        for m in ("success", "spl", "softspl"):
-            row.append(f"{100 * r[m]['mean']:.1f} ± {100 * (r[m]['ci95'] or 0):.1f}")
-            row.append(f"{TABLE1[name][m]:.2f}" if name in TABLE1 else "–")
-        t.add_row(*row)
-    return t
-
-
-def write_table(results: dict, path) -> None:
-    rows = ["| agent | frames | Success kit | Success paper | SPL kit | SPL paper | SoftSPL kit | SoftSPL paper |",
-            "|---|---|---|---|---|---|---|---|"]
-    for name, r in results.items():
-        p = TABLE1.get(name, {})
-        cells = [NAMES.get(name, name), f"{r.get('frames', 0):,}"]
-        for m in ("success", "spl", "softspl"):
-            cells += [f"{100 * r[m]['mean']:.1f} ± {100 * (r[m]['ci95'] or 0):.1f}", f"{p.get(m, '–')}"]
-        rows.append("| " + " | ".join(cells) + " |")
-    atomic_write_text(path, "\n".join(rows) + "\n")
-
-
-def ablate(encoder, names: list[str], config_dir, run_root, minutes: float, sets: list[str], console) -> dict:
-    """Each variant NAME (CONFIG_DIR/NAME.yaml) trained on the frozen encoder and evaluated; RUN_ROOT/table.md."""
-    extra = [f"train.encoder_path={encoder}"] + ([f"train.max_minutes={minutes}"] if minutes else []) + list(sets)
-    variants = {}
-    for name in names:  # every variant checked before the first one trains
-        path = Path(config_dir) / f"{name}.yaml"
-        if resolve_config_path(path) is None:
-            raise KitError(f"ablate: no config {path} for variant '{name}' (see --config-dir)")
-        variants[name] = path, load_config(path, extra)
-    results = {}
-    for name, (path, cfg) in variants.items():
-        bar, update = progress_bar(cfg, name, console)
-        with bar:
-            results[name] = run_variant(path, extra, Path(run_root) / name, update)
-    write_table(results, Path(run_root) / "table.md")
-    console.print(table(results, "Semi-idealized ablation (kit mini vs. paper Table 1, %)"))
-    return results
-
-
 # ---------------------------------------------------------------------------------------------- demo
-def demo(run_dir, minutes: float, sets: list[str], console) -> dict:
-    """scenes -> episodes -> pretrain the GPS+Compass encoder -> AUX+IB and No Both on it -> eval without
-    GPS+Compass -> RUN_DIR/table.md next to the paper's. Every stage is skipped or resumed when rerun."""
-    from replicate.analysis.view import render_view
-    from replicate.sim.scenes import write_scene_set
-    from replicate.sim.world import World
-    from replicate.task.episodes import load_episodes, make_episodes
+REFERENCE = Path("results/mini")  # the committed reference runs (a clone's results/)
+DEMO_GRID = SHIPPED_CONFIGS / "grids" / "demo.yaml"
 
-    run_dir = Path(run_dir)
-    configs = SHIPPED_CONFIGS / "mini"
-    data = [f"data.scenes_dir={run_dir / 'scenes'}", f"data.episodes_dir={run_dir / 'episodes'}",
-            "episodes.per_scene.val=25",  # 50 val episodes keep the demo's evals short
-            "train.workers=1", "ppo.num_envs=16"] + list(sets)  # one process: the goal-field cache stays warm
-    cfg = load_config(configs / "semi_idealized.yaml", data)
+
+def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("runs/demo/report")) -> dict:
+    """[1/4] the report from the committed reference runs -> [2/4] the mini scenes and episodes -> [3/4] AUX+IB and
+    No Both (seed 0, the reference's encoder, the same frame budget) -> [4/4] their val numbers beside the
+    reference's at the same frame counts. Every stage is skipped or resumed when rerun."""
+    import pandas as pd
+
+    from replicate.analysis import results as R
+    from replicate.grid import load_grid, run_grid
+    from replicate.report import report
+    from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
+
     t0 = time.time()
-    if not (run_dir / "episodes" / "val").exists():
-        write_scene_set(run_dir / "scenes", cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed,
-                        tuple(cfg.scenes.splits))
-        counts = make_episodes(cfg, run_dir / "scenes", run_dir / "episodes")
-        console.print(f"[1/5] {cfg.scenes.count} mini scenes, episodes {counts} ({time.time() - t0:.0f} s)")
-        render_view(cfg, World(cfg.sim, cfg.data.scenes_dir),
-                    load_episodes(run_dir / "episodes" / "val" / "val.json.gz")[0], run_dir / "view.png")
-    pre_dir = run_dir / "pretrain"
-    if not (pre_dir / "done.json").is_file():
-        pre_sets = data + [f"train.max_minutes={0.4 * minutes}"]
-        pcfg = load_config(configs / "pretrain.yaml", pre_sets)
-        resume = (pre_dir / "checkpoint.pt").is_file()
-        bar, update = progress_bar(pcfg, "[2/5] pretrain (GPS+Compass)", console)
-        with bar:
-            launch.train_here_or_in_workers("pretrain", configs / "pretrain.yaml", pre_sets, pre_dir, pcfg, resume,
-                                            update)
-        atomic_write_json(pre_dir / "done.json", evaluate(pcfg, pre_dir / "checkpoint.pt", pre_dir))
-    pre = json.loads((pre_dir / "done.json").read_text())
-    console.print(f"[2/5] pretrained GPS+Compass agent: val success {pre['success']['mean']:.2f}, "
-                  f"spl {pre['spl']['mean']:.2f}")
-    extra = data + [f"train.encoder_path={pre_dir / 'encoder.pt'}", f"train.max_minutes={0.3 * minutes}"]
-    results = {}
-    for k, name in enumerate(("aux_ib", "no_both")):
-        bar, update = progress_bar(load_config(configs / f"{name}.yaml", extra), f"[{3 + k}/5] {name}", console)
-        with bar:
-            results[name] = run_variant(configs / f"{name}.yaml", extra, run_dir / name, update)
-    write_table(results, run_dir / "table.md")
-    console.print(table(results, "[5/5] mini semi-idealized, val, no GPS+Compass (kit) vs. paper Table 1 (%)"))
-    console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; runs, logs and table.md in {run_dir}")
-    return results
+    reference = Path(reference)
+    if not (reference / "evals.csv").is_file():
+        raise KitError(f"{reference}/evals.csv not found: the demo runs from a clone of the kit (results/ ships there)")
+    console.print(f"[1/4] report from the reference runs in {reference} ...")
+    path = report(reference, report_out, reps=1000, log=lambda m: console.print(f"      {m}"))
+    console.print(f"[1/4] {path} ({time.time() - t0:.0f} s)")
+    grid = load_grid(grid_file)
+    cfg = grid.load(*grid.cells()[0])[2]
+    if not (Path(cfg.data.episodes_dir) / "val").exists():
+        console.print(f"[2/4] making the mini scenes and episodes in {cfg.data.scenes_dir}, {cfg.data.episodes_dir} ...")
+        if not (Path(cfg.data.scenes_dir) / "manifest.json").is_file():
+            write_scene_set(cfg.data.scenes_dir, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed,
+                            tuple(cfg.scenes.splits), cfg.scenes.format)
+        counts = make_episodes(cfg, cfg.data.scenes_dir, cfg.data.episodes_dir)
+        console.print(f"[2/4] episodes {counts} ({time.time() - t0:.0f} s)")
+    else:
+        console.print(f"[2/4] scenes and episodes already in {cfg.data.scenes_dir}, {cfg.data.episodes_dir}")
+    console.print(f"[3/4] AUX+IB and No Both, {cfg.train.total_frames:,} frames each, on the reference encoder ...")
+    states = run_grid(grid, 1, "local", console, progress_s=60.0)
+    if any(st != "done" for st in states.values()):
+        raise KitError(f"demo: cells did not finish: {states} (their output is under {grid.run_root})")
+    ours, ref = R.load_evals(grid.results), R.load_evals(reference)
+    rows = []
+    for exp in grid.experiments:
+        for frames in sorted(ours[ours["experiment"] == exp]["frames"]):
+            a = ours[(ours["experiment"] == exp) & (ours["frames"] == frames)].iloc[0]
+            b = ref[(ref["experiment"] == exp) & (ref["frames"] == frames) & (ref["seed"] == 0)]
+            row = {"agent": R.label(exp), "frames": f"{frames:,}", "val episodes": int(a["episodes"])}
+            for m in ("success", "spl", "softspl"):
+                row[f"{m} (yours)"] = f"{100 * a[m]:.1f}"
+                row[f"{m} (reference)"] = f"{100 * b.iloc[0][m]:.1f}" if len(b) else "–"
+            rows.append(row)
+    table = Table(title="[4/4] your run vs the reference run (seed 0), val, no GPS+Compass, %")
+    for col in rows[0]:
+        table.add_column(col, justify="right")
+    for row in rows:
+        table.add_row(*row.values())
+    console.print(table)
+    text = R.markdown(pd.DataFrame(rows))
+    (grid.run_root / "table.md").write_text(text)
+    console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; the report is {path}, your runs are in "
+                  f"{grid.run_root} (table.md); the reference's claims: {report_out / 'claims.md'}")
+    return {"rows": rows, "report": str(path)}

@@ -324,7 +324,7 @@ def _cell_note(grid: Grid, name: str, seed: int) -> str:
 
 
 def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, poll_s: float = 2.0,
-             slurm: dict | None = None) -> dict:
+             slurm: dict | None = None, progress_s: float = 120.0) -> dict:
     """Run every cell not done yet, `jobs` at a time (local processes) or as SLURM jobs; returns {cell: state}.
     A failed cell is reported with the last line of its output; the cells that need its encoder are skipped."""
     from rich.console import Console
@@ -336,7 +336,7 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
     states = {c: ("done" if is_done(grid, *c) else "pending") for c in grid.cells()}
     notes = {c: _cell_note(grid, *c) for c in states}
     running: dict = {}
-    live = console.is_terminal
+    live, printed = console.is_terminal, time.time()
     executor = _slurm_executor(grid, slurm or {}) if backend == "slurm" else None
 
     def say(cell, state, note=""):
@@ -376,6 +376,10 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
                     say(cell, "failed", why)
             if live:
                 view.update(_state_table(grid, states, notes))
+            elif running and time.time() - printed > progress_s:  # not a terminal: the frame counts now and then
+                printed = time.time()
+                for cell in running:
+                    console.print(f"[grid] {cell[0]} seed {cell[1]}: running - {notes.get(cell) or 'starting'}")
             if not running and not any(st == "pending" for st in states.values()):
                 break
             time.sleep(poll_s)

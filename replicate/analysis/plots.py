@@ -89,5 +89,5 @@ def trajectories(panels: list[tuple[str, dict]], grid_map, out, title: str = "")
         ax.set_yticks([])
     axes[0][0].legend(fontsize=8, loc="lower left")
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, y=1.04)
     return save(fig, out)

@@ -80,12 +80,13 @@ def records(results, row) -> list[dict]:
     return list(_records_cached(str(p), p.stat().st_mtime))
 
 
-def episode_matrix(results, experiment: str, metric: str, evals: pd.DataFrame | None = None
+def episode_matrix(results, experiment: str, metric: str, evals: pd.DataFrame | None = None, frames=None
                    ) -> tuple[np.ndarray, list[int], list[tuple]]:
-    """(scores [seeds x episodes], seeds, episode keys) of an experiment's final evals, on the episodes every seed
-    was evaluated on (the whole val split for a grid's final evals)."""
+    """(scores [seeds x episodes], seeds, episode keys) of an experiment's final evals (or those at `frames`), on
+    the episodes every seed was evaluated on (the whole val split for a grid's final evals)."""
     evals = load_evals(results) if evals is None else evals
-    rows = evals[(evals["experiment"] == experiment) & evals["final"]].sort_values("seed")
+    at = evals["final"] if frames is None else evals["frames"] == frames
+    rows = evals[(evals["experiment"] == experiment) & at].sort_values("seed")
     if rows.empty:
         raise Missing(f"missing runs: {experiment} ({GRID_HINT})")
     per_seed = [{(r["scene_id"], r["episode_id"]): r[metric] for r in records(results, row)}
@@ -130,18 +131,24 @@ def interval_table(results, experiments, metrics=METRICS, reps: int = 2000) -> p
     return pd.DataFrame(rows)
 
 
-def paired(results, a: str, b: str, metric: str, reps: int = 2000) -> dict:
-    """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
-    same first episodes): the mean difference with its stratified-bootstrap 95 % interval, and each seed's mean."""
-    evals = load_evals(results)
-    sa, seeds_a, ka = episode_matrix(results, a, metric, evals)
-    sb, seeds_b, kb = episode_matrix(results, b, metric, evals)
+def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None) -> tuple[np.ndarray, list[int]]:
+    """A - B per seed (rows) and shared episode (columns), at the final evals or at `frames`."""
+    evals = load_evals(results) if evals is None else evals
+    sa, seeds_a, ka = episode_matrix(results, a, metric, evals, frames)
+    sb, seeds_b, kb = episode_matrix(results, b, metric, evals, frames)
     seeds = sorted(set(seeds_a) & set(seeds_b))
     if not seeds:
         raise Missing(f"missing runs: {a} and {b} share no seed ({GRID_HINT})")
     keys = sorted(set(ka) & set(kb))
     ia, ib = [ka.index(k) for k in keys], [kb.index(k) for k in keys]
-    diff = np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds])
+    return np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds]), seeds
+
+
+def paired(results, a: str, b: str, metric: str, reps: int = 2000) -> dict:
+    """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
+    same first episodes): the mean difference with its stratified-bootstrap 95 % interval, and each seed's mean."""
+    diff, seeds = paired_matrix(results, a, b, metric)
+    keys = range(diff.shape[1])
     est = interval(diff, reps)
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
             "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": len(keys)}
@@ -161,6 +168,13 @@ def val_curves(results, experiments, metric: str) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values(["experiment", "frames"]).reset_index(drop=True)
 
 
+AUX_TERMS = ("gps", "compass", "delta_gps", "delta_compass")  # "aux_loss": their sum, the paper's Fig. A6 "MSE"
+
+
+def _parts(key: str) -> tuple[str, ...]:
+    return AUX_TERMS if key == "aux_loss" else (key,)
+
+
 def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) -> pd.DataFrame:
     """A training-log key against frames, each seed smoothed by a moving average of `window` updates, then the
     mean over seeds at the frames every seed logged (updates are aligned by index: same frames per update)."""
@@ -170,10 +184,10 @@ def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) 
         raise Missing(f"missing runs: {experiment} ({GRID_HINT})")
     curves = []
     for s in seeds:
-        recs = [r for r in log(results, experiment, int(s)) if r.get(key) is not None]
+        recs = [r for r in log(results, experiment, int(s)) if all(r.get(k) is not None for k in _parts(key))]
         if not recs:
             raise Missing(f"{experiment} seed {s}: its log has no '{key}'")
-        y = np.array([r[key] for r in recs], dtype=float)
+        y = np.array([sum(r[k] for k in _parts(key)) for r in recs], dtype=float)
         k = min(window, len(y))
         smooth = np.convolve(y, np.ones(k) / k, mode="valid")
         curves.append((np.array([r["frames"] for r in recs])[k - 1:], smooth))

@@ -86,7 +86,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     prev = torch.zeros(num_envs, dtype=torch.long, device=device)
     masks = torch.zeros(num_envs, device=device)
     records = []
-    traced = {(e.scene_id, e.episode_id) for e in episodes[:trace]}
+    by_key = {(e.scene_id, e.episode_id): e for e in episodes[:trace]}
+    traced = set(by_key)
     paths = [[env.pos[i][[0, 2]].round(3).tolist()] for i in range(num_envs)]
     trajectories = []
     while env.active.any():
@@ -109,7 +110,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                        path_length=float(info["episode"]["path_length"][i]))
             records.append(rec)
             if (rec["scene_id"], rec["episode_id"]) in traced:
-                trajectories.append({**rec, "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()]})
+                ep = by_key[(rec["scene_id"], rec["episode_id"])]
+                trajectories.append({**rec, "start": list(ep.start_position), "goal": list(ep.goal_position),
+                                     "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()]})
             paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")

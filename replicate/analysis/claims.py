@@ -1,0 +1,143 @@
+"""The paper's claims, each checked on a grid's results (docs/grid.md §6): a claim is one or more paired
+comparisons A - B on the same val episodes, and its verdict follows from their 95 % intervals:
+
+  supported      every comparison has the paper's sign and its interval excludes 0;
+  contradicted   some comparison's interval excludes 0 with the opposite sign;
+  inconclusive   otherwise (an interval includes 0);
+  missing        the runs are not in the results folder (the message says which and how to make them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from replicate.analysis import results as R
+from replicate.analysis.paper_numbers import TABLE1, TABLE3
+
+SETTINGS = ("semi_idealized", "realistic")
+
+
+def _cmp(results, a, b, metric, paper=None, frames=None, reps=2000) -> dict:
+    if frames == "curve":  # every evaluated frame count both share: the curve's area (sample efficiency)
+        ev = R.load_evals(results)
+        fa = set(ev[ev["experiment"] == a]["frames"]) & set(ev[ev["experiment"] == b]["frames"])
+        if not fa:
+            raise R.Missing(f"missing runs: {a}, {b} ({R.GRID_HINT})")
+        diff = np.concatenate([R.paired_matrix(results, a, b, metric, f, ev)[0] for f in sorted(fa)], axis=1)
+    else:
+        diff, _ = R.paired_matrix(results, a, b, metric)
+    est = R.interval(diff, reps)
+    return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
+            "seeds": est["seeds"], "paper": paper, "curve": frames == "curve"}
+
+
+def verdict(comparisons: list[dict], sign: int = +1) -> str:
+    """supported / contradicted / inconclusive from the comparisons' intervals (sign: the paper's direction)."""
+    if any((c["hi"] < 0) if sign > 0 else (c["lo"] > 0) for c in comparisons):
+        return "contradicted"
+    if all((c["lo"] > 0) if sign > 0 else (c["hi"] < 0) for c in comparisons):
+        return "supported"
+    return "inconclusive"
+
+
+def _p(table, a, b, m):
+    return round(table[a][m] - table[b][m], 2)
+
+
+def _claim(title, paper, build, sign=+1, note=""):
+    return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note}
+
+
+CLAIMS = [
+    _claim("Without GPS+Compass at test time, AUX+IB beats the No Both baseline",
+           "Success 67.20 vs 11.47 (semi-idealized, Table 1); 23.14 vs 3.92 (realistic, Table 3)",
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m,
+                              _p(TABLE1 if s == "semi_idealized" else TABLE3, "aux_ib",
+                                 "no_both" if s == "semi_idealized" else "baseline", m))
+                         for m in ("success", "spl")]),
+    _claim("The auxiliary losses drive Success and SPL (with or without the IB)",
+           "No Info Bot - No Both +51.61 Success, +47.34 SPL; AUX+IB - No AUX +52.01 Success, +45.51 SPL (Table 1)",
+           lambda r, s: [_cmp(r, f"{s}/{a}", f"{s}/{b}", m, _p(TABLE1, a, b, m) if s == "semi_idealized" else None)
+                         for a, b in (("no_info_bot", "no_both"), ("aux_ib", "no_aux")) for m in ("success", "spl")]),
+    _claim("SoftSPL stays comparable without the auxiliary losses",
+           "SoftSPL 74.06 (AUX+IB) vs 68.30 (No Both): +5.76, against +55.73 Success (Table 1)",
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m) for m in ("softspl", "success")],
+           sign=0, note="supported when the Success gap's interval is above 0 and the SoftSPL gap is less than "
+                        "half of it"),
+    _claim("The information bottleneck improves sample efficiency (AUX+IB over No Info Bot along the curve)",
+           "No Info Bot needs 10-20M more frames to reach AUX+IB's SPL and Success at 120M (Sec. 5, Fig. 3, A4-A5)",
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve") for m in ("spl", "success")],
+           note="the paired difference pooled over every evaluated frame count (the curves' area)"),
+    _claim("DSR improves SPL",
+           "AUX+IB+DSR - AUX+IB +3.28 SPL (semi-idealized, Table 2), +3.27 SPL (realistic, Table 3)",
+           lambda r, s: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27)]),
+    _claim("beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
+           "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
+           lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
+           sign=-1, note="realistic only; the KL over the last half of training is reported beside"),
+    _claim("The pretrained encoder beats training it from scratch",
+           "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78)] if s == "semi_idealized"
+           else []),
+]
+
+
+def check(results, claim: dict) -> list[dict]:
+    """The claim's verdict in each setting: [{setting, verdict, comparisons | missing}]."""
+    out = []
+    for s in SETTINGS:
+        try:
+            comps = claim["build"](results, s)
+        except R.Missing as e:
+            out.append({"setting": s, "verdict": "missing", "missing": str(e), "comparisons": []})
+            continue
+        if not comps:
+            continue
+        if claim["sign"] == 0:  # SoftSPL comparable: its gap small against the Success gap
+            soft, succ = comps
+            ok = succ["lo"] > 0 and abs(soft["diff"]) < 0.5 * succ["diff"]
+            v = "supported" if ok else "inconclusive" if succ["lo"] <= 0 else "contradicted"
+        else:
+            v = verdict(comps, claim["sign"])
+        row = {"setting": s, "verdict": v, "comparisons": comps}
+        if claim["claim"].startswith("beta = 1"):
+            try:
+                row["kl"] = {e: R.window_mean(results, f"{s}/{e}", "information", 0.5, 1.01)
+                             for e in ("beta1", "aux_ib_dsr")}
+            except R.Missing:
+                pass
+        out.append(row)
+    return out
+
+
+def report(results) -> list[dict]:
+    """Every claim with its per-setting verdicts."""
+    return [{"claim": c["claim"], "paper": c["paper"], "note": c["note"], "settings": check(results, c)}
+            for c in CLAIMS]
+
+
+def markdown(checked: list[dict]) -> str:
+    """The claims as a Markdown section: per claim the paper's numbers, then per setting the verdict and each
+    comparison's difference with its 95 % interval (percentage points)."""
+    lines = []
+    for c in checked:
+        lines += [f"### {c['claim']}", "", f"Paper: {c['paper']}." + (f" Rule: {c['note']}." if c["note"] else ""),
+                  ""]
+        for s in c["settings"]:
+            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**"
+            if s["verdict"] == "missing":
+                lines.append(f"{head} — {s['missing']}")
+                continue
+            lines.append(head)
+            for k in s["comparisons"]:
+                paper = f"; paper {k['paper']:+.2f}" if k.get("paper") is not None else ""
+                where = " (pooled over the curve)" if k["curve"] else ""
+                lines.append(f"  - {R.label(k['a'])} − {R.label(k['b'])}, {k['metric']}{where}: "
+                             f"{100 * k['diff']:+.1f} [{100 * k['lo']:+.1f}, {100 * k['hi']:+.1f}] "
+                             f"over {k['seeds']} seed(s){paper}")
+            if "kl" in s:
+                setting = s["setting"]
+                lines.append("  - KL over the last half of training: " + ", ".join(
+                    f"{R.label(setting + '/' + e)} {v:.3g}" for e, v in s["kl"].items()))
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,62 @@
+"""Fig. A8: one val episode seen from above, two agents' paths (blue) over the navigable map with the oracle
+shortest path (green). The paths come from the grid's `trajectories.json.gz` (the final eval keeps the agent's
+positions in the val split's first episodes, docs/grid.md §3); the map and the oracle path from the scene itself,
+which `replicate scenes` rebuilds bit for bit from the run's config when it is not on disk."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import numpy as np
+
+from replicate.analysis import plots
+from replicate.analysis import results as R
+from replicate.config import from_dict, Config
+
+
+def load(results, experiment: str, seed: int = 0) -> dict:
+    path = Path(results) / experiment / f"seed{seed}" / "trajectories.json.gz"
+    if not path.is_file():
+        raise R.Missing(f"missing trajectories: {path} ({R.GRID_HINT})")
+    return json.loads(gzip.decompress(path.read_bytes()))
+
+
+def pick(a: dict, b: dict) -> tuple[dict, dict]:
+    """The first episode both traced, preferring one that A solves and B does not (the paper shows such a case)."""
+    eb = {(e["scene_id"], e["episode_id"]): e for e in b["episodes"]}
+    shared = [(e, eb[(e["scene_id"], e["episode_id"])]) for e in a["episodes"] if (e["scene_id"], e["episode_id"]) in eb]
+    if not shared:
+        raise R.Missing("the two runs traced no common episode")
+    return next(((x, y) for x, y in shared if x["success"] > y["success"]), shared[0])
+
+
+def scene_grid(results, experiment: str, scene_id: str, seed: int = 0):
+    """The navigable grid of a scene, from the run's own config (its scenes made again if they are not on disk)."""
+    import yaml
+
+    from replicate.sim.scenes import write_scene_set
+    from replicate.sim.world import World
+
+    cfg = from_dict(Config, yaml.safe_load((Path(results) / experiment / f"seed{seed}" / "config.yaml").read_text()))
+    scenes = Path(cfg.data.scenes_dir)
+    if not (scenes / "manifest.json").is_file():
+        write_scene_set(scenes, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed, tuple(cfg.scenes.splits),
+                        cfg.scenes.format)
+    return cfg, World(cfg.sim, scenes).get(scene_id).grid
+
+
+def figure(results, a: str, b: str, out, seed: int = 0) -> list[Path]:
+    ta, tb = pick(load(results, a, seed), load(results, b, seed))
+    cfg, grid = scene_grid(results, a, ta["scene_id"], seed)
+    start, goal = np.asarray(ta["start"]), np.asarray(ta["goal"])
+    oracle = grid.distance_field(goal, cfg.sim.geodesic_upsample).path(start)[:, [0, 2]]
+    x0, z0 = grid.origin
+    extent = (x0, x0 + grid.shape[1] * grid.cell, z0, z0 + grid.shape[0] * grid.cell)
+    image = np.where(grid.navigable, 0.92, 0.35)
+    panels = []
+    for name, t in ((R.label(a), ta), (R.label(b), tb)):
+        panels.append((name, {"agent": t["agent"], "oracle": oracle.tolist(), "start": start[[0, 2]],
+                              "goal": goal[[0, 2]], "success": t["success"], "spl": t["spl"]}))
+    return plots.trajectories(panels, (image, extent), out, title=f"{ta['scene_id']} episode {ta['episode_id']}")

@@ -1,0 +1,86 @@
+"""`replicate report`: execute the notebooks (notebooks/*.ipynb) headless with nbclient on a results folder, then
+write OUT/REPORT.md from what they wrote (the tables, the claims, the figures). docs/grid.md §5."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+
+from replicate.errors import KitError
+from replicate.io import atomic_write_text
+
+NOTEBOOKS = ("tables", "figures", "claims")  # in this order: REPORT.md follows it
+NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"  # a clone's notebooks/
+
+
+def parameters(results: Path, out: Path, reps: int) -> str:
+    return (f"# parameters (set by replicate report)\nRESULTS = {str(results)!r}\nOUT = {str(out)!r}\n"
+            f"REPS = {reps}")
+
+
+def run_notebook(path: Path, results: Path, out: Path, reps: int, timeout: int = 1200):
+    """Execute one notebook with its parameters cell replaced; the executed copy is returned, not saved."""
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
+
+    nb = nbformat.read(path, as_version=4)
+    cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    if not cells:
+        raise KitError(f"{path}: no cell tagged 'parameters' (the report sets RESULTS and OUT there)")
+    cells[0].source = parameters(results, out, reps)
+    # the kernel runs in the folder report was started from, so relative paths in the runs' configs (data/...)
+    # mean what they meant in training
+    client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                            resources={"metadata": {"path": str(Path.cwd())}})
+    try:
+        client.execute(stderr=subprocess.DEVNULL)  # the kernel's own warnings; cell errors come as messages
+    except CellExecutionError as e:
+        last = [ln for ln in str(e).splitlines() if ln.strip()][-1]
+        raise KitError(f"{path.name}: a cell failed ({last[:300]})") from None
+    return nb
+
+
+def report(results, out, reps: int = 2000, notebooks=NOTEBOOKS, notebook_dir: Path | None = None,
+           log=print) -> Path:
+    """Execute every notebook on RESULTS, writing figures and tables to OUT, then OUT/REPORT.md."""
+    results, out = Path(results).resolve(), Path(out).resolve()
+    nb_dir = Path(notebook_dir) if notebook_dir else NOTEBOOK_DIR
+    if not (results / "evals.csv").is_file():
+        raise KitError(f"{results}: no evals.csv, not a grid's results folder (make one with `replicate ablate "
+                       f"paper_configs/grids/mini.yaml`, or pass --results results/mini)")
+    missing = [n for n in notebooks if not (nb_dir / f"{n}.ipynb").is_file()]
+    if missing:
+        raise KitError(f"{nb_dir}: notebooks {missing} not found (replicate report runs from a clone of the kit)")
+    out.mkdir(parents=True, exist_ok=True)
+    for n in notebooks:
+        t0 = time.time()
+        run_notebook(nb_dir / f"{n}.ipynb", results, out, reps)
+        log(f"report: {n}.ipynb executed in {time.time() - t0:.0f} s")
+    return write_report(results, out)
+
+
+def write_report(results: Path, out: Path) -> Path:
+    """OUT/REPORT.md: where the runs come from, the tables, the claims, the figures."""
+    commits = sorted({json.loads(p.read_text()).get("git_commit", "?")[:10] for p in results.glob("**/meta.json")})
+    lines = ["# Report: the paper's tables, figures and claims from logged runs", "",
+             f"Results: `{results}` ({len(list(results.glob('**/done.json')))} finished cells; code "
+             f"{', '.join(commits) or '?'}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
+             "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (stratified bootstrap over "
+             "seeds x val episodes).", ""]
+    titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
+              "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
+              "paired": "Paired differences against No Both (percentage points)",
+              "ceiling": "The GPS+Compass agents (ceiling)"}
+    lines += ["## Tables", ""]
+    for name, title in titles.items():
+        p = out / "tables" / f"{name}.md"
+        if p.is_file():
+            lines += [f"### {title}", "", p.read_text(), ""]
+    if (out / "claims.md").is_file():
+        lines += ["## Claims", "", (out / "claims.md").read_text(), ""]
+    figs = sorted(out.glob("*.png"))
+    lines += ["## Figures", ""] + [f"- [{p.stem}]({p.name})" for p in figs] + [""]
+    return atomic_write_text(out / "REPORT.md", "\n".join(lines))
