@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU check: the paper-scale config (640x360 depth, ResNet-18 with 32 base planes, LSTM 512) for a
-# few PPO updates of one DD-PPO worker on the GPU, printing frames/s and the time split. Needs procedural Gibson-like data, made first.
+# few PPO updates of one DD-PPO worker on the GPU, printing frames/s and the time split. Needs procedural
+# Gibson-like data, made first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m venv .venv >/dev/null 2>&1 || true
