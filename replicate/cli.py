@@ -108,24 +108,25 @@ def bench_sim_cmd(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] 
 RunDirOpt = typer.Option(..., "--run-dir", help="the run directory (config, log.jsonl, tb/, checkpoints)")
 SeedOpt = typer.Option(None, "--seed", help="overrides the config's seed")
 ResumeOpt = typer.Option(False, "--resume", help="continue the run in --run-dir from its last checkpoint")
+TrackOpt = typer.Option(False, "--track", help="also log to Weights & Biases (= --set train.track=true)")
 
 
 @app.command()
 def pretrain(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt, run_dir: Path = RunDirOpt,
-             seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt):
+             seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt, track: bool = TrackOpt):
     """Train the GPS+Compass PointNav agent (no IB, no aux) and save its visual encoder (RUN/encoder.pt)."""
     from replicate.experiments import train_command
 
-    train_command("pretrain", config, sets, run_dir, seed, resume, console)
+    train_command("pretrain", config, (sets or []) + ["train.track=true"] * track, run_dir, seed, resume, console)
 
 
 @app.command()
 def train(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt, run_dir: Path = RunDirOpt,
-          seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt):
+          seed: Optional[int] = SeedOpt, resume: bool = ResumeOpt, track: bool = TrackOpt):
     """Train the IB + aux agent (or an ablation variant) with the pretrained encoder frozen (or from scratch)."""
     from replicate.experiments import train_command
 
-    train_command("train", config, sets, run_dir, seed, resume, console)
+    train_command("train", config, (sets or []) + ["train.track=true"] * track, run_dir, seed, resume, console)
 
 
 @app.command("eval")
@@ -206,6 +207,7 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
            cpus: int = typer.Option(8, help="slurm: CPUs per cell"),
            hours: float = typer.Option(24.0, help="slurm: time limit per cell"),
            cluster: Optional[str] = typer.Option(None, hidden=True, help="submitit cluster (local: for testing)"),
+           track: bool = TrackOpt,
            as_json: bool = typer.Option(False, "--json", help="print {cell: state} as one JSON line, last")):
     """Run a grid of experiments x seeds: train, then evaluate each cell on the val split at its snapshots and its
     end; compact results and the tidy table RESULTS/evals.csv. Resumable: a rerun skips finished cells and resumes
@@ -215,6 +217,8 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
     if backend not in ("local", "slurm"):
         raise KitError(f"--backend must be local or slurm, got {backend!r}")
     grid = load_grid(grid_file)
+    if track:
+        grid.extra.append("train.track=true")
     slurm = {"timeout_min": int(hours * 60), "cpus_per_task": cpus, "gpus_per_node": gpus, "tasks_per_node": 1,
              "nodes": 1, **({"slurm_partition": partition} if partition else {}),
              **({"cluster": cluster} if cluster else {})}

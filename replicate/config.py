@@ -303,6 +303,8 @@ class TrainConfig:
     goal_sensor: str = "pointgoal"  # pretrain: pointgoal_with_gps_compass (the GPS+Compass agent)
     encoder_path: str = ""  # backbone for agent.encoder=pretrained (a pretrain run's encoder.pt)
     checkpoint_every: int = 250  # updates (the authors' YAML)
+    track: bool = False  # also log to Weights & Biases (CleanRL's --track; WANDB_MODE=offline works without a login)
+    wandb_project: str = "pointnav-ib"
     snapshot_every: int = 0  # frames: keep the policy as snapshots/frames_N.pt each time (0 = none; val curves)
     threads: int = 1  # torch intra-op threads per worker
     workers: int = 1  # DD-PPO worker processes `replicate pretrain|train` starts on this machine (ppo.num_envs each)

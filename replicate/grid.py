@@ -58,6 +58,7 @@ class Grid:
     curve_episodes: int = 100  # each snapshot's eval: the split's first N episodes
     root: Path = Path(".")  # what the grid file's relative paths are relative to (its cells load it with the same)
     trajectories: int = 10  # the final eval keeps the agent's path in the split's first N episodes (Fig. A8)
+    extra: list[str] = field(default_factory=list)  # overrides from the command line (`ablate --track`), all cells
 
     def cells(self) -> list[tuple[str, int]]:
         """(experiment, seed): pretraining first (the others wait for their encoder), then seed by seed in file
@@ -82,7 +83,7 @@ class Grid:
     def load(self, name: str, seed: int):
         """(config path, overrides, Config) of a cell."""
         exp = self.experiments[name]
-        sets = list(self.sets) + list(exp.sets)
+        sets = list(self.sets) + list(exp.sets) + list(self.extra)
         if exp.encoder:
             sets.append(f"train.encoder_path={self.encoder_of(name)}")
         cfg = load_config(exp.config, sets)
@@ -293,7 +294,7 @@ def write_table(results: Path) -> Path:
 # ---------------------------------------------------------------------------------------------- the scheduler
 def cell_command(grid: Grid, name: str, seed: int, launcher: str = "local") -> list[str]:
     return [sys.executable, "-m", "replicate.grid", str(grid.path), name, str(seed), "--root", str(grid.root),
-            "--launcher", launcher]
+            "--launcher", launcher, *[a for s in grid.extra for a in ("--set", s)]]
 
 
 def _state_table(grid: Grid, states: dict, notes: dict):
@@ -401,7 +402,7 @@ def _start(grid: Grid, cell, executor):
     name, seed = cell
     if executor is not None:
         return executor.submit(slurm_cell, str(grid.path.resolve()), str(Path.cwd()), name, seed,
-                               str(grid.root.resolve()))
+                               str(grid.root.resolve()), list(grid.extra))
     out = grid.run_root / name / f"seed{seed}.out"
     out.parent.mkdir(parents=True, exist_ok=True)
     f = open(out, "ab")
@@ -450,9 +451,11 @@ def main(argv=None) -> int:
     p.add_argument("seed", type=int)
     p.add_argument("--root", default=".")
     p.add_argument("--launcher", default="local", choices=("local", "torchrun"))
+    p.add_argument("--set", action="append", default=[], dest="sets")
     a = p.parse_args(argv)
     try:
         grid = load_grid(a.grid, Path(a.root))
+        grid.extra = a.sets
         run_cell(grid, a.experiment, a.seed, a.launcher, log=lambda m: print(m, flush=True))
     except (KitError, launch.WorkersFailed) as e:
         print(f"error: {e}", file=sys.stderr, flush=True)
@@ -460,11 +463,13 @@ def main(argv=None) -> int:
     return 0
 
 
-def slurm_cell(grid_path: str, cwd: str, name: str, seed: int, root: str | None = None) -> dict:
+def slurm_cell(grid_path: str, cwd: str, name: str, seed: int, root: str | None = None, extra=()) -> dict:
     """A SLURM job's body (pickled by submitit): one cell, DD-PPO under torchrun on the job's node, in the folder
     `ablate` ran in (the configs' data paths are relative to it), the grid's paths relative to `root`."""
     os.chdir(cwd)
-    return run_cell(load_grid(grid_path, Path(root or cwd)), name, seed, launcher="torchrun")
+    grid = load_grid(grid_path, Path(root or cwd))
+    grid.extra = list(extra)
+    return run_cell(grid, name, seed, launcher="torchrun")
 
 
 if __name__ == "__main__":

@@ -113,7 +113,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     params = policy.trainable_parameters()
     grad_hook = (lambda: _timed(clock, ddppo.allreduce_grads, params)) if dist.world_size > 1 else None
     preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
-    writer = _tensorboard(run.path) if rank0 else None
+    writer = _tensorboard(run.path, cfg) if rank0 else None
 
     obs, _ = env.reset(seed=seed + update)
     state = policy.initial_state(env.num_envs, device)
@@ -164,6 +164,10 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     if rank0:
         _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
         writer.close()
+        if cfg.train.track:
+            import wandb
+
+            wandb.finish()
     ddppo.cleanup()
     return record
 
@@ -220,7 +224,26 @@ def _plain(obj):
     return obj
 
 
-def _tensorboard(path):
+def _tensorboard(path, cfg=None):
+    """RUN/tb (TensorBoard, always); with train.track also a Weights & Biases run that mirrors it (docs/grid.md §7)."""
     from torch.utils.tensorboard import SummaryWriter
 
+    if cfg is not None and cfg.train.track:
+        try:
+            import wandb
+        except ImportError:
+            raise KitError("train.track needs wandb: pip install 'replicate[track]' (or drop --track)") from None
+        path = Path(path)
+        wandb.init(project=cfg.train.wandb_project, name=f"{path.parent.name}/{path.name}", dir=str(path),
+                   id=_wandb_id(path), resume="allow", config=config_to_dict(cfg), sync_tensorboard=True)
     return SummaryWriter(str(Path(path) / "tb"))
+
+
+def _wandb_id(path: Path) -> str:
+    """One W&B run id per run directory, kept in RUN/wandb_id, so a resumed run continues its W&B run."""
+    f = path / "wandb_id"
+    if not f.is_file():
+        import uuid
+
+        f.write_text(uuid.uuid4().hex[:16] + "\n")
+    return f.read_text().strip()
