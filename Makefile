@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[dev,notebooks]'
+	$(BIN)/pip install -q -e '.[dev,notebooks,cluster]'
 	touch $(STAMP)
 
 setup: $(STAMP)
