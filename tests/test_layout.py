@@ -1,12 +1,13 @@
 """The package layout: no import reaches up a layer, and the shipped configs travel with a plain install.
 
 Layers, lowest first (a module may import its own layer and the ones below it):
-  base (errors, io, config) < sim < task < agent < train < analysis < experiments, bench < cli
+  base (errors, io, config) < sim < task < agent < train < analysis < experiments, bench, grid, report < cli
 config.py is a leaf: every section config lives there, so any layer may read it.
 """
 
 import ast
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "replicate"
 LAYERS = {"errors": 0, "io": 0, "config": 0, "sim": 1, "task": 2, "agent": 3, "train": 4, "analysis": 5,
-          "experiments": 6, "bench": 6, "cli": 7}
+          "experiments": 6, "bench": 6, "grid": 6, "report": 6, "cli": 7}
 
 
 def layer_of(module: str) -> int:
@@ -93,9 +94,17 @@ def test_no_import_cycle_between_modules():
 def test_a_plain_install_finds_the_shipped_configs(tmp_path):
     """`pip install .` (not editable) carries paper_configs/ and the paper's numbers as package data, and
     `--config paper_configs/...` resolves to it from a folder that has no paper_configs/ of its own."""
-    target = tmp_path / "site"
+    target, src = tmp_path / "site", tmp_path / "src"
+    # built from the checkout's files alone, as a fresh clone would be: an old build/ folder (ignored) still holds
+    # configs since removed, and setuptools would ship them again
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, capture_output=True,
+                           check=True).stdout.decode().split("\0")
+    for f in filter(None, files):
+        if (ROOT / f).is_file():
+            (src / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, src / f)
     build = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "--quiet",
-                            "--target", str(target), str(ROOT)], capture_output=True, text=True, timeout=300,
+                            "--target", str(target), str(src)], capture_output=True, text=True, timeout=300,
                            env={**os.environ, "PIP_NO_INDEX": "1"})
     assert build.returncode == 0, build.stderr[-2000:]
     shipped = sorted(p.relative_to(target) for p in (target / "replicate" / "paper_configs").rglob("*.yaml"))
@@ -104,7 +113,7 @@ def test_a_plain_install_finds_the_shipped_configs(tmp_path):
     work.mkdir()
     code = ("import replicate.config as c; from replicate.config import load_config;"
             "from replicate.analysis.paper_numbers import TABLE4;"  # analysis/paper_numbers.yaml is package data too
-            "cfg = load_config('paper_configs/mini/short/aux_ib.yaml');"
+            "cfg = load_config('paper_configs/mini/semi_idealized/aux_ib.yaml');"
             "print(c.__file__);"
             "print(cfg.agent.goal_update, cfg.sim.width, cfg.task.max_episode_steps, TABLE4['vo']['spl'])")
     run = subprocess.run([sys.executable, "-c", code], cwd=work, capture_output=True, text=True, timeout=120,
