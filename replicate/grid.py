@@ -380,7 +380,8 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
             elif running and time.time() - printed > progress_s:  # not a terminal: the frame counts now and then
                 printed = time.time()
                 for cell in running:
-                    console.print(f"[grid] {cell[0]} seed {cell[1]}: running - {notes.get(cell) or 'starting'}")
+                    console.print(f"[grid] {cell[0]} seed {cell[1]}: running - {notes.get(cell) or 'starting'}",
+                                  markup=False, highlight=False, soft_wrap=True)
             if not running and not any(st == "pending" for st in states.values()):
                 break
             time.sleep(poll_s)

@@ -276,7 +276,7 @@ GRIDS = sorted((REPO / "paper_configs" / "grids").glob("*.yaml"))
 @pytest.mark.parametrize("path", GRIDS, ids=lambda p: p.name)
 def test_every_shipped_grid_loads_and_pairs_each_experiment_with_its_config_and_encoder(path, tmp_path, monkeypatch):
     """From any folder: each experiment SETTING/NAME runs paper_configs/[mini/]SETTING/NAME.yaml on the encoder
-    of pretrain/SETTING (the scratch-encoder one on none), a pretrain experiment runs the pretrain file."""
+    of pretrain/SETTING (the scratch-encoder one on none), a pretrain experiment runs its setting's pretrain file."""
     monkeypatch.chdir(tmp_path)
     grid = load_grid(path)
     configs = REPO / "replicate" / "paper_configs" / ("" if path.stem == "paper" else "mini")
@@ -288,5 +288,9 @@ def test_every_shipped_grid_loads_and_pairs_each_experiment_with_its_config_and_
             want = configs / ("pretrain.yaml" if variant == "semi_idealized" else "pretrain_realistic.yaml")
         else:
             want = configs / setting / f"{variant}.yaml"
-            assert exp.encoder == ("" if variant == "aux_ib_scratch" else f"pretrain/{setting}"), name
+            if variant == "aux_ib_scratch":
+                assert exp.encoder == "", name
+            else:  # the grid's pretrain experiment, or the encoder.pt such a grid wrote (demo.yaml)
+                assert exp.encoder == f"pretrain/{setting}" or \
+                    Path(exp.encoder).parts[-4:] == ("pretrain", setting, "seed0", "encoder.pt"), name
         assert Path(exp.config).resolve() == want.resolve(), name
