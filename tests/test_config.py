@@ -327,7 +327,7 @@ def test_mini_beta_decay_covers_the_paper_share_of_its_budget():
 
 
 def _budget(rel: str) -> int:
-    """The paper's frame budget of an experiment (docs/agent.md §11/§12; paper Sec. 5, Tables 1-3)."""
+    """The paper's frame budget of an experiment (docs/agent.md §8, "Budgets in the paper"; pretrain: the ablation's)."""
     if rel.startswith("realistic/"):
         return 350_000_000
     return 300_000_000 if rel.endswith("_dsr.yaml") else 120_000_000  # pretrain and the Table-1 runs: 120M
