@@ -266,8 +266,7 @@ def test_every_shipped_config_loads(path):
 
 
 def test_every_paper_scale_experiment_has_a_mini_twin_and_back():
-    """The mini folder mirrors the paper-scale experiment files one to one (docs/grid.md: the mini grid is the
-    paper's grid at mini scale)."""
+    """docs/grid.md §1: every experiment is one file at paper scale and one mini twin, under the same name."""
     assert sorted(_rel(_paper_twin(p)) for p in MINI) == sorted(_rel(p) for p in PAPER) and len(PAPER) == 17
 
 

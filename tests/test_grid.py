@@ -100,7 +100,7 @@ def finished(data, tmp_path_factory):
 
 # ---------------------------------------------------------------------------------------------- the cells
 def test_cells_list_pretraining_first_then_seed_by_seed(data, tmp_path):
-    """docs/grid.md: every pretrain cell first (the others wait for their encoder), then seed by seed in file
+    """docs/grid.md §2: every pretrain cell first (the others wait for their encoder), then seed by seed in file
     order, so a grid stopped part way holds every experiment's first seeds."""
     exps = {"a": {"config": "aux_ib.yaml", "encoder": "p"}, "p": {"config": "pre.yaml", "kind": "pretrain",
                                                                    "seeds": [0]},
