@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import warnings
 from functools import lru_cache
 from pathlib import Path
 
@@ -110,9 +111,11 @@ def interval(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> dict:
     from rliable import library as rly
     from rliable import metrics as rm
 
-    point, ci = rly.get_interval_estimates(
-        {"x": scores}, lambda s: np.array([rm.aggregate_mean(s), rm.aggregate_iqm(s)]), reps=reps,
-        random_state=np.random.RandomState(seed))
+    with warnings.catch_warnings():  # arch's notice that random_state will become a Generator, not ours to act on
+        warnings.simplefilter("ignore", FutureWarning)
+        point, ci = rly.get_interval_estimates(
+            {"x": scores}, lambda s: np.array([rm.aggregate_mean(s), rm.aggregate_iqm(s)]), reps=reps,
+            random_state=np.random.RandomState(seed))
     (mean, iqm), ((lo, ilo), (hi, ihi)) = point["x"], ci["x"]
     return {"mean": float(mean), "lo": float(lo), "hi": float(hi), "iqm": float(iqm), "iqm_lo": float(ilo),
             "iqm_hi": float(ihi), "seeds": int(scores.shape[0]), "episodes": int(scores.shape[1])}

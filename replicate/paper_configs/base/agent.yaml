@@ -1,5 +1,5 @@
 # The agent and training switches every experiment shares, at paper scale and in the mini twins alike
-# (docs/agent.md §12 says why each was chosen; the other value of each stays a switch, docs/agent.md §11):
+# (docs/agent.md §13 says why each was chosen; the other value of each stays a switch, docs/agent.md §11):
 agent:
   encoder: pretrained             # frozen, from a pretrain run's encoder.pt (train.encoder_path)
   use_aux: true
@@ -11,4 +11,4 @@ agent:
   beta: 10.0
 ppo:
   ppo_epochs: 4                   # §11 row 2: the authors' YAML (the paper's text: 2)
-  lr_decay: linear                # docs/agent.md §12: lr decays linearly to 0 over the run's frame budget
+  lr_decay: linear                # docs/agent.md §13: lr decays linearly to 0 over the run's frame budget

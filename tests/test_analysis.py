@@ -1,0 +1,125 @@
+"""replicate.analysis.results and .claims on a hand-made results folder (docs/grid.md §3-4, §6): every expected
+value below is computed by hand from the scores written here, not by the code under test."""
+
+from __future__ import annotations
+
+import gzip
+import json
+
+import numpy as np
+import pytest
+
+from replicate.analysis import claims as C
+from replicate.analysis import results as R
+from replicate.grid import write_table
+
+EPISODES = [("val/a.glb", str(i)) for i in range(4)]
+
+
+def write_cell(root, experiment, seed, frames, scores: dict, final=True, order=None, log=None):
+    """One eval of one cell: scores = {metric: [per episode]}, written in `order` (records are keyed, not ordered)."""
+    cell = root / experiment / f"seed{seed}"
+    (cell / "eval").mkdir(parents=True, exist_ok=True)
+    order = order or range(len(EPISODES))
+    recs = [{"scene_id": EPISODES[i][0], "episode_id": EPISODES[i][1], "distance_to_goal": 1.0,
+             **{m: float(v[i]) for m, v in scores.items()}} for i in order]
+    (cell / "eval" / f"frames_{frames:010d}_episodes.jsonl.gz").write_bytes(
+        gzip.compress("".join(json.dumps(r) + "\n" for r in recs).encode()))
+    summary = {"split": "val", "episodes": len(recs), "frames": frames, "final": final,
+               **{m: {"mean": float(np.mean(v)), "ci95": 0.0} for m, v in scores.items()},
+               "distance_to_goal": {"mean": 1.0, "ci95": 0.0}}
+    (cell / "eval" / f"frames_{frames:010d}.json").write_text(json.dumps(summary))
+    if log is not None:
+        (cell / "log.jsonl.gz").write_bytes(gzip.compress("".join(json.dumps(r) + "\n" for r in log).encode()))
+
+
+def scores(success, spl=None, softspl=None):
+    spl = success if spl is None else spl
+    return {"success": success, "spl": spl, "softspl": softspl if softspl is not None else [0.5] * len(success)}
+
+
+@pytest.fixture()
+def results(tmp_path):
+    """A: Success 1,1,0,0 in seed 0 and 1,1,1,0 in seed 1; B: 0,1,0,0 and 0,0,0,0 (A - B: +0.25 and +0.75)."""
+    write_cell(tmp_path, "semi_idealized/aux_ib", 0, 200, scores([1, 1, 0, 0]), order=[3, 1, 0, 2])
+    write_cell(tmp_path, "semi_idealized/aux_ib", 1, 200, scores([1, 1, 1, 0]))
+    write_cell(tmp_path, "semi_idealized/no_both", 0, 200, scores([0, 1, 0, 0]))
+    write_cell(tmp_path, "semi_idealized/no_both", 1, 200, scores([0, 0, 0, 0]))
+    write_cell(tmp_path, "semi_idealized/aux_ib", 0, 100, scores([0, 1, 0, 0]), final=False)
+    write_cell(tmp_path, "semi_idealized/aux_ib", 1, 100, scores([0, 0, 0, 1]), final=False)
+    write_table(tmp_path)
+    return tmp_path
+
+
+def test_episode_matrix_aligns_records_by_episode_not_by_file_order(results):
+    m, seeds, keys = R.episode_matrix(results, "semi_idealized/aux_ib", "success")
+    assert seeds == [0, 1] and keys == sorted(EPISODES)
+    assert m.tolist() == [[1, 1, 0, 0], [1, 1, 1, 0]]  # seed 0 was written in the order 3, 1, 0, 2
+
+
+def test_interval_mean_is_the_mean_over_seeds_and_episodes(results):
+    est = R.interval(R.episode_matrix(results, "semi_idealized/aux_ib", "success")[0], reps=500)
+    assert est["mean"] == pytest.approx(5 / 8)
+    assert est["lo"] <= 5 / 8 <= est["hi"] and est["hi"] - est["lo"] > 0
+    const = R.interval(np.full((3, 10), 0.4), reps=200)  # no spread: the interval is the point
+    assert const["lo"] == pytest.approx(0.4) and const["hi"] == pytest.approx(0.4)
+
+
+def test_paired_difference_per_seed_and_overall(results):
+    p = R.paired(results, "semi_idealized/aux_ib", "semi_idealized/no_both", "success", reps=500)
+    assert p["per_seed"] == [pytest.approx(0.25), pytest.approx(0.75)]
+    assert p["diff"] == pytest.approx(0.5) and p["episodes"] == 4 and p["seeds"] == [0, 1]
+
+
+def test_val_curves_mean_min_max_over_seeds_at_each_frame_count(results):
+    df = R.val_curves(results, ["semi_idealized/aux_ib"], "success")
+    assert df["frames"].tolist() == [100, 200]
+    assert df["mean"].tolist() == [pytest.approx(0.25), pytest.approx(0.625)]
+    assert (df["min"].tolist(), df["max"].tolist()) == ([0.25, 0.5], [0.25, 0.75])
+    assert df["final"].tolist() == [False, True]
+
+
+def test_log_curve_aux_loss_is_the_sum_of_the_four_terms(tmp_path):
+    log = [{"frames": 10 * (k + 1), "gps": 1.0 * k, "compass": 2.0, "delta_gps": 0.5, "delta_compass": 0.25}
+           for k in range(4)]
+    write_cell(tmp_path, "realistic/aux_ib", 0, 40, scores([1, 0, 0, 0]), log=log)
+    write_table(tmp_path)
+    d = R.log_curve(tmp_path, "realistic/aux_ib", "aux_loss", window=1)
+    assert d["mean"].tolist() == [2.75, 3.75, 4.75, 5.75] and d["frames"].tolist() == [10, 20, 30, 40]
+    d2 = R.log_curve(tmp_path, "realistic/aux_ib", "gps", window=2)  # moving average of 2 updates
+    assert d2["mean"].tolist() == [0.5, 1.5, 2.5]
+
+
+def test_paper_table_puts_the_kit_beside_the_paper(results):
+    t = R.paper_table("table1", results, reps=200)
+    row = t[t["agent"] == "AUX+IB"].iloc[0]
+    assert row["success (paper)"] == 67.20 and row["spl (paper)"] == 59.68
+    assert row["success (kit)"].startswith("62.5 [")  # 5/8 in %
+    assert t[t["agent"] == "No AUX Loss"].iloc[0]["success (kit)"] == "missing"
+    t2 = R.paper_table("table2", results, reps=200)
+    assert t2[t2["agent"] == "Odometry baseline"].iloc[0]["success (kit)"] == "no run"
+
+
+def test_missing_runs_name_the_experiments_and_the_command(results):
+    with pytest.raises(R.Missing, match=r"realistic/aux_ib.*replicate ablate paper_configs/grids/mini.yaml"):
+        R.val_curves(results, ["realistic/aux_ib"], "spl")
+
+
+@pytest.mark.parametrize("lo,hi,sign,expected", [(0.1, 0.3, 1, "supported"), (-0.1, 0.3, 1, "inconclusive"),
+                                                 (-0.3, -0.1, 1, "contradicted"), (-0.3, -0.1, -1, "supported"),
+                                                 (0.1, 0.3, -1, "contradicted")])
+def test_verdict_follows_the_intervals(lo, hi, sign, expected):
+    assert C.verdict([{"lo": lo, "hi": hi}, {"lo": 0.5, "hi": 0.6} if sign > 0 else {"lo": -0.6, "hi": -0.5}],
+                     sign) == expected
+
+
+def test_headline_claim_is_supported_when_a_beats_b_in_every_episode(tmp_path):
+    for s in range(3):
+        write_cell(tmp_path, "semi_idealized/aux_ib", s, 200, scores([1, 1, 1, 1], [0.8] * 4))
+        write_cell(tmp_path, "semi_idealized/no_both", s, 200, scores([0, 0, 0, 0], [0.0] * 4))
+    write_table(tmp_path)
+    semi, real = C.check(tmp_path, C.CLAIMS[0])
+    assert semi["verdict"] == "supported" and real["verdict"] == "missing"
+    assert [c["diff"] for c in semi["comparisons"]] == [pytest.approx(1.0), pytest.approx(0.8)]
+    assert semi["comparisons"][0]["paper"] == pytest.approx(67.20 - 11.47)
+    assert "realistic/aux_ib" in real["missing"]

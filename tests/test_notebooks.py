@@ -1,0 +1,90 @@
+"""The notebooks (docs/grid.md §5): stored without outputs, parameterised, and executed headless by `replicate report`
+on the committed reference runs and on a tiny grid made here."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from replicate.analysis.claims import CLAIMS
+from replicate.report import NOTEBOOK_DIR, NOTEBOOKS, report
+from test_train import TINY
+
+REPO = Path(__file__).resolve().parents[1]
+REFERENCE = REPO / "results" / "mini"
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebooks_are_stored_without_outputs_and_take_parameters(name):
+    nb = nbformat.read(NOTEBOOK_DIR / f"{name}.ipynb", as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(not c.outputs and c.execution_count is None for c in code), f"{name}.ipynb holds outputs"
+    tagged = [c for c in code if "parameters" in c.metadata.get("tags", [])]
+    assert len(tagged) == 1 and "RESULTS =" in tagged[0].source and "OUT =" in tagged[0].source
+
+
+@pytest.fixture(scope="module")
+def tiny_results(tmp_path_factory):
+    """A tiny grid: the semi-idealized pretraining, No Both and AUX+IB (2 seeds); every other experiment missing."""
+    from replicate.config import load_config
+    from replicate.grid import load_grid, run_grid
+    from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
+
+    root = tmp_path_factory.mktemp("nbgrid")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("REPLICATE_CACHE", str(root / "cache"))
+    mp.chdir(root)
+    sets = [*TINY, "data.scenes_dir=data/scenes", "data.episodes_dir=data/episodes", "train.snapshot_every=32"]
+    write_scene_set(root / "data" / "scenes", "mini", 3, 0)
+    make_episodes(load_config(None, sets), root / "data" / "scenes", root / "data" / "episodes")
+    lines = "\n".join(f"  - {s!r}" for s in sets)
+    (root / "base.yaml").write_text("agent: {encoder: pretrained}\n")
+    (root / "pre.yaml").write_text("agent: {encoder: scratch, use_ib: false, use_aux: false, no_aux_goal: raw}\n"
+                                   "train: {goal_sensor: pointgoal_with_gps_compass}\n")
+    (root / "no_both.yaml").write_text("inherit: base.yaml\nagent: {use_aux: false, use_ib: false}\n")
+    (root / "grid.yaml").write_text(
+        "run_root: runs\nresults: results\nseeds: [0, 1]\neval: {episodes: 0, curve_episodes: 2, trajectories: 2}\n"
+        f"sets:\n{lines}\nexperiments:\n"
+        "  pretrain/semi_idealized: {config: pre.yaml, kind: pretrain, seeds: [0]}\n"
+        "  semi_idealized/no_both: {config: no_both.yaml, encoder: pretrain/semi_idealized}\n"
+        "  semi_idealized/aux_ib: {config: base.yaml, encoder: pretrain/semi_idealized}\n")
+    states = run_grid(load_grid("grid.yaml"), poll_s=0.2)
+    assert set(states.values()) == {"done"}, states
+    yield root / "results"
+    mp.undo()
+
+
+def check_report(out: Path):
+    text = (out / "REPORT.md").read_text()
+    assert "## Tables" in text and "## Claims" in text
+    for name in ("table1", "table2", "table3", "table4"):
+        assert (out / "tables" / f"{name}.md").is_file() and (out / "tables" / f"{name}.csv").is_file()
+    claims = (out / "claims.md").read_text()
+    assert all(c["claim"] in claims for c in CLAIMS)
+    return text, claims
+
+
+def test_report_on_tiny_runs_writes_what_the_runs_feed_and_names_what_is_missing(tiny_results, tmp_path):
+    out = tmp_path / "report"
+    report(tiny_results, out, reps=100, log=lambda m: None)
+    text, claims = check_report(out)
+    assert (out / "figA8_trajectories.png").is_file() and (out / "figA8_trajectories.pdf").is_file()
+    assert not (out / "fig3_ablation_semi_idealized.png").exists()  # No Info Bot and No AUX were not run
+    assert "missing runs: realistic/aux_ib" in claims and "over 2 seed(s)" in claims
+    table1 = (out / "tables" / "table1.md").read_text()
+    assert "| No Info Bot |  | missing |" in table1 and "| AUX+IB | 2 |" in table1
+
+
+def test_report_on_the_committed_reference_runs(tmp_path):
+    assert (REFERENCE / "evals.csv").is_file(), "the reference runs (results/mini) are part of the kit"
+    out = tmp_path / "report"
+    results = tmp_path / "mini"
+    shutil.copytree(REFERENCE, results)  # the report reads only, but keep the clone's files out of its reach
+    report(results, out, reps=100, log=lambda m: None)
+    text, claims = check_report(out)
+    assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]  # the headline's runs ship
+    assert (out / "fig3_ablation_semi_idealized.png").is_file() and (out / "tables" / "ceiling.md").is_file()
