@@ -1,0 +1,79 @@
+"""Two run outputs beside the metrics: the agent's path that eval keeps for the top-down figure (Fig. A8,
+docs/grid.md §3), and the optional Weights & Biases mirror of the TensorBoard log (docs/grid.md §7)."""
+
+from __future__ import annotations
+
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from replicate.config import load_config
+from test_train import TINY
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
+    from replicate.train.trainer import train
+
+    root = tmp_path_factory.mktemp("trace")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("REPLICATE_CACHE", str(root / "cache"))
+    sets = [*TINY, f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}"]
+    write_scene_set(root / "scenes", "mini", 3, 0)
+    make_episodes(load_config(None, sets), root / "scenes", root / "episodes")
+    train(load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=16"]), root / "run", "train")
+    yield root, sets
+    mp.undo()
+
+
+def test_traced_paths_start_at_the_episode_start_and_end_at_the_measured_distance(tiny):
+    from replicate.sim.world import World
+    from replicate.task.episodes import split_episodes
+    from replicate.train.evaluate import evaluate
+
+    root, sets = tiny
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "eval.num_envs=2"])
+    summary = evaluate(cfg, root / "run" / "checkpoint.pt", None, trace=3)
+    episodes = {(e.scene_id, e.episode_id): e for e in split_episodes(cfg.data.episodes_dir, "val")}
+    world = World(cfg.sim, cfg.data.scenes_dir)
+    assert len(summary["trajectories"]) == 3  # the split's first three, in the split's order
+    assert [t["episode_id"] for t in summary["trajectories"]] == [e.episode_id for e in list(episodes.values())[:3]]
+    for t in summary["trajectories"]:
+        ep = episodes[(t["scene_id"], t["episode_id"])]
+        path = np.array(t["agent"])
+        assert len(path) == t["steps"] + 1  # the start, then one position per action
+        assert np.allclose(path[0], np.asarray(ep.start_position)[[0, 2]], atol=1e-3)
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        assert steps.max() <= cfg.sim.forward_step + 2e-3  # noise-free actions: at most one 0.25 m step each
+        assert steps.sum() == pytest.approx(t["path_length"], abs=5e-3 * len(path))  # habitat's path length
+        field = world.get(ep.scene_id).grid.distance_field(np.asarray(ep.goal_position), cfg.sim.geodesic_upsample)
+        end = np.array([path[-1][0], ep.start_position[1], path[-1][1]])
+        assert field.distance(end) == pytest.approx(t["distance_to_goal"], abs=0.02)
+
+
+def test_track_mirrors_tensorboard_to_wandb_with_one_id_per_run(tiny, tmp_path, monkeypatch):
+    from replicate.train.trainer import train
+
+    calls = []
+    fake = types.SimpleNamespace(init=lambda **kw: calls.append(("init", kw)), finish=lambda: calls.append(("end",)))
+    monkeypatch.setitem(sys.modules, "wandb", fake)
+    root, sets = tiny
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=16", "train.track=true",
+                             "train.wandb_project=p"])
+    train(cfg, tmp_path / "runs" / "r1", "train")
+    (kind, kw), end = calls
+    assert kind == "init" and end == ("end",)
+    assert kw["project"] == "p" and kw["sync_tensorboard"] is True and kw["resume"] == "allow"
+    assert kw["name"] == "runs/r1" and kw["config"]["train"]["track"] is True
+    first_id = kw["id"]
+    assert (tmp_path / "runs" / "r1" / "wandb_id").read_text().strip() == first_id
+    cfg.train.total_frames = 32
+    train(cfg, tmp_path / "runs" / "r1", "train", resume=True)  # a resumed run continues its W&B run
+    assert calls[2][1]["id"] == first_id
+    calls.clear()
+    train(load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=16"]), tmp_path / "r2", "train")
+    assert calls == []  # off by default
