@@ -123,7 +123,7 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     for col in rows[0]:
         table.add_column(col, justify="right")
     for row in rows:
-        table.add_row(*row.values())
+        table.add_row(*(str(v) for v in row.values()))
     console.print(table)
     text = R.markdown(pd.DataFrame(rows))
     (grid.run_root / "table.md").write_text(text)

@@ -88,3 +88,28 @@ def test_report_on_the_committed_reference_runs(tmp_path):
     text, claims = check_report(out)
     assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]  # the headline's runs ship
     assert (out / "fig3_ablation_semi_idealized.png").is_file() and (out / "tables" / "ceiling.md").is_file()
+
+
+def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tmp_path, capsys):
+    """The demo's live pair, same configs, seed and encoder as two reference cells (one CPU process each): its val
+    numbers equal the reference's at every evaluated frame count."""
+    from rich.console import Console
+
+    from replicate.experiments import demo
+
+    root = tiny_results.parent
+    sets = (root / "grid.yaml").read_text().split("experiments:")[0].split("sets:")[1]
+    (root / "demo.yaml").write_text(
+        "run_root: demo_runs\nresults: demo_runs/results\nseeds: [0]\neval: {episodes: 0, curve_episodes: 2}\n"
+        f"sets:{sets}experiments:\n"
+        "  semi_idealized/aux_ib: {config: base.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n"
+        "  semi_idealized/no_both: {config: no_both.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n")
+    out = demo(Console(file=open(tmp_path / "demo.log", "w"), width=200), reference=tiny_results,
+               grid_file=root / "demo.yaml", report_out=tmp_path / "report")
+    assert (tmp_path / "report" / "REPORT.md").is_file()
+    assert [r["frames"] for r in out["rows"]] == ["32", "64", "32", "64"]  # the snapshot and the end, per agent
+    for r in out["rows"]:
+        for m in ("success", "spl", "softspl"):
+            assert r[f"{m} (yours)"] == r[f"{m} (reference)"], r
+    log = (tmp_path / "demo.log").read_text()
+    assert "[1/4]" in log and "[3/4]" in log and "your run vs the reference" in log
