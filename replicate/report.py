@@ -81,6 +81,15 @@ def write_report(results: Path, out: Path) -> Path:
             lines += [f"### {title}", "", p.read_text(), ""]
     if (out / "claims.md").is_file():
         lines += ["## Claims", "", (out / "claims.md").read_text(), ""]
+    from replicate.analysis import results as R
+
+    try:
+        done = R.cells(results)
+        lines += ["## The runs", "", f"{len(done)} finished cells, {done['train_min'].sum() / 60:.2f} h of training "
+                  f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock):", "",
+                  R.markdown(done), ""]
+    except R.Missing:
+        pass
     figs = sorted(out.glob("*.png"))
     lines += ["## Figures", ""] + [f"- [{p.stem}]({p.name})" for p in figs] + [""]
     return atomic_write_text(out / "REPORT.md", "\n".join(lines))

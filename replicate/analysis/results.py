@@ -104,17 +104,28 @@ def log(results, experiment: str, seed: int) -> list[dict]:
     return _read_records(path)
 
 
+def cells(results) -> pd.DataFrame:
+    """A row per finished cell (its done.json): experiment, seed, frames, train and eval minutes, final means."""
+    rows = [json.loads(p.read_text()) for p in sorted(Path(results).glob("**/done.json"))]
+    if not rows:
+        raise Missing(f"{results}: no finished cell ({GRID_HINT})")
+    df = pd.DataFrame(rows)
+    df["train_min"], df["eval_min"] = (df["train_s"] / 60).round(1), (df["eval_s"] / 60).round(1)
+    return df[["experiment", "seed", "frames", "train_min", "eval_min", "success", "spl", "softspl"]]
+
+
 # ---------------------------------------------------------------------------------------------- statistics
 def interval(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> dict:
-    """Mean and IQM of a [seeds x episodes] score matrix with 95 % stratified-bootstrap intervals (rliable: the
-    seeds are resampled within each episode, the episodes being rliable's tasks)."""
+    """Mean and IQM of a [seeds x episodes] score matrix with 95 % stratified-bootstrap intervals (rliable, the
+    episodes being its tasks: the episodes are resampled, and the seeds within each; one seed still gets the
+    interval its episodes give)."""
     from rliable import library as rly
     from rliable import metrics as rm
 
     with warnings.catch_warnings():  # arch's notice that random_state will become a Generator, not ours to act on
         warnings.simplefilter("ignore", FutureWarning)
         point, ci = rly.get_interval_estimates(
-            {"x": scores}, lambda s: np.array([rm.aggregate_mean(s), rm.aggregate_iqm(s)]), reps=reps,
+            {"x": scores}, lambda s: np.array([rm.aggregate_mean(s), rm.aggregate_iqm(s)]), reps=reps, task_bootstrap=True,
             random_state=np.random.RandomState(seed))
     (mean, iqm), ((lo, ilo), (hi, ihi)) = point["x"], ci["x"]
     return {"mean": float(mean), "lo": float(lo), "hi": float(hi), "iqm": float(iqm), "iqm_lo": float(ilo),
