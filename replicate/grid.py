@@ -220,9 +220,11 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
         atomic_write_bytes(evals / f"frames_{frames:010d}_episodes.jsonl.gz", _gz(records))
         summary.update(frames=frames, final=final, checkpoint=str(path.relative_to(run_dir)))
         atomic_write_json(out, summary)  # last: its presence says this eval is complete
+    shutil.rmtree(run_dir / "eval_tmp", ignore_errors=True)
     eval_s = time.time() - t1
     for f in ("config.yaml", "meta.json"):
-        shutil.copyfile(run_dir / f, res / f) if (run_dir / f).is_file() else None
+        if (run_dir / f).is_file():
+            shutil.copyfile(run_dir / f, res / f)
     atomic_write_bytes(res / "log.jsonl.gz", _gz((run_dir / "log.jsonl").read_bytes()))
     if exp.kind == "pretrain":
         atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())

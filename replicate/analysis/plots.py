@@ -9,11 +9,19 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 
 from replicate.analysis import results as R  # noqa: E402
 
 YLABEL = {"success": "Success", "spl": "SPL", "softspl": "SoftSPL", "information": "KL(p(z|s,g) || N(0, I))",
           "aux_loss": "aux losses (sum)"}
+
+
+def _frames_axis(ax):
+    """Frames on the x axis as 100k, 1.2M."""
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(
+        lambda x, _: f"{x / 1e6:g}M" if x >= 1e6 else f"{x / 1e3:g}k"))
+    ax.set_xlabel("frames")
 
 
 def save(fig, out) -> list[Path]:
@@ -39,7 +47,7 @@ def val_curves(results, experiments, metrics, out, title: str = "", xmax: float 
                 d = d[d["frames"] <= xmax]
             line, = ax.plot(d["frames"], 100 * d["mean"], marker="o", ms=3, label=R.label(exp))
             ax.fill_between(d["frames"], 100 * d["min"], 100 * d["max"], color=line.get_color(), alpha=0.15)
-        ax.set_xlabel("frames")
+        _frames_axis(ax)
         ax.set_ylabel(f"val {YLABEL.get(m, m)} (%)")
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
@@ -60,7 +68,7 @@ def log_curves(results, panels: list[tuple[str, list[str]]], key: str, out, titl
             line, = ax.plot(d["frames"], d["mean"], label=R.label(exp))
             ax.fill_between(d["frames"], d["min"], d["max"], color=line.get_color(), alpha=0.15)
         ax.set_title(name, fontsize=10)
-        ax.set_xlabel("frames")
+        _frames_axis(ax)
         ax.set_ylabel(YLABEL.get(key, key))
         if logy:
             ax.set_yscale("log")
