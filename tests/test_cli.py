@@ -264,6 +264,8 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
      "experiments.b.encoder: 'a' is neither a pretrain experiment of this grid nor an encoder.pt file"),
     ("ablate-grid-config-unknown-key", "ablate {r}/grids/config-unknown-key.grid.yaml",
      "experiments.a: {r}/grids/typo.yaml: unknown key 'agent.use_ibb'"),
+    ("report-not-a-results-folder", "report --results {r}/scenes --out {o}", "no evals.csv, not a grid's results"),
+    ("ablate-backend-unknown", "ablate {r}/grids/none.yaml --backend lsf", "--backend must be local or slurm"),
     ("episodes-unknown-key", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.sed=1",
      "unknown key 'episodes.sed'"),
     ("episodes-wrong-type", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.seed=x",
