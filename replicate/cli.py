@@ -203,7 +203,7 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
            jobs: int = typer.Option(1, "--jobs", "-j", help="cells run side by side (local backend)"),
            backend: str = typer.Option("local", help="local (processes here) | slurm (one submitit job per cell)"),
            partition: Optional[str] = typer.Option(None, help="slurm: the partition"),
-           gpus: int = typer.Option(0, help="slurm: GPUs per cell (= DD-PPO workers under torchrun)"),
+           gpus: int = typer.Option(0, help="slurm: GPUs per cell (torchrun starts the config's train.workers on them)"),
            cpus: int = typer.Option(8, help="slurm: CPUs per cell"),
            hours: float = typer.Option(24.0, help="slurm: time limit per cell"),
            cluster: Optional[str] = typer.Option(None, hidden=True, help="submitit cluster (local: for testing)"),

@@ -13,6 +13,7 @@ from rich.table import Table
 
 from replicate.config import SHIPPED_CONFIGS, load_config
 from replicate.errors import KitError
+from replicate.io import atomic_write_text
 from replicate.train import launch
 from replicate.train.runs import check_no_live_writer, read_log
 from replicate.train.trainer import budget_progress
@@ -126,7 +127,7 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         table.add_row(*(str(v) for v in row.values()))
     console.print(table)
     text = R.markdown(pd.DataFrame(rows))
-    (grid.run_root / "table.md").write_text(text)
+    atomic_write_text(grid.run_root / "table.md", text)
     console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; the report is {path}, your runs are in "
                   f"{grid.run_root} (table.md); the reference's claims: {report_out / 'claims.md'}")
     return {"rows": rows, "report": str(path)}

@@ -114,14 +114,28 @@ def load_grid(path, root: Path | None = None) -> Grid:
     if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
         raise KitError(f"{_where(path, 'seeds')} must be a non-empty list of integers >= 0, got {seeds!r}")
     ev = data.get("eval", {}) or {}
-    if not isinstance(ev, dict) or set(ev) - {"episodes", "curve_episodes", "trajectories"}:
-        raise KitError(f"{_where(path, 'eval')} takes episodes, curve_episodes and trajectories, got {ev!r}")
+    if not isinstance(ev, dict) or set(ev) - {"episodes", "curve_episodes", "trajectories"} or not all(
+            isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in ev.values()):
+        raise KitError(f"{_where(path, 'eval')} takes episodes, curve_episodes and trajectories, integers >= 0, "
+                       f"got {ev!r}")
+    for key in ("run_root", "results"):
+        if not isinstance(data.get(key, ""), str):
+            raise KitError(f"{_where(path, key)} must be a folder name, got {data[key]!r}")
+    if not isinstance(data.get("experiments") or {}, dict):
+        raise KitError(f"{_where(path, 'experiments')} must be a mapping of NAME: {{config: ...}}")
     exps = {}
     for name, spec in (data.get("experiments") or {}).items():
         if not isinstance(spec, dict) or "config" not in spec or set(spec) - {"config", "kind", "encoder", "seeds",
                                                                                "sets"}:
             raise KitError(f"{_where(path, f'experiments.{name}')} must be a mapping with config (and kind, encoder, "
                            f"seeds, sets), got {spec!r}")
+        ok = (isinstance(spec["config"], str) and isinstance(spec.get("kind", ""), str)
+              and isinstance(spec.get("encoder", ""), str) and isinstance(spec.get("seeds", []), list)
+              and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in spec.get("seeds", []))
+              and isinstance(spec.get("sets", []), list) and all(isinstance(x, str) for x in spec.get("sets", [])))
+        if not ok:
+            raise KitError(f"{_where(path, f'experiments.{name}')}: config, kind and encoder are strings, seeds a "
+                           f"list of integers >= 0, sets a list of key=value strings; got {spec!r}")
         exp = Experiment(name=str(name), config=str(spec["config"]), kind=spec.get("kind", "train"),
                          encoder=spec.get("encoder", ""), seeds=list(spec.get("seeds", [])),
                          sets=list(spec.get("sets", [])))
@@ -140,6 +154,9 @@ def load_grid(path, root: Path | None = None) -> Grid:
         elif exp.encoder and (exp.encoder not in exps or exps[exp.encoder].kind != "pretrain"):
             raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: '{exp.encoder}' is neither a "
                            f"pretrain experiment of this grid nor an encoder.pt file")
+        elif exp.encoder and 0 not in (exps[exp.encoder].seeds or seeds):
+            raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: '{exp.encoder}' has no seed 0, "
+                           f"whose encoder.pt the other experiments use")
     sets = data.get("sets", []) or []
     if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
         raise KitError(f"{_where(path, 'sets')} must be a list of key=value strings, got {sets!r}")
@@ -167,15 +184,20 @@ def _gz(data: bytes) -> bytes:
     return buf.getvalue()
 
 
-def _checkpoints(run_dir: Path) -> list[tuple[int, Path, bool]]:
-    """(frames, path, final) of every snapshot and of the final checkpoint.pt."""
+def _frames_of(checkpoint: Path) -> int:
     import torch
 
+    return int(torch.load(checkpoint, map_location="cpu", weights_only=True)["frames"])
+
+
+def _checkpoints(run_dir: Path) -> list[tuple[int, Path, bool]]:
+    """(frames, path, final) of every snapshot (its nominal frames, a multiple of train.snapshot_every) and of the
+    final checkpoint.pt."""
     out = []
     for p in sorted((run_dir / SNAPSHOTS).glob("frames_*.pt")):
         out.append((int(p.stem.split("_")[1]), p, False))
     final = run_dir / "checkpoint.pt"
-    frames = int(torch.load(final, map_location="cpu", weights_only=True)["frames"])
+    frames = _frames_of(final)
     out = [o for o in out if o[0] < frames]  # a snapshot at the budget's end is the final checkpoint itself
     return out + [(frames, final, True)]
 
@@ -186,7 +208,6 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
 
     res = grid.result_dir(name, seed)
     if (res / DONE).is_file():
-        _backfill_trajectories(grid, name, seed)
         return json.loads((res / DONE).read_text())
     exp = grid.experiments[name]
     config, sets, cfg = grid.load(name, seed)
@@ -195,9 +216,9 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
         raise KitError(f"cell {name} seed {seed}: its encoder {enc} is missing: run the grid's '{exp.encoder}' first")
     run_dir = grid.run_dir(name, seed)
     ckpt = run_dir / "checkpoint.pt"
-    log_rows = read_log(run_dir) if (run_dir / "log.jsonl").is_file() else []
     t0 = time.time()
-    if not (ckpt.is_file() and log_rows and log_rows[-1]["frames"] >= cfg.train.total_frames):
+    if not (ckpt.is_file() and _frames_of(ckpt) >= cfg.train.total_frames):  # the checkpoint, not the log: the
+        # log's last line is written before the checkpoint of the same update
         log(f"{name} seed {seed}: {'resuming' if ckpt.is_file() else 'training'} in {run_dir}")
         if launcher == "torchrun" and cfg.train.workers > 1:
             _torchrun(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), seed)
@@ -224,7 +245,7 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     eval_s = time.time() - t1
     for f in ("config.yaml", "meta.json"):
         if (run_dir / f).is_file():
-            shutil.copyfile(run_dir / f, res / f)
+            atomic_write_bytes(res / f, (run_dir / f).read_bytes())
     atomic_write_bytes(res / "log.jsonl.gz", _gz((run_dir / "log.jsonl").read_bytes()))
     if exp.kind == "pretrain":
         atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())
@@ -244,19 +265,6 @@ TRAJECTORIES = "trajectories.json.gz"
 def _write_trajectories(res: Path, trajectories: list, frames: int) -> None:
     data = json.dumps({"frames": frames, "episodes": trajectories}).encode()
     atomic_write_bytes(res / TRAJECTORIES, _gz(data))
-
-
-def _backfill_trajectories(grid: Grid, name: str, seed: int) -> None:
-    """A done cell made before trajectories were kept: trace them now if its run folder is still here."""
-    from replicate.train.evaluate import evaluate
-
-    res, ckpt = grid.result_dir(name, seed), grid.run_dir(name, seed) / "checkpoint.pt"
-    if not grid.trajectories or (res / TRAJECTORIES).is_file() or not ckpt.is_file():
-        return
-    _, _, cfg = grid.load(name, seed)
-    n = grid.trajectories
-    summary = evaluate(cfg, ckpt, None, num_episodes=n, trace=n)
-    _write_trajectories(res, summary["trajectories"], _checkpoints(grid.run_dir(name, seed))[-1][0])
 
 
 def _torchrun(command, config, sets, run_dir, cfg, resume, seed):

@@ -55,6 +55,9 @@ def report(results, out, reps: int = 2000, notebooks=NOTEBOOKS, notebook_dir: Pa
     if missing:
         raise KitError(f"{nb_dir}: notebooks {missing} not found (replicate report runs from a clone of the kit)")
     out.mkdir(parents=True, exist_ok=True)
+    for old in [*out.glob("*.png"), *out.glob("*.pdf"), *out.glob("tables/*"), out / "claims.md"]:
+        if old.is_file():  # what an earlier report wrote: this one writes again all that its runs feed
+            old.unlink()
     for n in notebooks:
         t0 = time.time()
         run_notebook(nb_dir / f"{n}.ipynb", results, out, reps)
@@ -86,7 +89,8 @@ def write_report(results: Path, out: Path) -> Path:
     try:
         done = R.cells(results)
         lines += ["## The runs", "", f"{len(done)} finished cells, {done['train_min'].sum() / 60:.2f} h of training "
-                  f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock):", "",
+                  f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock; "
+                  "training across all its pieces when it was resumed):", "",
                   R.markdown(done), ""]
     except R.Missing:
         pass

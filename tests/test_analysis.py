@@ -17,10 +17,11 @@ EPISODES = [("val/a.glb", str(i)) for i in range(4)]
 
 
 def write_cell(root, experiment, seed, frames, scores: dict, final=True, order=None, log=None):
-    """One eval of one cell: scores = {metric: [per episode]}, written in `order` (records are keyed, not ordered)."""
+    """One eval of one cell: scores = {metric: [per episode]} for the first len(scores) episodes, written in `order`
+    (records are keyed, not ordered)."""
     cell = root / experiment / f"seed{seed}"
     (cell / "eval").mkdir(parents=True, exist_ok=True)
-    order = order or range(len(EPISODES))
+    order = order or range(len(next(iter(scores.values()))))
     recs = [{"scene_id": EPISODES[i][0], "episode_id": EPISODES[i][1], "distance_to_goal": 1.0,
              **{m: float(v[i]) for m, v in scores.items()}} for i in order]
     (cell / "eval" / f"frames_{frames:010d}_episodes.jsonl.gz").write_bytes(
@@ -123,3 +124,39 @@ def test_headline_claim_is_supported_when_a_beats_b_in_every_episode(tmp_path):
     assert [c["diff"] for c in semi["comparisons"]] == [pytest.approx(1.0), pytest.approx(0.8)]
     assert semi["comparisons"][0]["paper"] == pytest.approx(67.20 - 11.47)
     assert "realistic/aux_ib" in real["missing"]
+
+
+def test_sample_efficiency_weighs_every_curve_point_alike_on_shared_seeds_and_episodes(tmp_path):
+    """Snapshots on episodes 0-1, the end on 0-3, and a third seed only at the end: the curve comparison uses
+    seeds 0-1 and episodes 0-1 at both frame counts. A - B = (1, 0) at 100 frames and (0, 0) at 200 on them: 0.25
+    (pooling the end's four episodes would give (1 + 0 + 0 + 0 + 1 + 1) / 6 = 0.5)."""
+    for s in (0, 1):
+        write_cell(tmp_path, "semi_idealized/aux_ib", s, 100, scores([1, 0]), final=False)
+        write_cell(tmp_path, "semi_idealized/no_info_bot", s, 100, scores([0, 0]), final=False)
+        write_cell(tmp_path, "semi_idealized/aux_ib", s, 200, scores([0, 0, 1, 1]))
+        write_cell(tmp_path, "semi_idealized/no_info_bot", s, 200, scores([0, 0, 0, 0]))
+    write_cell(tmp_path, "semi_idealized/aux_ib", 2, 200, scores([1, 1, 1, 1]))
+    write_cell(tmp_path, "semi_idealized/no_info_bot", 2, 200, scores([0, 0, 0, 0]))
+    write_table(tmp_path)
+    d = C._curve_diff(tmp_path, "semi_idealized/aux_ib", "semi_idealized/no_info_bot", "success")
+    assert d.shape == (2, 4) and d.mean() == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize("soft,succ,expected", [((-0.02, 0.02), (0.4, 0.6), "supported"),
+                                                ((0.1, 0.3), (0.4, 0.6), "inconclusive"),
+                                                ((0.35, 0.5), (0.4, 0.6), "contradicted"),
+                                                ((-0.01, 0.01), (-0.1, 0.3), "inconclusive")])
+def test_softspl_rule_reads_the_intervals(monkeypatch, soft, succ, expected):
+    """docs/grid.md §6: the SoftSPL gap's whole interval within half the Success gap's lower end."""
+    comps = [{"lo": soft[0], "hi": soft[1], "diff": sum(soft) / 2}, {"lo": succ[0], "hi": succ[1], "diff": sum(succ) / 2}]
+    claim = dict(C.CLAIMS[2], build=lambda r, s, n: comps if s == "semi_idealized" else [])
+    assert C.check(None, claim)[0]["verdict"] == expected
+
+
+def test_interval_spans_the_seeds_spread():
+    """Three seeds at 0.2, 0.4 and 0.6 on many episodes: the interval must reach beyond the episodes' own spread
+    (a per-episode redraw of the seed would give about +-0.02 here)."""
+    rng = np.random.default_rng(0)
+    x = np.stack([(rng.random(2000) < p).astype(float) for p in (0.2, 0.4, 0.6)])
+    est = R.interval(x, reps=2000)
+    assert est["hi"] - est["lo"] > 0.2

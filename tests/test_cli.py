@@ -191,7 +191,12 @@ def kit(tmp_path_factory):
                        "no-config": f"experiments:\n  a: {{config: {root}/grids/none.yaml}}\n",
                        "encoder-not-pretrain": f"experiments:\n  a: {exp}\n  b: {{config: {root}/grids/no_both.yaml,"
                                                " encoder: a}\n",
-                       "config-unknown-key": f"experiments:\n  a: {{config: {root}/grids/typo.yaml}}\n"}.items():
+                       "config-unknown-key": f"experiments:\n  a: {{config: {root}/grids/typo.yaml}}\n",
+                       "seeds-not-a-list": f"seeds: 0\nexperiments:\n  a: {exp}\n",
+                       "eval-not-a-number": f"eval: {{episodes: all}}\nexperiments:\n  a: {exp}\n",
+                       "experiments-a-list": "experiments: [a]\n",
+                       "encoder-a-number": f"experiments:\n  a: {{config: {root}/grids/no_both.yaml, encoder: 5}}\n"
+                       }.items():
         (root / "grids" / f"{name}.grid.yaml").write_text(text)
     yield root, cache, sets
     mp.undo()
@@ -264,6 +269,11 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
      "experiments.b.encoder: 'a' is neither a pretrain experiment of this grid nor an encoder.pt file"),
     ("ablate-grid-config-unknown-key", "ablate {r}/grids/config-unknown-key.grid.yaml",
      "experiments.a: {r}/grids/typo.yaml: unknown key 'agent.use_ibb'"),
+    ("ablate-grid-seeds-not-a-list", "ablate {r}/grids/seeds-not-a-list.grid.yaml", "seeds must be a non-empty list"),
+    ("ablate-grid-eval-not-a-number", "ablate {r}/grids/eval-not-a-number.grid.yaml", "integers >= 0, got"),
+    ("ablate-grid-experiments-a-list", "ablate {r}/grids/experiments-a-list.grid.yaml",
+     "experiments must be a mapping"),
+    ("ablate-grid-encoder-a-number", "ablate {r}/grids/encoder-a-number.grid.yaml", "encoder are strings"),
     ("report-not-a-results-folder", "report --results {r}/scenes --out {o}", "no evals.csv, not a grid's results"),
     ("ablate-backend-unknown", "ablate {r}/grids/none.yaml --backend lsf", "--backend must be local or slurm"),
     ("episodes-unknown-key", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.sed=1",

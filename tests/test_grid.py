@@ -221,6 +221,25 @@ def test_an_interrupted_cell_resumes_from_its_checkpoint(data, tmp_path):
     assert {f: (s["final"], s["episodes"]) for f, s in evals(cell).items()} == {32: (False, 2), 64: (True, 3)}
 
 
+def test_a_run_killed_between_its_last_log_line_and_its_checkpoint_is_trained_on(data, tmp_path):
+    """The log's last line is written before that update's checkpoint: a log at the budget over a checkpoint at 32
+    frames is an unfinished run. The grid resumes it (from the checkpoint, not the log), and a snapshot the killed
+    run took after its checkpoint is dropped, not evaluated."""
+    exps = {"a": {"config": "scratch.yaml"}}
+    grid = load_grid(write_grid(tmp_path, [*data[1], "train.total_frames=32"], exps), tmp_path)
+    run_cell(grid, "a", 0, log=lambda m: None)
+    shutil.rmtree(tmp_path / "results")
+    run = tmp_path / "runs" / "a" / "seed0"
+    lines = (run / "log.jsonl").read_text().splitlines()
+    fake = [json.dumps({**json.loads(lines[-1]), "update": 3 + k, "frames": 48 + 16 * k}) for k in range(2)]
+    (run / "log.jsonl").write_text("\n".join(lines + fake) + "\n")  # the log says 64 frames, the checkpoint 32
+    shutil.copyfile(run / "checkpoint.pt", run / "snapshots" / "frames_0000000048.pt")  # taken after it
+    done = run_cell(load_grid(write_grid(tmp_path, data[1], exps), tmp_path), "a", 0, log=lambda m: None)
+    log = [json.loads(x) for x in (run / "log.jsonl").read_text().splitlines()]
+    assert [r["update"] for r in log] == [1, 2, 3, 4] and log[2] != json.loads(fake[0])  # trained, not the fake
+    assert done["frames"] == 64 and sorted(evals(tmp_path / "results" / "a" / "seed0")) == [32, 64]
+
+
 # ---------------------------------------------------------------------------------------------- failures
 def test_a_failing_cell_is_reported_and_the_other_cells_finish(data, tmp_path):
     """A pretrain cell that fails (no episodes), a train cell on its encoder (skipped), a cell whose encoder file

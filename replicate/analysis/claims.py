@@ -17,15 +17,28 @@ from replicate.analysis.paper_numbers import TABLE1, TABLE3
 SETTINGS = ("semi_idealized", "realistic")
 
 
+def _curve_diff(results, a, b, metric) -> np.ndarray:
+    """A - B at every frame count both were evaluated at, on the seeds and episodes common to all of them (the
+    snapshots' first episodes), so each point of the curve weighs the same: [seeds x (frame counts * episodes)]."""
+    ev = R.load_evals(results)
+    frames = sorted(set(ev[ev["experiment"] == a]["frames"]) & set(ev[ev["experiment"] == b]["frames"]))
+    if not frames:
+        raise R.Missing(f"missing runs: {a}, {b} ({R.GRID_HINT})")
+    rows = ev[ev["experiment"].isin([a, b]) & ev["frames"].isin(frames)]
+    per = rows.groupby(["experiment", "seed"])["frames"].nunique()
+    seeds = sorted(set.intersection(*[set(per[e][per[e] == len(frames)].index) for e in (a, b)]))
+    keys = None
+    for f in frames:
+        for e in (a, b):
+            k = set(R.episode_matrix(results, e, metric, ev, f)[2])
+            keys = k if keys is None else keys & k
+    if not seeds or not keys:
+        raise R.Missing(f"missing runs: {a}, {b} share no seed evaluated at every frame count ({R.GRID_HINT})")
+    return np.concatenate([R.paired_matrix(results, a, b, metric, f, ev, seeds, keys)[0] for f in frames], axis=1)
+
+
 def _cmp(results, a, b, metric, paper=None, frames=None, reps=2000) -> dict:
-    if frames == "curve":  # every evaluated frame count both share: the curve's area (sample efficiency)
-        ev = R.load_evals(results)
-        fa = set(ev[ev["experiment"] == a]["frames"]) & set(ev[ev["experiment"] == b]["frames"])
-        if not fa:
-            raise R.Missing(f"missing runs: {a}, {b} ({R.GRID_HINT})")
-        diff = np.concatenate([R.paired_matrix(results, a, b, metric, f, ev)[0] for f in sorted(fa)], axis=1)
-    else:
-        diff, _ = R.paired_matrix(results, a, b, metric)
+    diff = _curve_diff(results, a, b, metric) if frames == "curve" else R.paired_matrix(results, a, b, metric)[0]
     est = R.interval(diff, reps)
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
             "seeds": est["seeds"], "paper": paper, "curve": frames == "curve"}
@@ -51,52 +64,59 @@ def _claim(title, paper, build, sign=+1, note=""):
 CLAIMS = [
     _claim("Without GPS+Compass at test time, AUX+IB beats the No Both baseline",
            "Success 67.20 vs 11.47 (semi-idealized, Table 1); 23.14 vs 3.92 (realistic, Table 3)",
-           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m,
+           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m,
                               _p(TABLE1 if s == "semi_idealized" else TABLE3, "aux_ib",
-                                 "no_both" if s == "semi_idealized" else "baseline", m))
+                                 "no_both" if s == "semi_idealized" else "baseline", m), reps=n)
                          for m in ("success", "spl")]),
     _claim("The auxiliary losses drive Success and SPL (with or without the IB)",
            "No Info Bot - No Both +51.61 Success, +47.34 SPL; AUX+IB - No AUX +52.01 Success, +45.51 SPL (Table 1)",
-           lambda r, s: [_cmp(r, f"{s}/{a}", f"{s}/{b}", m, _p(TABLE1, a, b, m) if s == "semi_idealized" else None)
+           lambda r, s, n: [_cmp(r, f"{s}/{a}", f"{s}/{b}", m, _p(TABLE1, a, b, m) if s == "semi_idealized" else None, reps=n)
                          for a, b in (("no_info_bot", "no_both"), ("aux_ib", "no_aux")) for m in ("success", "spl")]),
     _claim("SoftSPL stays comparable without the auxiliary losses",
            "SoftSPL 74.06 (AUX+IB) vs 68.30 (No Both): +5.76, against +55.73 Success (Table 1)",
-           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m) for m in ("softspl", "success")],
-           sign=0, note="supported when the Success gap's interval is above 0 and the SoftSPL gap is less than "
-                        "half of it"),
+           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m, reps=n) for m in ("softspl", "success")],
+           sign=0, note="supported when the Success gap's interval is above 0 and the whole SoftSPL interval lies "
+                        "within half of the Success interval's lower end; contradicted when the whole SoftSPL "
+                        "interval is farther from 0 than half its upper end"),
     _claim("The information bottleneck improves sample efficiency (AUX+IB over No Info Bot along the curve)",
            "No Info Bot needs 10-20M more frames to reach AUX+IB's SPL and Success at 120M (Sec. 5, Fig. 3, A4-A5)",
-           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve") for m in ("spl", "success")],
-           note="the paired difference pooled over every evaluated frame count (the curves' area)"),
+           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve", reps=n) for m in ("spl", "success")],
+           note="the paired difference over every frame count both were evaluated at, on the same seeds and "
+                "episodes at each (the area between the curves)"),
     _claim("DSR improves SPL",
            "AUX+IB+DSR - AUX+IB +3.28 SPL (semi-idealized, Table 2), +3.27 SPL (realistic, Table 3)",
-           lambda r, s: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27)]),
+           lambda r, s, n: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27,
+                                reps=n)]),
     _claim("beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
            "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
-           lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
+           lambda r, s, n: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl", reps=n)] if s == "realistic" else [],
            sign=-1, note="realistic only; the KL over the last half of training is reported beside"),
     _claim("The pretrained encoder beats training it from scratch",
            "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
-           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78)] if s == "semi_idealized"
+           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78, reps=n)] if s == "semi_idealized"
            else []),
 ]
 
 
-def check(results, claim: dict) -> list[dict]:
+def check(results, claim: dict, reps: int = 2000) -> list[dict]:
     """The claim's verdict in each setting: [{setting, verdict, comparisons | missing}]."""
     out = []
     for s in SETTINGS:
         try:
-            comps = claim["build"](results, s)
+            comps = claim["build"](results, s, reps)
         except R.Missing as e:
             out.append({"setting": s, "verdict": "missing", "missing": str(e), "comparisons": []})
             continue
         if not comps:
             continue
-        if claim["sign"] == 0:  # SoftSPL comparable: its gap small against the Success gap
+        if claim["sign"] == 0:  # SoftSPL comparable: its gap's interval below half the Success gap's
             soft, succ = comps
-            ok = succ["lo"] > 0 and abs(soft["diff"]) < 0.5 * succ["diff"]
-            v = "supported" if ok else "inconclusive" if succ["lo"] <= 0 else "contradicted"
+            if succ["lo"] > 0 and max(abs(soft["lo"]), abs(soft["hi"])) < 0.5 * succ["lo"]:
+                v = "supported"
+            elif min(abs(soft["lo"]), abs(soft["hi"])) > 0.5 * succ["hi"] and soft["lo"] * soft["hi"] > 0:
+                v = "contradicted"
+            else:
+                v = "inconclusive"
         else:
             v = verdict(comps, claim["sign"])
         row = {"setting": s, "verdict": v, "comparisons": comps}
@@ -110,9 +130,9 @@ def check(results, claim: dict) -> list[dict]:
     return out
 
 
-def report(results) -> list[dict]:
+def report(results, reps: int = 2000) -> list[dict]:
     """Every claim with its per-setting verdicts."""
-    return [{"claim": c["claim"], "paper": c["paper"], "note": c["note"], "settings": check(results, c)}
+    return [{"claim": c["claim"], "paper": c["paper"], "note": c["note"], "settings": check(results, c, reps)}
             for c in CLAIMS]
 
 

@@ -1,6 +1,6 @@
 """A grid's results folder read back (docs/grid.md §3): the tidy table `evals.csv`, each cell's per-episode eval
-records and its training log, and the statistics the notebooks show: interval estimates over seeds (rliable's
-stratified bootstrap over the seeds of each episode, docs/grid.md §4), paired per-episode differences, val curves
+records and its training log, and the statistics the notebooks show: interval estimates over seeds and episodes (a
+two-level bootstrap, docs/grid.md §4), paired per-episode differences, val curves
 over frames, and the paper's tables with the kit's numbers beside them.
 
 Experiments are named as in the grid files, "SETTING/AGENT" (e.g. "realistic/aux_ib"); metrics are in [0, 1] here
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import warnings
 from functools import lru_cache
 from pathlib import Path
 
@@ -110,30 +109,31 @@ def cells(results) -> pd.DataFrame:
     if not rows:
         raise Missing(f"{results}: no finished cell ({GRID_HINT})")
     df = pd.DataFrame(rows)
-    df["train_min"], df["eval_min"] = (df["train_s"] / 60).round(1), (df["eval_s"] / 60).round(1)
+    df["train_min"] = (df["elapsed_train_s"] / 60).round(1)  # the run's clock, over every resumed piece
+    df["eval_min"] = (df["eval_s"] / 60).round(1)
     return df[["experiment", "seed", "frames", "train_min", "eval_min", "success", "spl", "softspl"]]
 
 
 # ---------------------------------------------------------------------------------------------- statistics
 def interval(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> dict:
-    """Mean and IQM of a [seeds x episodes] score matrix with 95 % stratified-bootstrap intervals (rliable, the
-    episodes being its tasks: the episodes are resampled, and the seeds within each; one seed still gets the
-    interval its episodes give)."""
-    from rliable import library as rly
-    from rliable import metrics as rm
-
-    with warnings.catch_warnings():  # arch's notice that random_state will become a Generator, not ours to act on
-        warnings.simplefilter("ignore", FutureWarning)
-        point, ci = rly.get_interval_estimates(
-            {"x": scores}, lambda s: np.array([rm.aggregate_mean(s), rm.aggregate_iqm(s)]), reps=reps, task_bootstrap=True,
-            random_state=np.random.RandomState(seed))
-    (mean, iqm), ((lo, ilo), (hi, ihi)) = point["x"], ci["x"]
-    return {"mean": float(mean), "lo": float(lo), "hi": float(hi), "iqm": float(iqm), "iqm_lo": float(ilo),
-            "iqm_hi": float(ihi), "seeds": int(scores.shape[0]), "episodes": int(scores.shape[1])}
+    """Mean of a [seeds x episodes] score matrix with a 95 % percentile interval from a two-level bootstrap
+    (docs/grid.md §4): each resample draws whole seeds (rows) and then whole episodes (columns) with replacement, so
+    the interval covers both the training seeds' spread and the episode sample; one seed still gets the interval
+    its episodes give. (rliable's stratified bootstrap redraws the seed per episode, which averages the seed
+    effect away.)"""
+    scores = np.asarray(scores, dtype=float)
+    n, m = scores.shape
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, n, size=(reps, n))
+    cols = rng.integers(0, m, size=(reps, m))
+    per_seed = scores[:, None, :][rows[:, :, None], 0, cols[:, None, :]]  # reps x n x m, resampled
+    means = per_seed.mean(axis=(1, 2))
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return {"mean": float(scores.mean()), "lo": float(lo), "hi": float(hi), "seeds": int(n), "episodes": int(m)}
 
 
 def interval_table(results, experiments, metrics=METRICS, reps: int = 2000) -> pd.DataFrame:
-    """A row per experiment and metric: mean, IQM and their 95 % intervals over seeds x episodes (in [0, 1])."""
+    """A row per experiment and metric: the mean over seeds x episodes and its 95 % interval (in [0, 1])."""
     evals = load_evals(results)
     require(evals, experiments)
     rows = []
@@ -145,15 +145,17 @@ def interval_table(results, experiments, metrics=METRICS, reps: int = 2000) -> p
     return pd.DataFrame(rows)
 
 
-def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None) -> tuple[np.ndarray, list[int]]:
-    """A - B per seed (rows) and shared episode (columns), at the final evals or at `frames`."""
+def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None, seeds=None, keys=None
+                  ) -> tuple[np.ndarray, list[int]]:
+    """A - B per seed (rows) and shared episode (columns), at the final evals or at `frames`; `seeds` / `keys`
+    restrict it to those seeds and episodes."""
     evals = load_evals(results) if evals is None else evals
     sa, seeds_a, ka = episode_matrix(results, a, metric, evals, frames)
     sb, seeds_b, kb = episode_matrix(results, b, metric, evals, frames)
-    seeds = sorted(set(seeds_a) & set(seeds_b))
+    seeds = sorted(set(seeds_a) & set(seeds_b) & (set(seeds) if seeds is not None else set(seeds_a)))
     if not seeds:
         raise Missing(f"missing runs: {a} and {b} share no seed ({GRID_HINT})")
-    keys = sorted(set(ka) & set(kb))
+    keys = sorted(set(ka) & set(kb) & (set(keys) if keys is not None else set(ka)))
     ia, ib = [ka.index(k) for k in keys], [kb.index(k) for k in keys]
     return np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds]), seeds
 
@@ -162,10 +164,9 @@ def paired(results, a: str, b: str, metric: str, reps: int = 2000) -> dict:
     """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
     same first episodes): the mean difference with its stratified-bootstrap 95 % interval, and each seed's mean."""
     diff, seeds = paired_matrix(results, a, b, metric)
-    keys = range(diff.shape[1])
     est = interval(diff, reps)
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
-            "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": len(keys)}
+            "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": int(diff.shape[1])}
 
 
 def val_curves(results, experiments, metric: str) -> pd.DataFrame:
@@ -231,7 +232,8 @@ def paper_table(name: str, results=None, reps: int = 2000) -> pd.DataFrame:
     metrics = [m for m in ("success", "spl", "softspl", "distance_to_goal") if any(m in r for r in
                                                                                    table["rows"].values())]
     kit = TABLE_EXPERIMENTS.get(name, {}) if results is not None else {}
-    have = set(load_evals(results)["experiment"]) if kit else set()
+    ev = load_evals(results) if kit else None
+    have = set(ev[ev["final"]]["experiment"]) if kit else set()  # a final eval, not only snapshots
     rows = []
     for agent, values in table["rows"].items():
         row = {"agent": NAMES.get(agent, agent)}

@@ -108,6 +108,9 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         run.create()
         if resume:
             run.truncate_log(update)
+            for snap in (Path(run_dir) / SNAPSHOTS).glob("frames_*.pt"):  # taken after the checkpoint, by the
+                if int(snap.stem.split("_")[1]) > frames:                 # stopped run: this run makes its own
+                    snap.unlink()
     ddppo.broadcast_state(policy)
     clock = {"comm": 0.0}  # seconds in collectives since the last record
     params = policy.trainable_parameters()
@@ -157,9 +160,11 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                 _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
             every = cfg.train.snapshot_every
             if every and frames // every > (frames - frames_all) // every:  # crossed a multiple: a val-curve point
+                # named by the multiple, so seeds whose updates held a different number of frames (DD-PPO's
+                # straggler rule) share the curve's frame counts; the frames it was taken at are inside
                 run.save_checkpoint({"policy": policy.state_dict(), "config": _plain(config_to_dict(cfg)),
                                      "frames": frames, "update": update, "command": command},
-                                    f"{SNAPSHOTS}/frames_{frames:010d}.pt")
+                                    f"{SNAPSHOTS}/frames_{frames // every * every:010d}.pt")
     rollouts = gather_rollouts(env, buf, window, gen)
     if rank0:
         _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)

@@ -1,5 +1,5 @@
-# The mini scale: what every mini twin changes from its paper-scale file, and nothing else (sizes and budgets only;
-# tests/test_config.py checks it). Small procedural apartments, 64x64 depth, a narrower agent, short episodes
+# The mini scale: what every mini twin changes from its paper-scale file, and nothing else (sizes and budgets, and
+# the learning rate of the small agent; tests/test_config.py checks it). Small procedural apartments, 64x64 depth, a narrower agent, short episodes
 # (1-3 m geodesic, 50 steps: the one mini setting in which the paper's claims show, figures/README.md), 16 envs
 # x 32 steps per update, a frame budget. Make the data once:
 #   replicate scenes --config paper_configs/mini/semi_idealized/aux_ib.yaml
@@ -20,7 +20,7 @@ episodes:
     furthest_dist_limit: 3.0   # geodesic 1-3 m (paper: 1-30 m on Gibson)
 task:
   max_episode_steps: 50        # paper: 500 for 1-30 m
-agent:              # the mini agent: same architecture, narrower (docs/agent.md §2 sizes in ../../base/semi_idealized.yaml)
+agent:              # the mini agent: same architecture, narrower (the paper-scale sizes: docs/agent.md §2)
   backbone_planes: 8
   backbone_groups: 4
   avg_pool: 1       # 64x64 -> a 2x2 backbone map (avg_pool 3 would leave 1x1)
