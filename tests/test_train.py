@@ -384,3 +384,24 @@ def test_bench_train_workers_that_fail_stop_the_others(tmp_path, monkeypatch):
     pid = int((tmp_path / "rank0.pid").read_text())
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
+
+
+def test_meta_checksums_name_the_encoder_and_the_redwood_table(tmp_path):
+    """meta.json's input_checksums: SHA-256 of the frozen encoder and of the Redwood table (by its file name only,
+    no user path), and nothing for inputs a run does not read (docs/grid.md §3)."""
+    import hashlib
+
+    from replicate.sim.redwood import TABLE_SHAPE
+    from replicate.train.runs import input_checksums
+
+    enc, table = tmp_path / "encoder.pt", tmp_path / "sub" / "redwood-depth-dist-model.npy"
+    enc.write_bytes(b"weights")
+    table.parent.mkdir()
+    np.save(table, np.ones(TABLE_SHAPE, np.float32))
+    cfg = load_config(None, ["agent.encoder=pretrained", f"train.encoder_path={enc}", "sim.redwood=v017_cuda",
+                             f"sim.redwood_table={table}"])
+    got = input_checksums(cfg)
+    assert got["encoder_sha256"] == hashlib.sha256(b"weights").hexdigest()
+    assert got["redwood_table"] == "redwood-depth-dist-model.npy"
+    assert got["redwood_table_sha256"] == hashlib.sha256(table.read_bytes()).hexdigest()
+    assert input_checksums(load_config(None, ["agent.encoder=scratch", f"sim.redwood_table={table}"])) == {}

@@ -145,7 +145,7 @@ def input_checksums(cfg) -> dict:
         out["encoder_path"], out["encoder_sha256"] = str(path), file_sha256(path)
     table = resolve_table_path(cfg.sim.redwood_table or None) if cfg.sim.redwood != "off" else None
     if table is not None and table.is_file():
-        out["redwood_table"], out["redwood_table_sha256"] = str(table), file_sha256(table)
+        out["redwood_table"], out["redwood_table_sha256"] = table.name, file_sha256(table)  # the name: no user path
     return out
 
 
