@@ -57,8 +57,9 @@ def _p(table, a, b, m):
     return round(table[a][m] - table[b][m], 2)
 
 
-def _claim(title, paper, build, sign=+1, note=""):
-    return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note}
+def _claim(title, paper, build, sign=+1, note="", kl=()):
+    """kl: experiments whose mean KL over the last half of training is shown beside the verdict."""
+    return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note, "kl": kl}
 
 
 CLAIMS = [
@@ -90,7 +91,8 @@ CLAIMS = [
     _claim("beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
            "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
            lambda r, s, n: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl", reps=n)] if s == "realistic" else [],
-           sign=-1, note="realistic only; the KL over the last half of training is reported beside"),
+           sign=-1, note="realistic only; the KL over the last half of training is reported beside",
+           kl=("beta1", "aux_ib_dsr")),
     _claim("The pretrained encoder beats training it from scratch",
            "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
            lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78, reps=n)] if s == "semi_idealized"
@@ -120,10 +122,9 @@ def check(results, claim: dict, reps: int = 2000) -> list[dict]:
         else:
             v = verdict(comps, claim["sign"])
         row = {"setting": s, "verdict": v, "comparisons": comps}
-        if claim["claim"].startswith("beta = 1"):
+        if claim["kl"]:
             try:
-                row["kl"] = {e: R.window_mean(results, f"{s}/{e}", "information", 0.5, 1.01)
-                             for e in ("beta1", "aux_ib_dsr")}
+                row["kl"] = {e: R.window_mean(results, f"{s}/{e}", "information", 0.5, 1.01) for e in claim["kl"]}
             except R.Missing:
                 pass
         out.append(row)
