@@ -125,8 +125,12 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         table.add_column(col, justify="right")
     for row in rows:
         table.add_row(*(str(v) for v in row.values()))
-    console.print(table)
     text = R.markdown(pd.DataFrame(rows))
+    if console.is_terminal:
+        console.print(table)
+    else:  # a log file or a pipe: the Markdown table, one line a row (rich would wrap the table at 80 columns)
+        console.print(table.title, highlight=False)
+        console.print(text, soft_wrap=True, markup=False, highlight=False)
     atomic_write_text(grid.run_root / "table.md", text)
     console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; the report is {path}, your runs are in "
                   f"{grid.run_root} (table.md); the reference's claims: {report_out / 'claims.md'}")

@@ -104,7 +104,7 @@ def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tm
         f"sets:{sets}experiments:\n"
         "  semi_idealized/aux_ib: {config: base.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n"
         "  semi_idealized/no_both: {config: no_both.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n")
-    out = demo(Console(file=open(tmp_path / "demo.log", "w"), width=200), reference=tiny_results,
+    out = demo(Console(file=open(tmp_path / "demo.log", "w")), reference=tiny_results,  # a log file: 80 columns
                grid_file=root / "demo.yaml", report_out=tmp_path / "report")
     assert (tmp_path / "report" / "REPORT.md").is_file()
     assert [r["frames"] for r in out["rows"]] == ["32", "64", "32", "64"]  # the snapshot and the end, per agent
@@ -113,3 +113,5 @@ def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tm
             assert r[f"{m} (yours)"] == r[f"{m} (reference)"], r
     log = (tmp_path / "demo.log").read_text()
     assert "[1/4]" in log and "[3/4]" in log and "your run vs the reference" in log
+    header = [line for line in log.splitlines() if line.startswith("| agent")]
+    assert len(header) == 1 and header[0].rstrip().endswith("softspl (reference) |"), header  # a row is one line

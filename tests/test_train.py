@@ -405,3 +405,25 @@ def test_meta_checksums_name_the_encoder_and_the_redwood_table(tmp_path):
     assert got["redwood_table"] == "redwood-depth-dist-model.npy"
     assert got["redwood_table_sha256"] == hashlib.sha256(table.read_bytes()).hexdigest()
     assert input_checksums(load_config(None, ["agent.encoder=scratch", f"sim.redwood_table={table}"])) == {}
+
+
+def test_git_dirty_counts_the_package_not_the_results(tmp_path):
+    """meta.json's git_dirty: a results table the grid rewrites leaves it False; an edited module makes it True."""
+    import subprocess
+
+    from replicate.train.runs import git_dirty
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "results").mkdir()
+    (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
+    (tmp_path / "results" / "evals.csv").write_text("a\n")
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.email=k@example.org", "-c", "user.name=kit", "commit", "-qm", "c")
+    assert git_dirty(tmp_path / "pkg") is False
+    (tmp_path / "results" / "evals.csv").write_text("a\nb\n")
+    assert git_dirty(tmp_path / "pkg") is False
+    (tmp_path / "pkg" / "a.py").write_text("x = 2\n")
+    assert git_dirty(tmp_path / "pkg") is True

@@ -52,11 +52,13 @@ def git_commit() -> str:
         return "unknown"
 
 
-def git_dirty() -> bool | None:
-    """True when tracked files of the kit's checkout differ from git_commit() (None outside a checkout)."""
+def git_dirty(package: Path | None = None) -> bool | None:
+    """True when the package's tracked files (its code and paper_configs/) differ from git_commit(); None outside a
+    checkout. Only the package counts: a grid rewrites the tracked results/*/evals.csv as its cells finish."""
+    package = package or Path(__file__).resolve().parents[1]
     try:
-        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                             text=True, timeout=10, cwd=Path(__file__).resolve().parent)
+        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."], capture_output=True,
+                             text=True, timeout=10, cwd=package)
         return bool(out.stdout.strip()) if out.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         return None
