@@ -160,3 +160,20 @@ def test_interval_spans_the_seeds_spread():
     x = np.stack([(rng.random(2000) < p).astype(float) for p in (0.2, 0.4, 0.6)])
     est = R.interval(x, reps=2000)
     assert est["hi"] - est["lo"] > 0.2
+
+
+def test_a_figure_saved_twice_has_the_same_bytes(tmp_path):
+    """plots.save writes no creation date: rebuilding an unchanged figure leaves its PNG and PDF as they were."""
+    import time
+
+    import matplotlib.pyplot as plt
+
+    from replicate.analysis.plots import save
+
+    def draw(out):
+        fig, ax = plt.subplots()
+        ax.plot([0, 1], [1, 0])
+        return [p.read_bytes() for p in save(fig, out)]
+    first = draw(tmp_path / "a")
+    time.sleep(1.1)  # a PDF date has 1 s resolution
+    assert draw(tmp_path / "b") == first

@@ -30,7 +30,8 @@ def save(fig, out) -> list[Path]:
     out.parent.mkdir(parents=True, exist_ok=True)
     paths = [out.with_suffix(".png"), out.with_suffix(".pdf")]
     for p in paths:
-        fig.savefig(p, dpi=120, bbox_inches="tight")
+        meta = {"CreationDate": None} if p.suffix == ".pdf" else None  # no date: an unchanged figure, unchanged bytes
+        fig.savefig(p, dpi=120, bbox_inches="tight", metadata=meta)
     plt.close(fig)
     return paths
 
