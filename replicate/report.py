@@ -68,8 +68,9 @@ def report(results, out, reps: int = 2000, notebooks=NOTEBOOKS, notebook_dir: Pa
 def write_report(results: Path, out: Path) -> Path:
     """OUT/REPORT.md: where the runs come from, the tables, the claims, the figures."""
     commits = sorted({json.loads(p.read_text()).get("git_commit", "?")[:10] for p in results.glob("**/meta.json")})
+    shown = results.relative_to(Path.cwd()) if results.is_relative_to(Path.cwd()) else results  # no machine path
     lines = ["# Report: the paper's tables, figures and claims from logged runs", "",
-             f"Results: `{results}` ({len(list(results.glob('**/done.json')))} finished cells; code "
+             f"Results: `{shown}` ({len(list(results.glob('**/done.json')))} finished cells; code "
              f"{', '.join(commits) or '?'}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
              "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (stratified bootstrap over "
              "seeds x val episodes).", ""]

@@ -79,15 +79,23 @@ def test_report_on_tiny_runs_writes_what_the_runs_feed_and_names_what_is_missing
     assert "| No Info Bot |  | missing |" in table1 and "| AUX+IB | 2 |" in table1
 
 
-def test_report_on_the_committed_reference_runs(tmp_path):
+def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
     assert (REFERENCE / "evals.csv").is_file(), "the reference runs (results/mini) are part of the kit"
     out = tmp_path / "report"
     results = tmp_path / "mini"
     shutil.copytree(REFERENCE, results)  # the report reads only, but keep the clone's files out of its reach
+    monkeypatch.chdir(tmp_path)
     report(results, out, reps=100, log=lambda m: None)
     text, claims = check_report(out)
+    assert "Results: `mini` (" in text  # relative to where it ran: a committed REPORT.md names no machine's path
     assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]  # the headline's runs ship
     assert (out / "fig3_ablation_semi_idealized.png").is_file() and (out / "tables" / "ceiling.md").is_file()
+    # the extras' seed-0 cells ship too (results/README.md): each feeds its figure and its claim's verdict
+    for fig in ("figA2_scratch", "fig4_kl", "figA9_beta1_kl", "figA10_beta_decay_kl", "figA4_nav_semi_idealized"):
+        assert (out / f"{fig}.png").is_file(), fig
+    for title in ("### DSR improves SPL", "### beta = 1 over-uses", "### The pretrained encoder beats"):
+        section = claims.split(title)[1].split("###")[0]
+        assert ": missing" not in section and "over 1 seed(s)" in section, title
 
 
 def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tmp_path, capsys):
