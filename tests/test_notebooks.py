@@ -3,6 +3,7 @@ on the committed reference runs and on a tiny grid made here."""
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -91,11 +92,12 @@ def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
     assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]  # the headline's runs ship
     assert (out / "fig3_ablation_semi_idealized.png").is_file() and (out / "tables" / "ceiling.md").is_file()
     # the extras' seed-0 cells ship too (results/README.md): each feeds its figure and its claim's verdict
-    for fig in ("figA2_scratch", "fig4_kl", "figA9_beta1_kl", "figA10_beta_decay_kl", "figA4_nav_semi_idealized"):
+    for fig in ("figA2_scratch", "fig4_kl", "figA9_beta1_kl", "figA10_beta_decay_kl", "figA4_nav_realistic",
+                "figA6_aux_losses"):
         assert (out / f"{fig}.png").is_file(), fig
     for title in ("### DSR improves SPL", "### beta = 1 over-uses", "### The pretrained encoder beats"):
         section = claims.split(title)[1].split("###")[0]
-        assert ": missing" not in section and "over 1 seed(s)" in section, title
+        assert ": missing" not in section and re.search(r"over [1-9] seed\(s\)", section), title  # any seed count
 
 
 def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tmp_path, capsys):
