@@ -72,8 +72,8 @@ def write_report(results: Path, out: Path) -> Path:
     lines = ["# Report: the paper's tables, figures and claims from logged runs", "",
              f"Results: `{shown}` ({len(list(results.glob('**/done.json')))} finished cells; code "
              f"{', '.join(commits) or '?'}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
-             "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (stratified bootstrap over "
-             "seeds x val episodes).", ""]
+             "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (a two-level bootstrap over "
+             "seeds, then val episodes; docs/grid.md §4).", ""]
     titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",
