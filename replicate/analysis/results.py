@@ -162,7 +162,8 @@ def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None,
 
 def paired(results, a: str, b: str, metric: str, reps: int = 2000) -> dict:
     """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
-    same first episodes): the mean difference with its two-level bootstrap 95 % interval (`interval`), and each seed's mean."""
+    same first episodes): the mean difference with its two-level bootstrap 95 % interval (`interval`), and each
+    seed's mean."""
     diff, seeds = paired_matrix(results, a, b, metric)
     est = interval(diff, reps)
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
