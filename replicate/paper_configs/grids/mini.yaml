@@ -1,6 +1,6 @@
-# Every mini experiment: the core grid (mini_core.yaml) plus DSR in both settings (3 seeds), and 1 seed each of
-# No Info Bot with DSR, beta = 1, beta decay (realistic) and the scratch encoder (semi-idealized). Feeds every table
-# and figure of the notebooks. `replicate ablate paper_configs/grids/mini.yaml` (docs/grid.md).
+# Every mini experiment: the core grid (mini_core.yaml) plus, at 3 seeds, DSR in both settings, beta = 1 (realistic)
+# and the scratch encoder (semi-idealized), and 1 seed each of No Info Bot with DSR and beta decay (realistic). Feeds
+# every table and figure of the notebooks. `replicate ablate paper_configs/grids/mini.yaml` (docs/grid.md).
 run_root: runs/grid/mini
 results: results/mini
 seeds: [0, 1, 2]
@@ -20,6 +20,6 @@ experiments:
   realistic/aux_ib_dsr: {config: paper_configs/mini/realistic/aux_ib_dsr.yaml, encoder: pretrain/realistic}
   semi_idealized/no_info_bot_dsr: {config: paper_configs/mini/semi_idealized/no_info_bot_dsr.yaml, encoder: pretrain/semi_idealized, seeds: [0]}
   realistic/no_info_bot_dsr: {config: paper_configs/mini/realistic/no_info_bot_dsr.yaml, encoder: pretrain/realistic, seeds: [0]}
-  realistic/beta1: {config: paper_configs/mini/realistic/beta1.yaml, encoder: pretrain/realistic, seeds: [0]}
+  realistic/beta1: {config: paper_configs/mini/realistic/beta1.yaml, encoder: pretrain/realistic}
   realistic/beta_decay: {config: paper_configs/mini/realistic/beta_decay.yaml, encoder: pretrain/realistic, seeds: [0]}
-  semi_idealized/aux_ib_scratch: {config: paper_configs/mini/semi_idealized/aux_ib_scratch.yaml, seeds: [0]}
+  semi_idealized/aux_ib_scratch: {config: paper_configs/mini/semi_idealized/aux_ib_scratch.yaml}
