@@ -52,15 +52,18 @@ def scenes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOp
 @app.command()
 def episodes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
              scenes_dir: Optional[Path] = typer.Option(None, "--scenes", help="scene set (default: data.scenes_dir)"),
-             out: Optional[Path] = typer.Option(None, help="output folder (default: data.episodes_dir)")):
-    """Generate PointNav episodes (habitat's rules) for a scene set, as habitat json.gz files."""
+             out: Optional[Path] = typer.Option(None, help="output folder (default: data.episodes_dir)"),
+             split: Optional[str] = typer.Option(None, help="a folder of meshes: make every mesh this split "
+                                                 "(default: from its train/ val/ test/ sub-folders)")):
+    """Generate PointNav episodes (habitat's rules) for a scene set, as habitat json.gz files. A folder of meshes
+    without a manifest.json gets one (docs/scenes.md)."""
     cfg = _cfg(config, sets)
     scenes_dir = scenes_dir or Path(cfg.data.scenes_dir)
     out = out or Path(cfg.data.episodes_dir)
     from replicate.task.episodes import make_episodes
 
     t0 = time.time()
-    counts = make_episodes(cfg, scenes_dir, out)
+    counts = make_episodes(cfg, scenes_dir, out, split=split)
     console.print(f"wrote episodes {counts} to {out} in {time.time() - t0:.1f} s")
 
 
@@ -133,7 +136,7 @@ def train(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt
 def eval_cmd(checkpoint: Path = typer.Argument(..., help="a checkpoint.pt of a pretrain or train run"),
              config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
              split: Optional[str] = typer.Option(None, help="episode split (default: eval.split)"),
-             episodes_n: Optional[int] = typer.Option(None, "--episodes", help="first N episodes (0 = all)"),
+             episodes_n: Optional[int] = typer.Option(None, "--episodes", help="N episodes, round-robin over the scenes (0 = all)"),
              out: Optional[Path] = typer.Option(None, help="folder for the records (default: the checkpoint's)"),
              seed: Optional[int] = SeedOpt,
              as_json: bool = typer.Option(False, "--json", help="print the summary as one JSON line, last")):
@@ -148,6 +151,28 @@ def eval_cmd(checkpoint: Path = typer.Argument(..., help="a checkpoint.pt of a p
         print(json.dumps(summary))
     else:
         console.print(summary)
+
+
+@app.command()
+def video(run: Path = typer.Argument(..., help="a run folder of `replicate train` (or its checkpoint.pt)"),
+          episode: int = typer.Option(0, help="which episode of the split (its index in the split's file)"),
+          config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+          split: str = typer.Option("val", help="episode split"),
+          out: Optional[Path] = typer.Option(None, help="file to write (default: RUN/video_SPLIT_N.mp4)"),
+          gif: bool = typer.Option(False, "--gif", help="also write a GIF beside the MP4")):
+    """One episode of a trained agent as an MP4: the depth it sees, its path on the top-down map with the oracle
+    path and where it believes it is, Success and SPL in the title (the run's own config unless --config)."""
+    from replicate.analysis.video import frames, record, resolve_run, write_video
+
+    cfg, ckpt = resolve_run(run, config, sets or [])
+    out = out or ckpt.parent / f"video_{split}_{episode}.mp4"
+    if out.suffix.lower() != ".mp4":
+        raise KitError(f"--out {out}: give an .mp4 file name (--gif adds a GIF beside it)")
+    rec = record(cfg, ckpt, episode, split)
+    images = frames(cfg, rec)
+    written = [write_video(images, out)] + ([write_video(images, out.with_suffix(".gif"))] if gif else [])
+    console.print(f"video: {', '.join(map(str, written))} ({len(images)} frames; Success {rec['success']:.0f}, "
+                  f"SPL {rec['spl']:.2f})")
 
 
 @bench_app.command("train")
@@ -233,13 +258,12 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
 
 @app.command()
 def report(results: Path = typer.Option(Path("results/mini"), help="a grid's results folder"),
-           out: Path = typer.Option(Path("figures/mini"), help="where the figures, tables and REPORT.md go"),
-           reps: int = typer.Option(2000, help="bootstrap resamples of each interval")):
+           out: Path = typer.Option(Path("figures/mini"), help="where the figures, tables and REPORT.md go")):
     """Execute the notebooks (notebooks/*.ipynb) headless on a results folder: every table and figure of the paper
     that the runs feed, the claims with their verdicts, and OUT/REPORT.md."""
     from replicate.report import report as run_report
 
-    path = run_report(results, out, reps, log=console.print)
+    path = run_report(results, out, log=console.print)
     console.print(f"report: {path}")
 
 

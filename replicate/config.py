@@ -79,11 +79,12 @@ class SimConfig:
     #   likely trained and evaluated with)
     redwood_multiplier: float = 1.0
     redwood_table: str = ""  # path to redwood-depth-dist-model.npy; else $REPLICATE_REDWOOD_TABLE
-    up_axis: str = "y"  # of user meshes: habitat .glb files are y-up
+    up_axis: str = "auto"  # of user meshes: auto (detected, docs/scenes.md §2), y (habitat .glb) or z
     floor_y: typing.Optional[float] = None  # floor level to navigate on; None = detect
 
     def __post_init__(self):
-        _one_of("sim", self, {"actuation": ("none", "pyrobot"), "redwood": ("off", "fixed", "v017_cpu", "v017_cuda")})
+        _one_of("sim", self, {"actuation": ("none", "pyrobot"), "redwood": ("off", "fixed", "v017_cpu", "v017_cuda"),
+                              "up_axis": ("auto", "y", "z")})
 
 
 @dataclass

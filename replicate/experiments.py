@@ -92,7 +92,7 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     if not (reference / "evals.csv").is_file():
         raise KitError(f"{reference}/evals.csv not found: the demo runs from a clone of the kit (results/ ships there)")
     console.print(f"[1/4] report from the reference runs in {reference} ...")
-    path = report(reference, report_out, reps=1000, log=lambda m: console.print(f"      {m}"))
+    path = report(reference, report_out, log=lambda m: console.print(f"      {m}"))
     console.print(f"[1/4] {path} ({time.time() - t0:.0f} s)")
     grid = load_grid(grid_file)
     cfg = grid.load(*grid.cells()[0])[2]

@@ -55,7 +55,7 @@ class Grid:
     seeds: list[int]
     sets: list[str]
     eval_episodes: int = 0  # the final eval: 0 = the whole split
-    curve_episodes: int = 100  # each snapshot's eval: the split's first N episodes
+    curve_episodes: int = 100  # each snapshot's eval: N episodes of the split, round-robin over its scenes
     root: Path = Path(".")  # what the grid file's relative paths are relative to (its cells load it with the same)
     trajectories: int = 10  # the final eval keeps the agent's path in the split's first N episodes (Fig. A8)
     extra: list[str] = field(default_factory=list)  # overrides from the command line (`ablate --track`), all cells

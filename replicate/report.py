@@ -15,12 +15,11 @@ NOTEBOOKS = ("tables", "figures", "claims")  # in this order: REPORT.md follows 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"  # a clone's notebooks/
 
 
-def parameters(results: Path, out: Path, reps: int) -> str:
-    return (f"# parameters (set by replicate report)\nRESULTS = {str(results)!r}\nOUT = {str(out)!r}\n"
-            f"REPS = {reps}")
+def parameters(results: Path, out: Path) -> str:
+    return f"# parameters (set by replicate report)\nRESULTS = {str(results)!r}\nOUT = {str(out)!r}"
 
 
-def run_notebook(path: Path, results: Path, out: Path, reps: int, timeout: int = 1200):
+def run_notebook(path: Path, results: Path, out: Path, timeout: int = 1200):
     """Execute one notebook with its parameters cell replaced; the executed copy is returned, not saved."""
     import nbformat
     from nbclient import NotebookClient
@@ -30,7 +29,7 @@ def run_notebook(path: Path, results: Path, out: Path, reps: int, timeout: int =
     cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
     if not cells:
         raise KitError(f"{path}: no cell tagged 'parameters' (the report sets RESULTS and OUT there)")
-    cells[0].source = parameters(results, out, reps)
+    cells[0].source = parameters(results, out)
     # the kernel runs in the folder report was started from, so relative paths in the runs' configs (data/...)
     # mean what they meant in training
     client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
@@ -43,7 +42,7 @@ def run_notebook(path: Path, results: Path, out: Path, reps: int, timeout: int =
     return nb
 
 
-def report(results, out, reps: int = 2000, notebooks=NOTEBOOKS, notebook_dir: Path | None = None,
+def report(results, out, notebooks=NOTEBOOKS, notebook_dir: Path | None = None,
            log=print) -> Path:
     """Execute every notebook on RESULTS, writing figures and tables to OUT, then OUT/REPORT.md."""
     results, out = Path(results).resolve(), Path(out).resolve()
@@ -60,7 +59,7 @@ def report(results, out, reps: int = 2000, notebooks=NOTEBOOKS, notebook_dir: Pa
             old.unlink()
     for n in notebooks:
         t0 = time.time()
-        run_notebook(nb_dir / f"{n}.ipynb", results, out, reps)
+        run_notebook(nb_dir / f"{n}.ipynb", results, out)
         log(f"report: {n}.ipynb executed in {time.time() - t0:.0f} s")
     return write_report(results, out)
 
@@ -72,8 +71,8 @@ def write_report(results: Path, out: Path) -> Path:
     lines = ["# Report: the paper's tables, figures and claims from logged runs", "",
              f"Results: `{shown}` ({len(list(results.glob('**/done.json')))} finished cells; code "
              f"{', '.join(commits) or '?'}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
-             "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (a two-level bootstrap over "
-             "seeds, then val episodes; docs/grid.md §4).", ""]
+             "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (a t interval over seeds, val "
+             "scenes and episodes; docs/grid.md §4).", ""]
     titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",

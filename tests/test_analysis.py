@@ -59,15 +59,15 @@ def test_episode_matrix_aligns_records_by_episode_not_by_file_order(results):
 
 
 def test_interval_mean_is_the_mean_over_seeds_and_episodes(results):
-    est = R.interval(R.episode_matrix(results, "semi_idealized/aux_ib", "success")[0], reps=500)
+    est = R.interval(R.episode_matrix(results, "semi_idealized/aux_ib", "success")[0])
     assert est["mean"] == pytest.approx(5 / 8)
     assert est["lo"] <= 5 / 8 <= est["hi"] and est["hi"] - est["lo"] > 0
-    const = R.interval(np.full((3, 10), 0.4), reps=200)  # no spread: the interval is the point
+    const = R.interval(np.full((3, 10), 0.4))  # no spread: the interval is the point
     assert const["lo"] == pytest.approx(0.4) and const["hi"] == pytest.approx(0.4)
 
 
 def test_paired_difference_per_seed_and_overall(results):
-    p = R.paired(results, "semi_idealized/aux_ib", "semi_idealized/no_both", "success", reps=500)
+    p = R.paired(results, "semi_idealized/aux_ib", "semi_idealized/no_both", "success")
     assert p["per_seed"] == [pytest.approx(0.25), pytest.approx(0.75)]
     assert p["diff"] == pytest.approx(0.5) and p["episodes"] == 4 and p["seeds"] == [0, 1]
 
@@ -92,12 +92,12 @@ def test_log_curve_aux_loss_is_the_sum_of_the_four_terms(tmp_path):
 
 
 def test_paper_table_puts_the_kit_beside_the_paper(results):
-    t = R.paper_table("table1", results, reps=200)
+    t = R.paper_table("table1", results)
     row = t[t["agent"] == "AUX+IB"].iloc[0]
     assert row["success (paper)"] == 67.20 and row["spl (paper)"] == 59.68
     assert row["success (kit)"].startswith("62.5 [")  # 5/8 in %
     assert t[t["agent"] == "No AUX Loss"].iloc[0]["success (kit)"] == "missing"
-    t2 = R.paper_table("table2", results, reps=200)
+    t2 = R.paper_table("table2", results)
     assert t2[t2["agent"] == "Odometry baseline"].iloc[0]["success (kit)"] == "no run"
 
 
@@ -129,7 +129,8 @@ def test_headline_claim_is_supported_when_a_beats_b_in_every_episode(tmp_path):
 def test_sample_efficiency_weighs_every_curve_point_alike_on_shared_seeds_and_episodes(tmp_path):
     """Snapshots on episodes 0-1, the end on 0-3, and a third seed only at the end: the curve comparison uses
     seeds 0-1 and episodes 0-1 at both frame counts. A - B = (1, 0) at 100 frames and (0, 0) at 200 on them: 0.25
-    (pooling the end's four episodes would give (1 + 0 + 0 + 0 + 1 + 1) / 6 = 0.5)."""
+    (pooling the end's four episodes would give (1 + 0 + 0 + 0 + 1 + 1) / 6 = 0.5). Each episode is one column,
+    its differences averaged over the frame counts (episode 0: (1 + 0) / 2), so an interval resamples it whole."""
     for s in (0, 1):
         write_cell(tmp_path, "semi_idealized/aux_ib", s, 100, scores([1, 0]), final=False)
         write_cell(tmp_path, "semi_idealized/no_info_bot", s, 100, scores([0, 0]), final=False)
@@ -138,8 +139,8 @@ def test_sample_efficiency_weighs_every_curve_point_alike_on_shared_seeds_and_ep
     write_cell(tmp_path, "semi_idealized/aux_ib", 2, 200, scores([1, 1, 1, 1]))
     write_cell(tmp_path, "semi_idealized/no_info_bot", 2, 200, scores([0, 0, 0, 0]))
     write_table(tmp_path)
-    d = C._curve_diff(tmp_path, "semi_idealized/aux_ib", "semi_idealized/no_info_bot", "success")
-    assert d.shape == (2, 4) and d.mean() == pytest.approx(0.25)
+    d, keys = C._curve_diff(tmp_path, "semi_idealized/aux_ib", "semi_idealized/no_info_bot", "success")
+    assert d.tolist() == [[0.5, 0.0], [0.5, 0.0]] and keys == EPISODES[:2]
 
 
 @pytest.mark.parametrize("soft,succ,expected", [((-0.02, 0.02), (0.4, 0.6), "supported"),
@@ -149,7 +150,7 @@ def test_sample_efficiency_weighs_every_curve_point_alike_on_shared_seeds_and_ep
 def test_softspl_rule_reads_the_intervals(monkeypatch, soft, succ, expected):
     """docs/grid.md §6: the SoftSPL gap's whole interval within half the Success gap's lower end."""
     comps = [{"lo": soft[0], "hi": soft[1], "diff": sum(soft) / 2}, {"lo": succ[0], "hi": succ[1], "diff": sum(succ) / 2}]
-    claim = dict(C.CLAIMS[2], build=lambda r, s, n: comps if s == "semi_idealized" else [])
+    claim = dict(C.CLAIMS[2], build=lambda r, s: comps if s == "semi_idealized" else [])
     assert C.check(None, claim)[0]["verdict"] == expected
 
 
@@ -158,7 +159,7 @@ def test_interval_spans_the_seeds_spread():
     (a per-episode redraw of the seed would give about +-0.02 here)."""
     rng = np.random.default_rng(0)
     x = np.stack([(rng.random(2000) < p).astype(float) for p in (0.2, 0.4, 0.6)])
-    est = R.interval(x, reps=2000)
+    est = R.interval(x)
     assert est["hi"] - est["lo"] > 0.2
 
 
@@ -177,3 +178,21 @@ def test_a_figure_saved_twice_has_the_same_bytes(tmp_path):
     first = draw(tmp_path / "a")
     time.sleep(1.1)  # a PDF date has 1 s resolution
     assert draw(tmp_path / "b") == first
+
+
+@pytest.mark.parametrize("scaled,mde,expected", [(0.10, 0.30, "untestable at this scale"),
+                                                 (0.40, 0.30, "inconclusive"), (None, 0.30, "inconclusive")])
+def test_an_inconclusive_claim_whose_scaled_paper_effect_is_below_the_mde_is_untestable(scaled, mde, expected):
+    comps = [{"lo": -0.1, "hi": 0.2, "diff": 0.05, "mde": mde, "scaled": scaled}]
+    claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
+    assert C.check(None, claim)[0]["verdict"] == expected
+
+
+def test_paper_effect_is_scaled_to_the_kits_gps_compass_ceiling(results):
+    """The pretrain cell's Success is 0.5 (episodes 1, 0, 1, 0): Table 1's AUX+IB - No Both Success
+    +55.73 points times 0.5 / 1.0 (PAPER_CEILING) is +27.865."""
+    write_cell(results, "pretrain/semi_idealized", 0, 200, scores([1, 0, 1, 0]))
+    write_table(results)
+    c = C._cmp(results, "semi_idealized/aux_ib", "semi_idealized/no_both", "success", paper=55.73)
+    assert c["scaled"] == pytest.approx(0.27865)
+    assert c["mde"] > 0 and c["scenes"] == 1

@@ -178,6 +178,8 @@ def kit(tmp_path_factory):
     (root / "noscenes").mkdir()
     shutil.copytree(root / "scenes", root / "nomanifest")
     (root / "nomanifest" / "manifest.json").unlink()
+    (root / "flatmeshes").mkdir()  # meshes, but in no split folder
+    shutil.copy(next((root / "scenes" / "val").glob("*.glb")), root / "flatmeshes")
     (root / "badmanifest").mkdir()
     (root / "badmanifest" / "manifest.json").write_text("not json\n")
     shutil.copytree(root / "scenes", root / "missingscene")
@@ -280,7 +282,11 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
      "unknown key 'episodes.sed'"),
     ("episodes-wrong-type", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.seed=x",
      "episodes.seed: expected an integer"),
-    ("episodes-no-manifest", "episodes --scenes {r}/nomanifest --out {o} {sets}", "make scenes first"),
+    ("episodes-empty-folder", "episodes --scenes {r}/noscenes --out {o} {sets}", "no manifest.json and no meshes"),
+    ("episodes-meshes-in-no-split", "episodes --scenes {r}/flatmeshes --out {o} {sets}",
+     "is in no train/, val/ or test/ sub-folder"),
+    ("episodes-unknown-split", "episodes --scenes {r}/nomanifest --split vall --out {o} {sets}",
+     "--split 'vall': use one of"),
     ("episodes-bad-manifest", "episodes --scenes {r}/badmanifest --out {o} {sets}",
      "make the scene set with `replicate scenes"),
     ("episodes-missing-scene-file", "episodes --scenes {r}/missingscene --out {o} {sets}", "does not exist"),

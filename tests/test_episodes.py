@@ -450,3 +450,47 @@ def test_generation_fills_the_goal_field_cache_with_the_kept_targets_only(rooms,
     for e in eps:
         path = grid.field_path(np.asarray(e.goal_position), 2)  # the float64 goal read back from the dataset
         np.testing.assert_array_equal(np.load(path), rooms.distance_field(np.asarray(e.goal_position)).field)
+
+
+def test_a_subset_of_a_split_spans_its_scenes_round_robin():
+    from replicate.task.episodes import Episode, spread_over_scenes
+
+    eps = [Episode(str(i), scene, [0, 0, 0], [0, 0, 0, 1], [1, 0, 0], 1.0)
+           for i, scene in enumerate(["a"] * 3 + ["b"] * 1 + ["c"] * 2)]
+    got = [(e.scene_id, e.episode_id) for e in spread_over_scenes(eps, 5)]
+    assert got == [("a", "0"), ("b", "3"), ("c", "4"), ("a", "1"), ("c", "5")]
+    assert len(spread_over_scenes(eps, 100)) == 6
+
+
+def test_episodes_for_a_folder_of_z_up_meshes_and_habitat_content_shards(tmp_path):
+    """docs/scenes.md: a folder of z-up .glb files with no manifest.json gives episodes, and a habitat split folder
+    (an empty top-level file, one content/ shard a scene, scenes named by dataset path) runs on them."""
+    import dataclasses
+
+    import trimesh
+
+    from replicate.config import load_config
+    from replicate.sim import scenes as S
+    from replicate.sim.world import World
+    from replicate.task.episodes import make_episodes, save_episodes
+
+    for split, seed in (("train", 0), ("val", 1)):
+        m = S.generate_apartment(seed, "mini")
+        zup = trimesh.Trimesh(m.vertices[:, [0, 2, 1]] * [1, -1, 1], m.faces, process=False)
+        S.export_scene(zup, tmp_path / "scenes" / split / f"apt{seed}.glb")
+    cfg = load_config(None, ["episodes.per_scene={train: 3, val: 2, test: 0}",
+                             "episodes.generator.furthest_dist_limit=3.0"])
+    assert make_episodes(cfg, tmp_path / "scenes", tmp_path / "eps") == {"train": 3, "val": 2, "test": 0}
+    assert (tmp_path / "scenes" / "manifest.json").is_file()
+    val = load_episodes(tmp_path / "eps" / "val")
+    habitat = tmp_path / "pointnav_mine" / "val"
+    write_gz(habitat / "val.json.gz", {"episodes": []})
+    save_episodes(habitat / "content" / "apt1.json.gz",
+                  [dataclasses.replace(e, scene_id="data/scene_datasets/mine/apt1.glb") for e in val])
+    eps = load_episodes(habitat)
+    world = World(cfg.sim, tmp_path / "scenes")
+    for e in eps:
+        grid = world.get(e.scene_id).grid
+        assert grid.navigable_at(e.start_position[0], e.start_position[2])
+        assert grid.geodesic_distance(e.start_position, e.goal_position) == pytest.approx(e.geodesic_distance,
+                                                                                            abs=1e-3)

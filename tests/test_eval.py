@@ -200,3 +200,30 @@ def test_eval_command_episodes_option(kit, tmp_path):
     assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:") and "--episodes" in lines[0], \
         r.stderr
     assert not (tmp_path / "neg").exists()
+
+
+def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
+    """`replicate video RUN --episode 1 --gif`: one frame per action (the depth before it) and a second of the last
+    frame, read back from the files."""
+    import imageio.v3 as iio
+
+    from replicate.analysis.video import FPS, record, resolve_run
+
+    root, sets, ckpt = kit
+    args = [a for s in sets for a in ("--set", s)]
+    out = tmp_path / "ep1.mp4"
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", "video", str(ckpt.parent), "--episode", "1", *args,
+                        "--out", str(out), "--gif"], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    assert r.returncode == 0, r.stderr[-2000:]
+    cfg, _ = resolve_run(ckpt.parent, None, sets)
+    rec = record(cfg, ckpt, 1)
+    assert len(rec["depth"]) == rec["steps"] and rec["believed"].shape == (rec["steps"], 2)
+    mp4, gif = iio.imread(out, index=None), iio.imread(out.with_suffix(".gif"), index=None)
+    assert mp4.shape[0] == rec["steps"] + FPS
+    assert gif.shape[0] == rec["steps"]  # the GIF writer merges the repeated last frames into one longer frame
+    assert mp4.shape[1:] == (320, 640, 3) and gif.shape[1:3] == (320, 640)
+    bad = subprocess.run([sys.executable, "-m", "replicate.cli", "video", str(ckpt.parent), "--episode", "99",
+                          *args], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    assert bad.returncode == 2 and "--episode 99" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

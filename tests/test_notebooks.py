@@ -71,7 +71,7 @@ def check_report(out: Path):
 
 def test_report_on_tiny_runs_writes_what_the_runs_feed_and_names_what_is_missing(tiny_results, tmp_path):
     out = tmp_path / "report"
-    report(tiny_results, out, reps=100, log=lambda m: None)
+    report(tiny_results, out, log=lambda m: None)
     text, claims = check_report(out)
     assert (out / "figA8_trajectories.png").is_file() and (out / "figA8_trajectories.pdf").is_file()
     assert not (out / "fig3_ablation_semi_idealized.png").exists()  # No Info Bot and No AUX were not run
@@ -86,7 +86,7 @@ def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
     results = tmp_path / "mini"
     shutil.copytree(REFERENCE, results)  # the report reads only, but keep the clone's files out of its reach
     monkeypatch.chdir(tmp_path)
-    report(results, out, reps=100, log=lambda m: None)
+    report(results, out, log=lambda m: None)
     text, claims = check_report(out)
     assert "Results: `mini` (" in text  # relative to where it ran: a committed REPORT.md names no machine's path
     assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]  # the headline's runs ship

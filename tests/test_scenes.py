@@ -217,7 +217,7 @@ def test_scene_is_flattened_with_transforms(tmp_path):
     sc.add_geometry(box, transform=trimesh.transformations.translation_matrix([10, 0, 0]))
     sc.add_geometry(box, transform=trimesh.transformations.translation_matrix([0, 5, 0]))
     (tmp_path / "two.glb").write_bytes(sc.export(file_type="glb"))
-    back = S.load_scene_mesh(tmp_path / "two.glb")
+    back = S.load_scene_mesh(tmp_path / "two.glb", up_axis="y")
     assert len(back.faces) == 24
     np.testing.assert_allclose(back.bounds, [[-0.5, -0.5, -0.5], [10.5, 5.5, 0.5]], atol=1e-6)
 
@@ -269,3 +269,46 @@ def test_write_scene_set_reproducible(tmp_path):
     back = S.load_scene_mesh(tmp_path / "a" / s["file"])
     np.testing.assert_allclose(back.vertices, S.generate_apartment(s["seed"], "mini").vertices, atol=1e-5)
     assert json.loads((tmp_path / "a" / s["layout"]).read_text())["seed"] == 2002
+
+
+def _z_up(mesh):
+    zup = mesh.copy()
+    zup.vertices = mesh.vertices[:, [0, 2, 1]] * [1, -1, 1]  # y-up (x, y, z) -> z-up (x, -z, y)
+    return zup
+
+
+@pytest.mark.parametrize("seed", [0, 3, 7])
+def test_up_axis_is_detected_for_y_up_and_z_up_meshes(tmp_path, seed):
+    m, _, _ = apt("mini", seed)
+    plain = trimesh.Trimesh(m.vertices, m.faces, process=False)  # no apartment layout: detection decides
+    y = S.load_scene_mesh(S.export_scene(plain, tmp_path / "y.ply"))
+    z = S.load_scene_mesh(S.export_scene(_z_up(m), tmp_path / "z.ply"))
+    assert (y.metadata["up_axis"], z.metadata["up_axis"]) == ("y", "z")
+    np.testing.assert_allclose(z.bounds, m.bounds, atol=1e-5)
+    np.testing.assert_allclose(y.bounds, m.bounds, atol=1e-5)
+
+
+def test_an_undecidable_up_axis_names_the_setting_and_what_it_saw(tmp_path):
+    cube = trimesh.creation.box(extents=[3, 3, 3])
+    path = S.export_scene(cube, tmp_path / "cube.ply")
+    with pytest.raises(KitError, match=r"cannot tell the up axis.*extent y 3.00 m vs z 3.00 m.*sim.up_axis=y"):
+        S.load_scene_mesh(path)
+    assert S.load_scene_mesh(path, up_axis="y").metadata["up_axis"] == "y"
+
+
+def test_a_folder_of_meshes_becomes_a_scene_set(tmp_path):
+    for split, seed in (("train", 0), ("train", 1), ("val", 2)):
+        S.export_scene(_z_up(apt("mini", seed)[0]), tmp_path / "set" / split / f"s{seed}.glb")
+    man = S.scene_set_from_folder(tmp_path / "set")
+    assert [(e["file"], e["split"]) for e in man["scenes"]] == [("train/s0.glb", "train"), ("train/s1.glb", "train"),
+                                                              ("val/s2.glb", "val")]
+    assert json.loads((tmp_path / "set" / "manifest.json").read_text()) == man
+    one = S.scene_set_from_folder(tmp_path / "set", split="val")
+    assert {e["split"] for e in one["scenes"]} == {"val"}
+    (tmp_path / "flat").mkdir()
+    S.export_scene(apt("mini", 0)[0], tmp_path / "flat" / "a.glb")
+    with pytest.raises(KitError, match=r"a.glb is in no train/, val/ or test/ sub-folder.*--split val"):
+        S.scene_set_from_folder(tmp_path / "flat")
+    (tmp_path / "none").mkdir()
+    with pytest.raises(KitError, match="no manifest.json and no meshes"):
+        S.scene_set_from_folder(tmp_path / "none")

@@ -127,3 +127,15 @@ def test_quaternion_general_uses_forward_vector():
 def test_bad_position():
     with pytest.raises(KitError):
         S.gps([0.0, 0.0], 0.0, O)
+
+
+def test_from_start_frame_inverts_the_gps_by_hand():
+    # start at (1, 0, 2) facing +x (yaw -90 deg: forward = (1, 0, 0), right = (0, 0, 1)); 2 m forward, 0.5 m right
+    p = S.from_start_frame([1.0, 0.0, 2.0], -math.pi / 2, [2.0, 0.5])
+    np.testing.assert_allclose(p, [3.0, 0.0, 2.5], atol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        start, yaw, point = rng.normal(size=3), rng.uniform(-4, 4), rng.normal(size=3)
+        fr = S.to_start_frame(start, yaw, point)
+        back = S.from_start_frame(start, yaw, fr)
+        np.testing.assert_allclose(back[[0, 2]], point[[0, 2]], atol=1e-12)

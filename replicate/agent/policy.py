@@ -233,7 +233,7 @@ class Policy(nn.Module):
         else:
             actions = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
         return {"actions": actions, "log_probs": logp.gather(-1, actions[:, None]).squeeze(-1),
-                "values": out["value"][0], "state": out["state"]}
+                "values": out["value"][0], "state": out["state"], "gps_pred": out["gps_pred"][0]}
 
 
 ENCODER_ADVICE = "pass the encoder.pt of a `replicate pretrain` run as train.encoder_path"

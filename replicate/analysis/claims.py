@@ -4,6 +4,9 @@ comparisons A - B on the same val episodes, and its verdict follows from their 9
   supported      every comparison has the paper's sign and its interval excludes 0;
   contradicted   some comparison's interval excludes 0 with the opposite sign;
   inconclusive   otherwise (an interval includes 0);
+  untestable at this scale
+                 inconclusive, and some comparison's minimum detectable effect is larger than the paper's
+                 difference scaled to the kit's GPS+Compass ceiling (`scaled`): the grid could not have seen it;
   missing        the runs are not in the results folder (the message says which and how to make them).
 """
 
@@ -17,9 +20,10 @@ from replicate.analysis.paper_numbers import TABLE1, TABLE3
 SETTINGS = ("semi_idealized", "realistic")
 
 
-def _curve_diff(results, a, b, metric) -> np.ndarray:
-    """A - B at every frame count both were evaluated at, on the seeds and episodes common to all of them (the
-    snapshots' first episodes), so each point of the curve weighs the same: [seeds x (frame counts * episodes)]."""
+def _curve_diff(results, a, b, metric) -> tuple[np.ndarray, list]:
+    """A - B averaged over every frame count both were evaluated at, on the seeds and episodes common to all of them
+    (the snapshots' episodes), so each point of the curve weighs the same: ([seeds x episodes], episode keys). An
+    episode's differences at all frame counts stay one column, so the interval resamples them jointly."""
     ev = R.load_evals(results)
     frames = sorted(set(ev[ev["experiment"] == a]["frames"]) & set(ev[ev["experiment"] == b]["frames"]))
     if not frames:
@@ -34,14 +38,31 @@ def _curve_diff(results, a, b, metric) -> np.ndarray:
             keys = k if keys is None else keys & k
     if not seeds or not keys:
         raise R.Missing(f"missing runs: {a}, {b} share no seed evaluated at every frame count ({R.GRID_HINT})")
-    return np.concatenate([R.paired_matrix(results, a, b, metric, f, ev, seeds, keys)[0] for f in frames], axis=1)
+    keys = sorted(keys)
+    per_frames = [R.paired_matrix(results, a, b, metric, f, ev, seeds, keys)[0] for f in frames]
+    return np.mean(per_frames, axis=0), keys
 
 
-def _cmp(results, a, b, metric, paper=None, frames=None, reps=2000) -> dict:
-    diff = _curve_diff(results, a, b, metric) if frames == "curve" else R.paired_matrix(results, a, b, metric)[0]
-    est = R.interval(diff, reps)
+def ceiling(results, setting: str, metric: str) -> float | None:
+    """The kit's GPS+Compass agent (the setting's pretraining, evaluated with its sensor) on `metric`, or None."""
+    ev = R.load_evals(results)
+    row = ev[(ev["experiment"] == f"pretrain/{setting}") & ev["final"] & (ev["seed"] == 0)]
+    return float(row[metric].iloc[0]) if len(row) and metric in row else None
+
+
+PAPER_CEILING = 1.0  # the paper gives no number for its GPS+Compass agent ("nearly perfectly", Sec. 1): docs/grid.md §6
+
+
+def _cmp(results, a, b, metric, paper=None, frames=None) -> dict:
+    if frames == "curve":
+        diff, keys = _curve_diff(results, a, b, metric)
+    else:
+        diff, _, keys = R.paired_matrix(results, a, b, metric)
+    est = R.interval(diff, R.scenes_of(keys))
+    top = ceiling(results, a.partition("/")[0], metric) if paper is not None else None
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
-            "seeds": est["seeds"], "paper": paper, "curve": frames == "curve"}
+            "seeds": est["seeds"], "scenes": est["scenes"], "mde": est["mde"], "paper": paper,
+            "scaled": None if top is None else paper / 100 * top / PAPER_CEILING, "curve": frames == "curve"}
 
 
 def verdict(comparisons: list[dict], sign: int = +1) -> str:
@@ -65,47 +86,48 @@ def _claim(title, paper, build, sign=+1, note="", kl=()):
 CLAIMS = [
     _claim("Without GPS+Compass at test time, AUX+IB beats the No Both baseline",
            "Success 67.20 vs 11.47 (semi-idealized, Table 1); 23.14 vs 3.92 (realistic, Table 3)",
-           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m,
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m,
                               _p(TABLE1 if s == "semi_idealized" else TABLE3, "aux_ib",
-                                 "no_both" if s == "semi_idealized" else "baseline", m), reps=n)
+                                 "no_both" if s == "semi_idealized" else "baseline", m))
                          for m in ("success", "spl")]),
     _claim("The auxiliary losses drive Success and SPL (with or without the IB)",
            "No Info Bot - No Both +51.61 Success, +47.34 SPL; AUX+IB - No AUX +52.01 Success, +45.51 SPL (Table 1)",
-           lambda r, s, n: [_cmp(r, f"{s}/{a}", f"{s}/{b}", m, _p(TABLE1, a, b, m) if s == "semi_idealized" else None, reps=n)
+           lambda r, s: [_cmp(r, f"{s}/{a}", f"{s}/{b}", m, _p(TABLE1, a, b, m) if s == "semi_idealized" else None)
                          for a, b in (("no_info_bot", "no_both"), ("aux_ib", "no_aux")) for m in ("success", "spl")]),
     _claim("SoftSPL stays comparable without the auxiliary losses",
            "SoftSPL 74.06 (AUX+IB) vs 68.30 (No Both): +5.76, against +55.73 Success (Table 1)",
-           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m, reps=n) for m in ("softspl", "success")],
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m) for m in ("softspl", "success")],
            sign=0, note="supported when the Success gap's interval is above 0 and the whole SoftSPL interval lies "
                         "within half of the Success interval's lower end; contradicted when the whole SoftSPL "
                         "interval is farther from 0 than half its upper end"),
     _claim("The information bottleneck improves sample efficiency (AUX+IB over No Info Bot along the curve)",
            "No Info Bot needs 10-20M more frames to reach AUX+IB's SPL and Success at 120M (Sec. 5, Fig. 3, A4-A5)",
-           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve", reps=n) for m in ("spl", "success")],
-           note="the paired difference over every frame count both were evaluated at, on the same seeds and "
-                "episodes at each (the area between the curves)"),
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve") for m in ("spl", "success")],
+           note="the paired difference averaged over every frame count both were evaluated at, on the same seeds "
+                "and episodes at each (the area between the curves; each episode's differences are resampled "
+                "together)"),
     _claim("DSR improves SPL",
            "AUX+IB+DSR - AUX+IB +3.28 SPL (semi-idealized, Table 2), +3.27 SPL (realistic, Table 3)",
-           lambda r, s, n: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27,
-                                reps=n)]),
+           lambda r, s: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27,
+                                )]),
     _claim("beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
            "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
-           lambda r, s, n: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl", reps=n)] if s == "realistic" else [],
+           lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
            sign=-1, note="realistic only; the KL over the last half of training is reported beside",
            kl=("beta1", "aux_ib_dsr")),
     _claim("The pretrained encoder beats training it from scratch",
            "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
-           lambda r, s, n: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78, reps=n)] if s == "semi_idealized"
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78)] if s == "semi_idealized"
            else []),
 ]
 
 
-def check(results, claim: dict, reps: int = 2000) -> list[dict]:
+def check(results, claim: dict) -> list[dict]:
     """The claim's verdict in each setting: [{setting, verdict, comparisons | missing}]."""
     out = []
     for s in SETTINGS:
         try:
-            comps = claim["build"](results, s, reps)
+            comps = claim["build"](results, s)
         except R.Missing as e:
             out.append({"setting": s, "verdict": "missing", "missing": str(e), "comparisons": []})
             continue
@@ -121,6 +143,8 @@ def check(results, claim: dict, reps: int = 2000) -> list[dict]:
                 v = "inconclusive"
         else:
             v = verdict(comps, claim["sign"])
+        if v == "inconclusive" and any(k.get("scaled") is not None and abs(k["scaled"]) < k["mde"] for k in comps):
+            v = "untestable at this scale"
         row = {"setting": s, "verdict": v, "comparisons": comps}
         if claim["kl"]:
             try:
@@ -131,9 +155,9 @@ def check(results, claim: dict, reps: int = 2000) -> list[dict]:
     return out
 
 
-def report(results, reps: int = 2000) -> list[dict]:
+def report(results) -> list[dict]:
     """Every claim with its per-setting verdicts."""
-    return [{"claim": c["claim"], "paper": c["paper"], "note": c["note"], "settings": check(results, c, reps)}
+    return [{"claim": c["claim"], "paper": c["paper"], "note": c["note"], "settings": check(results, c)}
             for c in CLAIMS]
 
 
@@ -152,10 +176,13 @@ def markdown(checked: list[dict]) -> str:
             lines.append(head)
             for k in s["comparisons"]:
                 paper = f"; paper {k['paper']:+.2f}" if k.get("paper") is not None else ""
-                where = " (pooled over the curve)" if k["curve"] else ""
+                if k.get("scaled") is not None:
+                    paper += f", scaled to the kit's ceiling {100 * k['scaled']:+.1f}"
+                where = " (mean over the curve)" if k["curve"] else ""
                 lines.append(f"  - {R.label(k['a'])} − {R.label(k['b'])}, {k['metric']}{where}: "
                              f"{100 * k['diff']:+.1f} [{100 * k['lo']:+.1f}, {100 * k['hi']:+.1f}] "
-                             f"over {k['seeds']} seed(s){paper}")
+                             f"over {k['seeds']} seed(s) x {k['scenes']} val scene(s); "
+                             f"minimum detectable effect {100 * k['mde']:.1f}{paper}")
             if "kl" in s:
                 setting = s["setting"]
                 lines.append("  - KL over the last half of training: " + ", ".join(

@@ -1,6 +1,6 @@
 """A grid's results folder read back (docs/grid.md §3): the tidy table `evals.csv`, each cell's per-episode eval
-records and its training log, and the statistics the notebooks show: interval estimates over seeds and episodes (a
-two-level bootstrap, docs/grid.md §4), paired per-episode differences, val curves
+records and its training log, and the statistics the notebooks show: interval estimates over seeds, val scenes and
+episodes (`intervals.py`, docs/grid.md §4), paired per-episode differences, val curves
 over frames, and the paper's tables with the kit's numbers beside them.
 
 Experiments are named as in the grid files, "SETTING/AGENT" (e.g. "realistic/aux_ib"); metrics are in [0, 1] here
@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from replicate.analysis.intervals import interval
 from replicate.analysis.paper_numbers import NAMES, load as paper
 
 METRICS = ("success", "spl", "softspl")
@@ -115,24 +116,12 @@ def cells(results) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------------------- statistics
-def interval(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> dict:
-    """Mean of a [seeds x episodes] score matrix with a 95 % percentile interval from a two-level bootstrap
-    (docs/grid.md §4): each resample draws whole seeds (rows) and then whole episodes (columns) with replacement, so
-    the interval covers both the training seeds' spread and the episode sample; one seed still gets the interval
-    its episodes give. (rliable's stratified bootstrap redraws the seed per episode, which averages the seed
-    effect away.)"""
-    scores = np.asarray(scores, dtype=float)
-    n, m = scores.shape
-    rng = np.random.default_rng(seed)
-    rows = rng.integers(0, n, size=(reps, n))
-    cols = rng.integers(0, m, size=(reps, m))
-    per_seed = scores[:, None, :][rows[:, :, None], 0, cols[:, None, :]]  # reps x n x m, resampled
-    means = per_seed.mean(axis=(1, 2))
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return {"mean": float(scores.mean()), "lo": float(lo), "hi": float(hi), "seeds": int(n), "episodes": int(m)}
+def scenes_of(keys) -> list[str]:
+    """Each episode key's val scene (keys are (scene_id, episode_id)): the cluster level of `interval`."""
+    return [k[0] for k in keys]
 
 
-def interval_table(results, experiments, metrics=METRICS, reps: int = 2000) -> pd.DataFrame:
+def interval_table(results, experiments, metrics=METRICS) -> pd.DataFrame:
     """A row per experiment and metric: the mean over seeds x episodes and its 95 % interval (in [0, 1])."""
     evals = load_evals(results)
     require(evals, experiments)
@@ -140,15 +129,15 @@ def interval_table(results, experiments, metrics=METRICS, reps: int = 2000) -> p
     for exp in experiments:
         frames = int(evals[(evals["experiment"] == exp) & evals["final"]]["frames"].median())
         for m in metrics:
-            scores, _, _ = episode_matrix(results, exp, m, evals)
-            rows.append({"experiment": exp, "metric": m, "frames": frames, **interval(scores, reps)})
+            scores, _, keys = episode_matrix(results, exp, m, evals)
+            rows.append({"experiment": exp, "metric": m, "frames": frames, **interval(scores, scenes_of(keys))})
     return pd.DataFrame(rows)
 
 
 def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None, seeds=None, keys=None
-                  ) -> tuple[np.ndarray, list[int]]:
-    """A - B per seed (rows) and shared episode (columns), at the final evals or at `frames`; `seeds` / `keys`
-    restrict it to those seeds and episodes."""
+                  ) -> tuple[np.ndarray, list[int], list[tuple]]:
+    """(A - B per seed (rows) and shared episode (columns), the seeds, the episode keys), at the final evals or at
+    `frames`; `seeds` / `keys` restrict it to those seeds and episodes."""
     evals = load_evals(results) if evals is None else evals
     sa, seeds_a, ka = episode_matrix(results, a, metric, evals, frames)
     sb, seeds_b, kb = episode_matrix(results, b, metric, evals, frames)
@@ -157,16 +146,17 @@ def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None,
         raise Missing(f"missing runs: {a} and {b} share no seed ({GRID_HINT})")
     keys = sorted(set(ka) & set(kb) & (set(keys) if keys is not None else set(ka)))
     ia, ib = [ka.index(k) for k in keys], [kb.index(k) for k in keys]
-    return np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds]), seeds
+    return np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds]), seeds, keys
 
 
-def paired(results, a: str, b: str, metric: str, reps: int = 2000) -> dict:
+def paired(results, a: str, b: str, metric: str) -> dict:
     """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
-    same first episodes): the mean difference with its two-level bootstrap 95 % interval (`interval`), and each
-    seed's mean."""
-    diff, seeds = paired_matrix(results, a, b, metric)
-    est = interval(diff, reps)
+    same first episodes): the mean difference with its 95 % interval (`interval`, docs/grid.md §4), its minimum
+    detectable effect, and each seed's mean."""
+    diff, seeds, keys = paired_matrix(results, a, b, metric)
+    est = interval(diff, scenes_of(keys))
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
+            "mde": est["mde"], "scenes": est["scenes"],
             "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": int(diff.shape[1])}
 
 
@@ -226,7 +216,7 @@ def window_mean(results, experiment: str, key: str, lo: float, hi: float) -> flo
 
 
 # ---------------------------------------------------------------------------------------------- the paper's tables
-def paper_table(name: str, results=None, reps: int = 2000) -> pd.DataFrame:
+def paper_table(name: str, results=None) -> pd.DataFrame:
     """One of the paper's Tables 1-4: a row per agent with the paper's value of each metric (%), and for Tables 1-3
     the kit's mean with its 95 % interval (%) from `results` (rows the kit has no run for say so)."""
     table = paper()["tables"][name]
@@ -241,8 +231,10 @@ def paper_table(name: str, results=None, reps: int = 2000) -> pd.DataFrame:
         exp = kit.get(agent)
         est = {}
         if exp in have:
-            scores = {m: episode_matrix(results, exp, m)[0] for m in metrics}
-            est = {m: interval(s, reps) for m, s in scores.items()}
+            est = {}
+            for m in metrics:
+                scores, _, keys = episode_matrix(results, exp, m)
+                est[m] = interval(scores, scenes_of(keys))
             row["seeds"] = est[metrics[0]]["seeds"]
         for m in metrics:
             scale = 1.0 if m == "distance_to_goal" else 100.0

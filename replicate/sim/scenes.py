@@ -376,13 +376,52 @@ _ROT_Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]]
 _FORMATS = {".glb": "glb", ".ply": "ply", ".obj": "obj"}
 
 
-def load_scene_mesh(path, up_axis: str = "y") -> trimesh.Trimesh:
+UP_AXES = ("auto", "y", "z")
+_UP_INDEX = {"y": 1, "z": 2}
+_DECISIVE = 1.25  # a cue decides when one axis beats the other by this factor (docs/scenes.md §2)
+
+
+def _decisive(values: dict, smaller: bool):
+    """The axis whose value is smaller (or larger) than the other's by the factor _DECISIVE, else None."""
+    lo, hi = sorted(values, key=values.get)
+    if values[hi] >= _DECISIVE * values[lo]:
+        return lo if smaller else hi
+    return None
+
+
+def detect_up_axis(vertices: np.ndarray, faces: np.ndarray, where) -> str:
+    """The up axis of a building mesh, "y" or "z", from two cues (docs/scenes.md §2): a building is flatter than it
+    is wide (the smaller extent of y and z), and its largest level surface is a floor or ceiling (the larger area of
+    faces perpendicular to the axis within one 0.1 m band). The cue that decides wins unless the other contradicts
+    it; otherwise a KitError names sim.up_axis and what was measured."""
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(cross, axis=1)
+    ok = norm > 0
+    normal, area, centre = cross[ok] / norm[ok, None], norm[ok] / 2, tri[ok].mean(axis=1)
+    extent, level = {}, {}
+    for axis, k in _UP_INDEX.items():
+        extent[axis] = float(np.ptp(vertices[:, k]))
+        flat = np.abs(normal[:, k]) > 0.95
+        bands = np.clip(np.floor((centre[flat, k] - vertices[:, k].min()) / 0.1), 0, None).astype(int)
+        level[axis] = float(np.bincount(bands, weights=area[flat]).max()) if flat.any() else 0.0
+    by_extent = _decisive(extent, smaller=True)
+    by_level = _decisive(level, smaller=False)
+    if (by_extent and by_level and by_extent != by_level) or not (by_extent or by_level):
+        raise KitError(f"cannot tell the up axis of scene {where}: extent y {extent['y']:.2f} m vs z "
+                       f"{extent['z']:.2f} m, largest level surface {level['y']:.1f} m² across y vs "
+                       f"{level['z']:.1f} m² across z; set it with --set sim.up_axis=y (habitat .glb) or z")
+    return by_extent or by_level
+
+
+def load_scene_mesh(path, up_axis: str = "auto") -> trimesh.Trimesh:
     """Any mesh trimesh reads (.glb/.gltf/.ply/.obj/...) as one y-up Trimesh in world coordinates (geometry only:
-    node transforms baked in, non-triangle geometry and materials dropped). up_axis="z" rotates (x, y, z) -> (x, z, -y).
-    An "apartment" layout stored in a .glb by export_scene comes back in mesh.metadata (y-up files only)."""
+    node transforms baked in, non-triangle geometry and materials dropped). up_axis="z" rotates (x, y, z) -> (x, z, -y);
+    "auto" detects it (`detect_up_axis`; the kit's own apartments are y-up). mesh.metadata["up_axis"] says which
+    was used. An "apartment" layout stored in a .glb by export_scene comes back in mesh.metadata (y-up files only)."""
     path = Path(path)
-    if up_axis not in ("y", "z"):
-        raise KitError(f"unknown up_axis {up_axis!r} for scene {path}; use 'y' (habitat .glb) or 'z'")
+    if up_axis not in UP_AXES:
+        raise KitError(f"unknown up_axis {up_axis!r} for scene {path}; use 'auto', 'y' (habitat .glb) or 'z'")
     if not path.is_file():
         what = "is not a file" if path.exists() else "does not exist"
         raise KitError(f"scene file {path} {what}; check the path or generate scenes first")
@@ -408,11 +447,15 @@ def load_scene_mesh(path, up_axis: str = "y") -> trimesh.Trimesh:
     if not np.isfinite(v).all():
         raise KitError(f"scene file {path} has non-finite vertex coordinates; repair the mesh")
     mesh = trimesh.Trimesh(v, np.concatenate(faces), process=False)
+    apartment = len(metas) == 1 and isinstance(metas[0][0], dict) and metas[0][1]
+    if up_axis == "auto":
+        up_axis = "y" if apartment else detect_up_axis(v, mesh.faces, path)
     if up_axis == "z":
         mesh.apply_transform(_ROT_Z_UP)
-    elif len(metas) == 1 and isinstance(metas[0][0], dict) and metas[0][1]:
+    elif apartment:
         mesh.metadata["apartment"] = metas[0][0]
     mesh.metadata["source"] = str(path)
+    mesh.metadata["up_axis"] = up_axis
     return mesh
 
 
@@ -480,6 +523,36 @@ def write_scene_set(out_dir, preset: str = "mini", count: int = 12, seed: int = 
                 "count": int(count), "splits": dict(zip(names, _clean(list(splits)))), "fmt": fmt,
                 "seed_rule": "scene seed = seed * 1000 + index", "scenes": scenes}
     atomic_write_json(out_dir / "manifest.json", manifest)
+    return manifest
+
+
+MESH_SUFFIXES = (".glb", ".gltf", ".ply", ".obj")
+SPLITS = ("train", "val", "test")
+
+
+def scene_set_from_folder(folder, split: str | None = None) -> dict:
+    """A folder of the user's meshes as a scene set (docs/scenes.md §1): writes FOLDER/manifest.json and returns it.
+    A mesh under a train/, val/ or test/ sub-folder belongs to that split; with `split`, every mesh in the folder
+    belongs to it."""
+    folder = Path(folder)
+    if split is not None and split not in SPLITS:
+        raise KitError(f"--split {split!r}: use one of {SPLITS}")
+    meshes = sorted(p for p in folder.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
+    if not meshes:
+        raise KitError(f"{folder}: no manifest.json and no meshes ({', '.join(MESH_SUFFIXES)}); make a scene set "
+                       f"with `replicate scenes --out {folder}` or put your meshes there")
+    scenes = []
+    for p in meshes:
+        rel = p.relative_to(folder)
+        s = split or next((part for part in rel.parts[:-1] if part in SPLITS), None)
+        if s is None:
+            raise KitError(f"{folder}: {rel} is in no train/, val/ or test/ sub-folder; move the meshes into them, "
+                           f"or pass --split val (or train, test) to make every mesh one split")
+        scenes.append({"index": len(scenes), "file": rel.as_posix(), "split": s, "seed": len(scenes)})
+    manifest = {"format": "replicate.scene_set/1", "preset": "user", "count": len(scenes),
+                "splits": {k: sum(e["split"] == k for e in scenes) for k in SPLITS},
+                "seed_rule": "episode seed = the scene's index in this list", "scenes": scenes}
+    atomic_write_json(folder / "manifest.json", manifest)
     return manifest
 
 

@@ -83,4 +83,4 @@ class World:
             return self.scenes[scene_id]
         path = resolve_scene(scene_id, self.scenes_dir)
         mesh = load_scene_mesh(path, up_axis=self.sim.up_axis)
-        return self.add_mesh(scene_id, mesh, key_bytes=path.read_bytes() + self.sim.up_axis.encode())
+        return self.add_mesh(scene_id, mesh, key_bytes=path.read_bytes() + mesh.metadata["up_axis"].encode())

@@ -12,6 +12,7 @@ import json
 import math
 import zlib
 from dataclasses import dataclass
+from itertools import zip_longest
 from pathlib import Path
 
 import numpy as np
@@ -157,14 +158,29 @@ def split_episodes(episodes_dir, split: str) -> list[Episode]:
     return eps
 
 
-def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "test")) -> dict:
-    """Episodes for every scene of a scene set (its manifest.json), one habitat json.gz per split."""
-    from replicate.sim.scenes import load_scene_mesh
+def spread_over_scenes(episodes: list[Episode], n: int) -> list[Episode]:
+    """n episodes taken round-robin over the scenes (each scene's in file order, scenes in order of first
+    appearance), so a subset of a split, such as the val curves' episodes, spans every scene (docs/grid.md §2)."""
+    by_scene: dict[str, list[Episode]] = {}
+    for e in episodes:
+        by_scene.setdefault(e.scene_id, []).append(e)
+    out = [e for rank in zip_longest(*by_scene.values()) for e in rank if e is not None]
+    return out[:n]
+
+
+def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "test"), split: str | None = None
+                  ) -> dict:
+    """Episodes for every scene of a scene set (its manifest.json), one habitat json.gz per split. A folder of
+    meshes without a manifest gets one first (`scene_set_from_folder`; `split`: every mesh in that split)."""
+    from replicate.sim.scenes import load_scene_mesh, scene_set_from_folder
     from replicate.sim.world import navgrid_for
 
     manifest_path = Path(scenes_dir) / "manifest.json"
-    if not manifest_path.is_file():
-        raise KitError(f"{manifest_path} not found: make scenes first with `replicate scenes --out {scenes_dir}`")
+    if not Path(scenes_dir).is_dir():
+        raise KitError(f"{manifest_path} not found: {scenes_dir} is not a folder; make scenes first with "
+                       f"`replicate scenes --out {scenes_dir}`, or point --scenes at a folder of meshes")
+    if not manifest_path.is_file() or split is not None:
+        scene_set_from_folder(scenes_dir, split)
     try:
         manifest = json.loads(manifest_path.read_text())
         entries = manifest["scenes"]
@@ -178,7 +194,7 @@ def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "tes
         for k, s in enumerate(e for e in entries if e["split"] == split):
             path = Path(scenes_dir) / s["file"]
             mesh = load_scene_mesh(path, cfg.sim.up_axis)
-            grid = navgrid_for(mesh, cfg.sim, s["file"], path.read_bytes() + cfg.sim.up_axis.encode())
+            grid = navgrid_for(mesh, cfg.sim, s["file"], path.read_bytes() + mesh.metadata["up_axis"].encode())
             rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
             eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
                                      upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)

@@ -61,6 +61,13 @@ def to_start_frame(start_pos, start_yaw: float, point) -> np.ndarray:
     return np.array([v @ f, v @ r])
 
 
+def from_start_frame(start_pos, start_yaw: float, fr) -> np.ndarray:
+    """The world point whose start-frame [forward0, right0] is `fr` (the inverse of to_start_frame), at the start's
+    height: where a GPS reading, true or predicted, puts the agent."""
+    f, r = _forward_right(float(start_yaw))
+    return _vec3(start_pos, "start position") + float(fr[0]) * f + float(fr[1]) * r
+
+
 def _cartesian_or_polar(fr: np.ndarray, coords: str) -> np.ndarray:
     """[forward, right] as given, or POLAR [rho, -phi] with phi = atan2(right, forward) (docs/simulator.md §4.4)."""
     if coords == "cartesian":

@@ -20,7 +20,7 @@ from replicate.errors import KitError
 from replicate.io import RUN_CHECKPOINT, atomic_write_json, atomic_write_text, load_checkpoint, load_error
 from replicate.sim.world import World
 from replicate.task.env import PRIVILEGED, VectorPointNavEnv
-from replicate.task.episodes import split_episodes
+from replicate.task.episodes import split_episodes, spread_over_scenes
 from replicate.task.metrics import EPISODE_KEYS, mean_ci
 from replicate.train.rollouts import to_torch
 
@@ -62,7 +62,7 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
 
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
              trace: int = 0) -> dict:
-    """Run `checkpoint` on the split's first num_episodes (0 = all) episodes; with out_dir, write the per-episode
+    """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write the per-episode
     records and the summary there. trace=K also returns, under "trajectories", the agent's (x, z) positions step by
     step in the split's first K episodes (the top-down figure, Fig. A8)."""
     torch.set_num_threads(max(1, cfg.train.threads))
@@ -75,8 +75,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     policy.to(device).eval()
     episodes = split_episodes(cfg.data.episodes_dir, split)
-    if n:
-        episodes = episodes[:n]
+    if n and n < len(episodes):
+        episodes = spread_over_scenes(episodes, n)
     num_envs = min(cfg.eval.num_envs, len(episodes))
     env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, World(cfg.sim, cfg.data.scenes_dir),
                             privileged=False, shuffle=False, goal_sensor=goal_sensor)
