@@ -20,6 +20,8 @@ app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_
                   help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck")
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (numbers to report, not tests).")
 app.add_typer(bench_app, name="bench")
+vo_app = typer.Typer(no_args_is_help=True, help="The odometry baseline's visual odometry (docs/odometry.md).")
+app.add_typer(vo_app, name="vo")
 console = Console(stderr=True)
 
 ConfigOpt = typer.Option(None, "--config", "-c", help="YAML config (see paper_configs/)")
@@ -173,6 +175,35 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
     written = [write_video(images, out)] + ([write_video(images, out.with_suffix(".gif"))] if gif else [])
     console.print(f"video: {', '.join(map(str, written))} ({len(images)} frames; Success {rec['success']:.0f}, "
                   f"SPL {rec['spl']:.2f})")
+
+
+@vo_app.command("collect")
+def vo_collect(checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a `replicate pretrain` run (GPS+Compass)"),
+               config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+               pairs: int = typer.Option(20000, help="depth pairs to collect"),
+               split: str = typer.Option("train", help="episode split to walk"),
+               out: Path = typer.Option(Path("data/vo/pairs.npz"), help=".npz file to write")):
+    """Depth pairs with their true moves, from the GPS+Compass agent walking the split in the config's setting."""
+    from replicate.train.vo import collect
+
+    res = collect(_cfg(config, sets), checkpoint, pairs, out, split)
+    console.print(f"vo collect: {res['pairs']} pairs from {res['episodes']} episodes -> {res['out']}")
+
+
+@vo_app.command("train")
+def vo_train(data: Path = typer.Argument(..., help="the .npz of `replicate vo collect`"),
+             config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+             run_dir: Path = typer.Option(Path("runs/vo"), help="where vo.pt and vo_metrics.json go"),
+             as_json: bool = typer.Option(False, "--json", help="print the metrics as one JSON line, last")):
+    """Train the visual-odometry model on collected pairs; report its held-out per-step errors beside dead
+    reckoning's (the config's `vo` section; its sim section gives the actions' nominal moves)."""
+    from replicate.train.vo import train_vo
+
+    metrics = train_vo(_cfg(config, sets), data, run_dir)
+    if as_json:
+        print(json.dumps(metrics))
+    else:
+        console.print(metrics)
 
 
 @bench_app.command("train")

@@ -330,11 +330,28 @@ class EvalConfig:
     num_episodes: int = 0  # 0 = the whole split
     num_envs: int = 4
     deterministic: bool = False  # the code samples actions (docs/agent.md §11 row 19); true = greedy
+    odometry: str = ""  # a vo.pt: a GPS+Compass agent gets the integrated VO estimate for its sensor (docs/odometry.md §4)
 
     def __post_init__(self):
         _positive_ints("eval", self, ("num_envs",))
         if isinstance(self.num_episodes, bool) or self.num_episodes < 0:
             raise KitError(f"eval.num_episodes must be an integer >= 0 (0 = the whole split), got {self.num_episodes!r}")
+
+
+@dataclass
+class VOConfig:
+    """The odometry baseline's visual-odometry model and its training (`replicate vo train`, docs/odometry.md §3)."""
+    channels: int = 32  # width of the first conv layer (then 2x, 2x)
+    hidden: int = 256  # the MLP after the convs
+    epochs: int = 20
+    batch: int = 128
+    lr: float = 1.0e-3
+    val_fraction: float = 0.1  # share of the collected episodes held out for the per-step errors
+
+    def __post_init__(self):
+        _positive_ints("vo", self, ("channels", "hidden", "epochs", "batch"))
+        if not 0.0 < self.val_fraction < 1.0:
+            raise KitError(f"vo.val_fraction must be in (0, 1), got {self.val_fraction!r}")
 
 
 @dataclass
@@ -348,6 +365,7 @@ class Config:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    vo: VOConfig = field(default_factory=VOConfig)
     seed: int = 0
 
 

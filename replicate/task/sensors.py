@@ -68,7 +68,7 @@ def from_start_frame(start_pos, start_yaw: float, fr) -> np.ndarray:
     return _vec3(start_pos, "start position") + float(fr[0]) * f + float(fr[1]) * r
 
 
-def _cartesian_or_polar(fr: np.ndarray, coords: str) -> np.ndarray:
+def cartesian_or_polar(fr: np.ndarray, coords: str) -> np.ndarray:
     """[forward, right] as given, or POLAR [rho, -phi] with phi = atan2(right, forward) (docs/simulator.md §4.4)."""
     if coords == "cartesian":
         return fr
@@ -89,7 +89,7 @@ def compass(start_yaw: float, yaw: float) -> float:
 
 def pointgoal(start_pos, start_yaw: float, goal, coords: str = "cartesian") -> np.ndarray:
     """PointGoal: the goal relative to the START pose, constant per episode (docs/simulator.md §4.4)."""
-    return _cartesian_or_polar(to_start_frame(start_pos, start_yaw, goal), coords)
+    return cartesian_or_polar(to_start_frame(start_pos, start_yaw, goal), coords)
 
 
 def pointgoal_with_gps(start_pos, start_yaw: float, goal, pos) -> np.ndarray:
@@ -99,7 +99,7 @@ def pointgoal_with_gps(start_pos, start_yaw: float, goal, pos) -> np.ndarray:
 
 def pointgoal_with_gps_compass(pos, yaw: float, goal, coords: str = "cartesian") -> np.ndarray:
     """PointGoalWithGPSCompass: the goal relative to the CURRENT pose (docs/simulator.md §4.4)."""
-    return _cartesian_or_polar(to_start_frame(pos, yaw, goal), coords)
+    return cartesian_or_polar(to_start_frame(pos, yaw, goal), coords)
 
 
 def start_frame_batch(start_pos: np.ndarray, start_yaw: np.ndarray, points: np.ndarray) -> np.ndarray:

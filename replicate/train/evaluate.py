@@ -60,6 +60,18 @@ def policy_from_checkpoint(ckpt: dict, cfg, path) -> tuple[Policy, str]:
     return policy, goal_sensor
 
 
+def _odometry(cfg, goal_sensor: str, checkpoint, num_envs: int):
+    """eval.odometry: the VO tracker that replaces a GPS+Compass agent's sensor (docs/odometry.md §4), or None."""
+    if not cfg.eval.odometry:
+        return None
+    if goal_sensor != "pointgoal_with_gps_compass":
+        raise KitError(f"eval.odometry: {checkpoint} is not a GPS+Compass agent (a `replicate pretrain` run); the "
+                       f"odometry estimate replaces that agent's sensor")
+    from replicate.agent.vo import OdometryTracker, load_vo
+
+    return OdometryTracker(load_vo(cfg.eval.odometry), num_envs)
+
+
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
              trace: int = 0) -> dict:
     """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write the per-episode
@@ -78,10 +90,13 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     if n and n < len(episodes):
         episodes = spread_over_scenes(episodes, n)
     num_envs = min(cfg.eval.num_envs, len(episodes))
+    tracker = _odometry(cfg, goal_sensor, checkpoint, num_envs)
     env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, World(cfg.sim, cfg.data.scenes_dir),
-                            privileged=False, shuffle=False, goal_sensor=goal_sensor)
+                            privileged=False, shuffle=False, goal_sensor="pointgoal" if tracker else goal_sensor)
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
     obs, _ = env.reset()
+    if tracker:  # the GPS+Compass agent's goal from the VO estimate (all zeros: the start pose) in place of the sensor
+        obs = {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)}
     state = policy.initial_state(num_envs, device)
     prev = torch.zeros(num_envs, dtype=torch.long, device=device)
     masks = torch.zeros(num_envs, device=device)
@@ -96,8 +111,12 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                              deterministic=cfg.eval.deterministic, generator=gen)
         state = out["state"]
         actions = out["actions"]
+        before = obs["depth"]
         obs, _, term, trunc, info = env.step(actions.cpu().numpy())
         done = term | trunc
+        if tracker:
+            tracker.step(before, obs["depth"], actions.cpu().numpy(), ~done)
+            obs = {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)}
         prev, masks = actions, torch.from_numpy((~done).astype(np.float32)).to(device)
         ended = info["_episode"] if "episode" in info else np.zeros(num_envs, bool)
         if traced:
@@ -121,6 +140,7 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     summary = {"split": split, "checkpoint": str(checkpoint), "episodes": len(records),
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},
+               **({"odometry": cfg.eval.odometry} if cfg.eval.odometry else {}),
                **{k: mean_ci([r[k] for r in records]) for k in EPISODE_KEYS}}
     if trace:
         trajectories.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])
