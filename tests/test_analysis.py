@@ -196,3 +196,11 @@ def test_paper_effect_is_scaled_to_the_kits_gps_compass_ceiling(results):
     c = C._cmp(results, "semi_idealized/aux_ib", "semi_idealized/no_both", "success", paper=55.73)
     assert c["scaled"] == pytest.approx(0.27865)
     assert c["mde"] > 0 and c["scenes"] == 1
+
+
+def test_a_single_seed_never_supports_a_claim():
+    comps = [{"lo": 0.1, "hi": 0.3, "diff": 0.2, "mde": 0.05, "scaled": None, "seeds": 1}]
+    claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
+    assert C.check(None, claim)[0]["verdict"] == "inconclusive"
+    comps[0]["seeds"] = 3
+    assert C.check(None, claim)[0]["verdict"] == "supported"

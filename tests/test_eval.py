@@ -16,11 +16,9 @@ import torch
 
 from replicate.agent.policy import Policy
 from replicate.config import load_config
-from replicate.sim.scenes import write_scene_set
-from replicate.task.episodes import make_episodes
+from kits import tiny_data
 from replicate.train.evaluate import evaluate
 from replicate.train.trainer import train
-from test_train import TINY
 
 PRIVILEGED = {"gps", "compass", "pointgoal_with_gps"}  # training-only sensors (docs/simulator.md §4.4, agent.md §3)
 VAL = 6  # one val scene (3 scenes split 1/1/1) x 6 episodes
@@ -32,11 +30,7 @@ def kit(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")
     mp = pytest.MonkeyPatch()
     mp.setenv("REPLICATE_CACHE", str(root / "cache"))
-    sets = TINY + [f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}",
-                   f"episodes.per_scene={{train: 4, val: {VAL}, test: 2}}"]
-    cfg = load_config(None, sets)
-    write_scene_set(root / "scenes", "mini", 3, 0)
-    make_episodes(cfg, root / "scenes", root / "episodes")
+    sets = tiny_data(root, [f"episodes.per_scene={{train: 4, val: {VAL}, test: 2}}"])
     train(load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=32"]), root / "run", "train")
     yield root, sets, root / "run" / "checkpoint.pt"
     mp.undo()
@@ -203,8 +197,8 @@ def test_eval_command_episodes_option(kit, tmp_path):
 
 
 def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
-    """`replicate video RUN --episode 1 --gif`: one frame per action (the depth before it) and a second of the last
-    frame, read back from the files."""
+    """`replicate video RUN --episode 1 --gif`: one frame per action (the depth it acted on), then the end pose held
+    for a second, read back from the files."""
     import imageio.v3 as iio
 
     from replicate.analysis.video import FPS, record, resolve_run
@@ -220,8 +214,8 @@ def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
     rec = record(cfg, ckpt, 1)
     assert len(rec["depth"]) == rec["steps"] and rec["believed"].shape == (rec["steps"], 2)
     mp4, gif = iio.imread(out, index=None), iio.imread(out.with_suffix(".gif"), index=None)
-    assert mp4.shape[0] == rec["steps"] + FPS
-    assert gif.shape[0] == rec["steps"]  # the GIF writer merges the repeated last frames into one longer frame
+    assert mp4.shape[0] == rec["steps"] + 1 + FPS
+    assert gif.shape[0] == rec["steps"] + 1  # the GIF writer merges the repeated last frames into one longer frame
     assert mp4.shape[1:] == (320, 640, 3) and gif.shape[1:3] == (320, 640)
     bad = subprocess.run([sys.executable, "-m", "replicate.cli", "video", str(ckpt.parent), "--episode", "99",
                           *args], capture_output=True, text=True, timeout=300,

@@ -83,3 +83,10 @@ def test_one_scene_is_conditional_on_it_with_episodes_as_clusters():
 
 def test_mde_at_large_df_is_2_8_standard_errors():
     assert mde(1.0, 1e6) == pytest.approx(1.959964 + 0.841621, rel=1e-4)
+
+
+def test_coinciding_scene_means_fall_back_to_the_episodes_spread():
+    y = np.array([[1.0, 0.0, 1.0, 0.0]])  # one seed, two scenes with the same mean 0.5
+    iv = interval(y, ["a", "a", "b", "b"])
+    assert iv["se"] == pytest.approx(np.std(y[0], ddof=1) / 2) and iv["hi"] > iv["lo"] and iv["scenes"] == 2
+    assert interval(np.full((2, 4), 0.3), ["a", "a", "b", "b"])["hi"] == pytest.approx(0.3)  # no spread at all

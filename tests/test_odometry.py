@@ -52,20 +52,15 @@ def test_dead_reckoning_is_the_nominal_move_of_each_action():
 @pytest.fixture(scope="module")
 def gps_agent(tmp_path_factory):
     """A tiny GPS+Compass agent (16 frames of pretraining) on 3 mini scenes, in the semi-idealized setting."""
+    from kits import tiny_data
     from replicate.config import load_config
-    from replicate.sim.scenes import write_scene_set
-    from replicate.task.episodes import make_episodes
     from replicate.train.trainer import train
-    from test_train import TINY
 
     root = tmp_path_factory.mktemp("vo")
     mp = pytest.MonkeyPatch()
     mp.setenv("REPLICATE_CACHE", str(root / "cache"))
-    sets = TINY + [f"data.scenes_dir={root / 'scenes'}", f"data.episodes_dir={root / 'episodes'}",
-                   "train.goal_sensor=pointgoal_with_gps_compass", "agent.encoder=scratch", "agent.use_ib=false",
-                   "agent.use_aux=false"]
-    write_scene_set(root / "scenes", "mini", 3, 0)
-    make_episodes(load_config(None, sets), root / "scenes", root / "episodes")
+    sets = tiny_data(root, ["train.goal_sensor=pointgoal_with_gps_compass", "agent.encoder=scratch",
+                            "agent.use_ib=false", "agent.use_aux=false"])
     train(load_config(None, [*sets, "train.total_frames=16"]), root / "pre", "pretrain")
     yield root, sets
     mp.undo()

@@ -312,3 +312,8 @@ def test_a_folder_of_meshes_becomes_a_scene_set(tmp_path):
     (tmp_path / "none").mkdir()
     with pytest.raises(KitError, match="no manifest.json and no meshes"):
         S.scene_set_from_folder(tmp_path / "none")
+
+
+def test_a_cue_with_nothing_measured_decides_nothing():
+    assert S._decisive({"y": 0.0, "z": 0.0}, smaller=False) is None  # no level surface on either axis
+    assert S._decisive({"y": 2.5, "z": 8.0}, smaller=True) == "y" and S._decisive({"y": 3.0, "z": 3.1}, True) is None

@@ -3,7 +3,7 @@ comparisons A - B on the same val episodes, and its verdict follows from their 9
 
   supported      every comparison has the paper's sign and its interval excludes 0;
   contradicted   some comparison's interval excludes 0 with the opposite sign;
-  inconclusive   otherwise (an interval includes 0);
+  inconclusive   otherwise (an interval includes 0, or a comparison has a single seed);
   untestable at this scale
                  inconclusive, and some comparison's minimum detectable effect is larger than the paper's
                  difference scaled to the kit's GPS+Compass ceiling (`scaled`): the grid could not have seen it;
@@ -143,8 +143,11 @@ def check(results, claim: dict) -> list[dict]:
                 v = "inconclusive"
         else:
             v = verdict(comps, claim["sign"])
-        if v == "inconclusive" and any(k.get("scaled") is not None and abs(k["scaled"]) < k["mde"] for k in comps):
-            v = "untestable at this scale"
+        if v in ("supported", "contradicted") and min(k.get("seeds", 2) for k in comps) < 2:
+            v = "inconclusive"  # one seed: its interval leaves the seed-to-seed spread out (docs/grid.md §4)
+        if v == "inconclusive" and any(k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
+                                       and k["lo"] <= 0 <= k["hi"] for k in comps):
+            v = "untestable at this scale"  # a comparison that could not have seen the paper's effect, and did not
         row = {"setting": s, "verdict": v, "comparisons": comps}
         if claim["kl"]:
             try:

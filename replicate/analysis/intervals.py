@@ -66,6 +66,9 @@ def interval(scores, scenes=None) -> dict:
     """Mean and 95 % t interval of a [seeds x episodes] matrix (`scenes`: each column's val scene; None = every
     episode its own scene), with the standard error, the degrees of freedom and the minimum detectable effect."""
     c = components(scores, scenes)
+    if c["seed_var"] + c["scene_var"] == 0 and np.ptp(np.asarray(scores, float)) > 0:
+        # the scene means happen to coincide (one seed, few scenes): the episodes' own spread is the floor
+        c = {**components(scores), "scenes": c["scenes"]}
     se = float(np.sqrt(c["seed_var"] + c["scene_var"])) if c["clusters"] > 1 else float("nan")
     df = _df(c) if c["clusters"] > 1 else float("nan")
     if se == 0:  # no spread at any level: the interval is the point

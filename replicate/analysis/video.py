@@ -56,11 +56,14 @@ def record(cfg, checkpoint, index: int, split: str = "val") -> dict:
     obs, _ = env.reset()
     state, prev, masks = policy.initial_state(1, torch.device("cpu")), torch.zeros(1, dtype=torch.long), torch.zeros(1)
     start, yaw0 = np.asarray(ep.start_position, float), ep.start_yaw
-    depth, true_xz, believed = [obs["depth"][0, ..., 0].copy()], [start[[0, 2]]], [start[[0, 2]]]
+    depth, true_xz, believed = [], [start[[0, 2]]], []
     has_gps = policy.cfg.use_aux
     while True:
+        depth.append(obs["depth"][0, ..., 0].copy())
         out = policy.act(to_torch(eval_observation(obs), torch.device("cpu")), prev, masks, state,
                          deterministic=cfg.eval.deterministic, generator=gen)
+        gps = out["gps_pred"][0].numpy().astype(float)  # the GPS head's reading of this frame: [forward0, right0]
+        believed.append(sensors.from_start_frame(start, yaw0, gps)[[0, 2]])
         state, prev, masks = out["state"], out["actions"], torch.ones(1)
         obs, _, term, trunc, info = env.step(out["actions"].numpy())
         if term[0] or trunc[0]:
@@ -68,16 +71,14 @@ def record(cfg, checkpoint, index: int, split: str = "val") -> dict:
             rec["steps"] = int(info["episode"]["steps"][0])
             true_xz.append(info["episode"]["position"][0][[0, 2]])
             break
-        depth.append(obs["depth"][0, ..., 0].copy())
         true_xz.append(info["position"][0][[0, 2]])
-        gps = out["gps_pred"][0].numpy().astype(float)  # the belief after this step's frame: [forward0, right0]
-        believed.append(sensors.from_start_frame(start, yaw0, gps)[[0, 2]])
     return {"episode": ep, "depth": depth, "true": np.array(true_xz), "believed": np.array(believed) if has_gps
             else None, **rec, "scene": env.scene[0]}
 
 
 def frames(cfg, rec: dict) -> list[np.ndarray]:
-    """The video's RGB frames, one per step (the last one repeated for a second)."""
+    """The video's RGB frames: one per step (the depth the agent acted on, its path up to there and its belief about
+    where it was), then the end pose, held for a second."""
     ep, grid = rec["episode"], rec["scene"].grid
     start, goal = np.asarray(ep.start_position), np.asarray(ep.goal_position)
     oracle = grid.distance_field(goal, cfg.sim.geodesic_upsample).path(start)
@@ -86,10 +87,11 @@ def frames(cfg, rec: dict) -> list[np.ndarray]:
     title = (f"{Path(ep.scene_id).stem} episode {ep.episode_id}: Success {rec['success']:.0f}, "
              f"SPL {rec['spl']:.2f}")
     out = []
-    for t in range(len(rec["depth"])):
+    steps = len(rec["depth"])
+    for t in range(steps + 1):  # t = steps: where the episode ended
         fig, (a, b) = plt.subplots(1, 2, figsize=(8, 4), dpi=80)
-        a.imshow(rec["depth"][t], cmap="viridis", vmin=0, vmax=1)
-        a.set_title(f"depth, step {t}", fontsize=9)
+        a.imshow(rec["depth"][min(t, steps - 1)], cmap="viridis", vmin=0, vmax=1)
+        a.set_title(f"depth, step {t}" if t < steps else "end of the episode", fontsize=9)
         a.set_xticks([])
         a.set_yticks([])
         b.imshow(np.where(grid.navigable, 0.92, 0.35), cmap="gray", vmin=0, vmax=1, extent=extent)
@@ -97,7 +99,7 @@ def frames(cfg, rec: dict) -> list[np.ndarray]:
         path = rec["true"][: t + 1]
         b.plot(path[:, 0], path[:, 1], "-", color="tab:blue", lw=2, label="agent")
         b.plot(*path[-1], "o", color="tab:blue", ms=5)
-        if rec["believed"] is not None:
+        if rec["believed"] is not None and t < steps:
             b.plot(*rec["believed"][t], "x", color="tab:orange", ms=8, mew=2, label="believed position")
         b.plot(*start[[0, 2]], "s", color="k", ms=6, label="start")
         b.plot(*goal[[0, 2]], "*", color="tab:red", ms=12, label="goal")
@@ -128,11 +130,14 @@ def write_video(images: list[np.ndarray], path, fps: int = FPS) -> Path:
     even = [im[: h - h % 2, : w - w % 2] for im in images]  # H.264 with yuv420p needs even sizes
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.part{ext}")
-    if ext == ".gif":
-        imageio.mimwrite(tmp, even, duration=1000 / fps, loop=0)
-    else:
-        with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=1) as writer:
-            for im in even:
-                writer.append_data(im)
-    os.replace(tmp, path)
+    try:
+        if ext == ".gif":
+            imageio.mimwrite(tmp, even, duration=1000 / fps, loop=0)
+        else:
+            with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=1) as writer:
+                for im in even:
+                    writer.append_data(im)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path

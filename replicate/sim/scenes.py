@@ -384,7 +384,7 @@ _DECISIVE = 1.25  # a cue decides when one axis beats the other by this factor (
 def _decisive(values: dict, smaller: bool):
     """The axis whose value is smaller (or larger) than the other's by the factor _DECISIVE, else None."""
     lo, hi = sorted(values, key=values.get)
-    if values[hi] >= _DECISIVE * values[lo]:
+    if values[hi] > 0 and values[hi] >= _DECISIVE * values[lo]:
         return lo if smaller else hi
     return None
 
@@ -537,7 +537,8 @@ def scene_set_from_folder(folder, split: str | None = None) -> dict:
     folder = Path(folder)
     if split is not None and split not in SPLITS:
         raise KitError(f"--split {split!r}: use one of {SPLITS}")
-    meshes = sorted(p for p in folder.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
+    meshes = sorted(p for p in folder.rglob("*") if p.suffix.lower() in MESH_SUFFIXES and p.is_file()
+                    and ".semantic." not in p.name)  # HM3D's semantic annotation meshes are not scenes
     if not meshes:
         raise KitError(f"{folder}: no manifest.json and no meshes ({', '.join(MESH_SUFFIXES)}); make a scene set "
                        f"with `replicate scenes --out {folder}` or put your meshes there")
