@@ -115,10 +115,14 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         for frames in sorted(ours[ours["experiment"] == exp]["frames"]):
             a = ours[(ours["experiment"] == exp) & (ours["frames"] == frames)].iloc[0]
             b = ref[(ref["experiment"] == exp) & (ref["frames"] == frames) & (ref["seed"] == 0)]
-            row = {"agent": R.label(exp), "frames": f"{frames:,}", "val episodes": int(a["episodes"])}
+            mine = {(r["scene_id"], r["episode_id"]): r for r in R.records(grid.results, a)}
+            theirs = {(r["scene_id"], r["episode_id"]): r for r in R.records(reference, b.iloc[0])} if len(b) else {}
+            shared = sorted(set(mine) & set(theirs)) or sorted(mine)  # compare on the episodes both evaluated
+            row = {"agent": R.label(exp), "frames": f"{frames:,}", "val episodes": len(shared)}
             for m in ("success", "spl", "softspl"):
-                row[f"{m} (yours)"] = f"{100 * a[m]:.1f}"
-                row[f"{m} (reference)"] = f"{100 * b.iloc[0][m]:.1f}" if len(b) else "–"
+                row[f"{m} (yours)"] = f"{100 * sum(mine[k][m] for k in shared) / len(shared):.1f}"
+                row[f"{m} (reference)"] = (f"{100 * sum(theirs[k][m] for k in shared) / len(shared):.1f}"
+                                           if theirs and set(shared) <= set(theirs) else "–")
             rows.append(row)
     table = Table(title="[4/4] your run vs the reference run (seed 0), val, no GPS+Compass, %")
     for col in rows[0]:
