@@ -13,7 +13,7 @@ from torch import nn
 from replicate.agent.policy import NUM_ACTIONS
 from replicate.errors import KitError
 from replicate.io import load_checkpoint
-from replicate.task.odometry import goal_from_estimate, integrate, to_cartesian
+from replicate.task.odometry import depth_to_uint8, goal_from_estimate, integrate, to_cartesian
 
 
 class VisualOdometry(nn.Module):
@@ -54,8 +54,8 @@ class OdometryTracker:
 
     @staticmethod
     def frames(depth):
-        """Depth as the VO model was trained on it: uint8-quantized, back in [0, 1] (train/vo.py `_uint8`)."""
-        return torch.from_numpy(np.round(np.clip(depth[..., 0], 0.0, 1.0) * 255) / 255.0)
+        """Depth as the VO model was trained on it: uint8-quantized, back in [0, 1]."""
+        return torch.from_numpy(depth_to_uint8(depth) / 255.0)
 
     def step(self, before, after, actions, moved):
         """Integrate the predicted move of the agents in `moved` (their episode goes on); reset the others."""

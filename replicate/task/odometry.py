@@ -44,6 +44,11 @@ def goal_from_estimate(pointgoal: np.ndarray, gps: np.ndarray, compass: np.ndarr
     return np.stack([sensors.cartesian_or_polar(x, coords) for x in v])
 
 
+def depth_to_uint8(depth: np.ndarray) -> np.ndarray:
+    """Normalized depth [0, 1] (N, H, W, 1) as uint8 (N, H, W), the form the VO model is trained and run on."""
+    return np.round(np.clip(depth[..., 0], 0.0, 1.0) * 255).astype(np.uint8)
+
+
 def dead_reckoning(actions: np.ndarray, forward_step: float, turn_angle_deg: float) -> np.ndarray:
     """The move each action says it makes, with no noise and no wall: (N, 3) [forward, right, dtheta] for actions
     0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT (the baseline the odometry model must beat)."""

@@ -17,14 +17,9 @@ from replicate.io import atomic_write_bytes, load_checkpoint
 from replicate.sim.world import World
 from replicate.task.env import VectorPointNavEnv
 from replicate.task.episodes import split_episodes
-from replicate.task.odometry import delta_pose
+from replicate.task.odometry import delta_pose, depth_to_uint8
 from replicate.train.evaluate import eval_observation, policy_from_checkpoint
 from replicate.train.rollouts import to_torch
-
-
-def _uint8(depth: np.ndarray) -> np.ndarray:
-    """Normalized depth [0, 1] (N, H, W, 1) as uint8 (N, H, W): 4 mm steps at the mini's 1 m of range per 0.1."""
-    return np.round(np.clip(depth[..., 0], 0.0, 1.0) * 255).astype(np.uint8)
 
 
 def collect(cfg, checkpoint, pairs: int, out, split: str = "train", num_envs: int = 8) -> dict:
@@ -56,8 +51,8 @@ def collect(cfg, checkpoint, pairs: int, out, split: str = "train", num_envs: in
         done = term | trunc
         keep = ~done & info["active"]  # the next frame is this episode's
         if keep.any():
-            out_pairs["before"].append(_uint8(obs["depth"][keep]))
-            out_pairs["after"].append(_uint8(new_obs["depth"][keep]))
+            out_pairs["before"].append(depth_to_uint8(obs["depth"][keep]))
+            out_pairs["after"].append(depth_to_uint8(new_obs["depth"][keep]))
             out_pairs["action"].append(a[keep].astype(np.int8))
             out_pairs["delta"].append(delta_pose(pos[keep], yaw[keep], new_info["position"][keep],
                                                  new_info["yaw"][keep]).astype(np.float32))
