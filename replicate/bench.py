@@ -42,7 +42,8 @@ def _time_env(cfg, episodes, world, envs: int, steps: int, seed: int) -> dict:
         world.rays.cast_tensor(rays)["t_hit"].numpy()
     ray_s = time.perf_counter() - t0
     env_fps, ray_fps = envs * steps / env_s, envs * len(recorded) / ray_s
-    return {"env_fps": round(env_fps, 1), "raycast_fps": round(ray_fps, 1), "ratio": round(env_fps / ray_fps, 3)}
+    return {"env_fps": round(env_fps, 1), "raycast_fps": round(ray_fps, 1),
+            "ratio": float(f"{env_fps / ray_fps:.4g}")}  # 4 significant digits: a small ratio keeps its precision
 
 
 def bench_sim(cfg, envs: int = 16, height: int = 128, width: int = 128, steps: int = 100, scenes: int = 4,
@@ -156,7 +157,7 @@ def _bench_train(cfg, updates: int, warmup: int, workdir=None) -> dict:
     bound = workers / sum(alone[k] for k in ("sim", "forward", "update"))
     return {"width": cfg.sim.width, "height": cfg.sim.height, "workers": workers, "envs": cfg.ppo.num_envs,
             "steps": cfg.ppo.num_steps, "threads": cfg.train.threads, "warmup": warmup, "updates": len(log),
-            "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": round(fps / bound, 3),
+            "fps": round(fps, 1), "bound_fps": round(bound, 1), "ratio": float(f"{fps / bound:.4g}"),
             "split_s_per_frame": {k: round(v, 6) for k, v in split.items()},
             "comm_s_per_frame_by_rank": [round(c * per_frame, 6) for c in comm],
             "alone_s_per_frame": {k: round(v, 6) for k, v in alone.items() if k != "resets"},

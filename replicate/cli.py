@@ -1,4 +1,5 @@
-"""The `replicate` command line. Every command takes `--config` (YAML) and `--set key=value` overrides; bad input
+"""The `replicate` command line. The commands that make data, train or evaluate take `--config` (YAML) and `--set
+key=value` overrides (`ablate` takes `--set` for every cell of its grid file); bad input
 ends with one line on stderr and exit code 2."""
 
 from __future__ import annotations
@@ -32,6 +33,16 @@ def _cfg(config: Optional[Path], sets: Optional[List[str]]) -> Config:
     return load_config(config, sets or [])
 
 
+def _folder(path: Optional[Path], option: str) -> Optional[Path]:
+    """An output folder option: one line when it (or a folder above it) is a file, before anything is written."""
+    if path is None:
+        return None
+    for p in (Path(path), *Path(path).parents):
+        if p.exists() and not p.is_dir():
+            raise KitError(f"{option} {path}: {p} is a file, not a folder; give a folder (it is made if missing)")
+    return path
+
+
 @app.command()
 def scenes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
            out: Optional[Path] = typer.Option(None, help="output folder (default: data.scenes_dir)"),
@@ -42,7 +53,7 @@ def scenes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOp
     from replicate.sim.scenes import write_scene_set
 
     cfg = _cfg(config, sets)
-    out = out or Path(cfg.data.scenes_dir)
+    out = _folder(out or Path(cfg.data.scenes_dir), "--out")
     manifest = write_scene_set(out, preset or cfg.scenes.preset, count or cfg.scenes.count,
                                cfg.scenes.seed if seed is None else seed, tuple(cfg.scenes.splits), cfg.scenes.format)
     per = {}
@@ -61,7 +72,7 @@ def episodes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = Set
     without a manifest.json gets one (docs/scenes.md)."""
     cfg = _cfg(config, sets)
     scenes_dir = scenes_dir or Path(cfg.data.scenes_dir)
-    out = out or Path(cfg.data.episodes_dir)
+    out = _folder(out or Path(cfg.data.episodes_dir), "--out")
     from replicate.task.episodes import make_episodes
 
     t0 = time.time()
@@ -122,7 +133,8 @@ def pretrain(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = Set
     """Train the GPS+Compass PointNav agent (no IB, no aux) and save its visual encoder (RUN/encoder.pt)."""
     from replicate.experiments import train_command
 
-    train_command("pretrain", config, (sets or []) + ["train.track=true"] * track, run_dir, seed, resume, console)
+    train_command("pretrain", config, (sets or []) + ["train.track=true"] * track, _folder(run_dir, "--run-dir"), seed,
+                  resume, console)
 
 
 @app.command()
@@ -131,21 +143,25 @@ def train(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt
     """Train the IB + aux agent (or an ablation variant) with the pretrained encoder frozen (or from scratch)."""
     from replicate.experiments import train_command
 
-    train_command("train", config, (sets or []) + ["train.track=true"] * track, run_dir, seed, resume, console)
+    train_command("train", config, (sets or []) + ["train.track=true"] * track, _folder(run_dir, "--run-dir"), seed,
+                  resume, console)
 
 
 @app.command("eval")
-def eval_cmd(checkpoint: Path = typer.Argument(..., help="a checkpoint.pt of a pretrain or train run"),
+def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pretrain | train`, or a checkpoint.pt"),
              config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
              split: Optional[str] = typer.Option(None, help="episode split (default: eval.split)"),
              episodes_n: Optional[int] = typer.Option(None, "--episodes", help="N episodes, round-robin over the scenes (0 = all)"),
              out: Optional[Path] = typer.Option(None, help="folder for the records (default: the checkpoint's)"),
              seed: Optional[int] = SeedOpt,
              as_json: bool = typer.Option(False, "--json", help="print the summary as one JSON line, last")):
-    """Evaluate a checkpoint without privileged sensors: per-episode records and a summary."""
+    """Evaluate a run without privileged sensors: per-episode records and a summary (the run's own config.yaml
+    unless --config is given)."""
     from replicate.train.evaluate import evaluate
+    from replicate.train.runs import resolve_run
 
-    cfg = _cfg(config, sets)
+    out = _folder(out, "--out")
+    cfg, checkpoint = resolve_run(run, config, sets or [])
     if seed is not None:
         cfg.seed = seed
     summary = evaluate(cfg, checkpoint, out or checkpoint.parent, split, episodes_n)
@@ -164,7 +180,8 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
           gif: bool = typer.Option(False, "--gif", help="also write a GIF beside the MP4")):
     """One episode of a trained agent as an MP4: the depth it sees, its path on the top-down map with the oracle
     path and where it believes it is, Success and SPL in the title (the run's own config unless --config)."""
-    from replicate.analysis.video import frames, record, resolve_run, write_video
+    from replicate.analysis.video import frames, record, write_video
+    from replicate.train.runs import resolve_run
 
     cfg, ckpt = resolve_run(run, config, sets or [])
     out = out or ckpt.parent / f"video_{split}_{episode}.mp4"
@@ -180,13 +197,14 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
 @vo_app.command("collect")
 def vo_collect(checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a `replicate pretrain` run (GPS+Compass)"),
                config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
-               pairs: int = typer.Option(20000, help="depth pairs to collect"),
+               pairs: Optional[int] = typer.Option(None, help="depth pairs to collect (default: the config's vo.pairs)"),
                split: str = typer.Option("train", help="episode split to walk"),
                out: Path = typer.Option(Path("data/vo/pairs.npz"), help=".npz file to write")):
     """Depth pairs with their true moves, from the GPS+Compass agent walking the split in the config's setting."""
     from replicate.train.vo import collect
 
-    res = collect(_cfg(config, sets), checkpoint, pairs, out, split)
+    cfg = _cfg(config, sets)
+    res = collect(cfg, checkpoint, cfg.vo.pairs if pairs is None else pairs, out, split)
     console.print(f"vo collect: {res['pairs']} pairs from {res['episodes']} episodes -> {res['out']}")
 
 
@@ -199,7 +217,7 @@ def vo_train(data: Path = typer.Argument(..., help="the .npz of `replicate vo co
     reckoning's (the config's `vo` section; its sim section gives the actions' nominal moves)."""
     from replicate.train.vo import train_vo
 
-    metrics = train_vo(_cfg(config, sets), data, run_dir)
+    metrics = train_vo(_cfg(config, sets), data, _folder(run_dir, "--run-dir"))
     if as_json:
         print(json.dumps(metrics))
     else:
@@ -248,7 +266,8 @@ def compare(evals: List[Path] = typer.Argument(..., help="A B [A2 B2 ...]: eval 
     console.print(compare_table(result))
     if len(result["pairs"]) > 1:
         s = result["across"]
-        console.print(f"{s['pairs']} pairs: mean A - B {s['mean_diff']:+.3f}, sd across pairs {s['sd']:.3f}, "
+        both = f" (95 % [{s['lo']:+.3f}, {s['hi']:+.3f}] on the episodes all pairs share)" if "lo" in s else ""
+        console.print(f"{s['pairs']} pairs: mean A - B {s['mean_diff']:+.3f}{both}, sd across pairs {s['sd']:.3f}, "
                       f"A ahead in {s['a_ahead']}")
     if as_json:
         print(json.dumps(result))
@@ -263,7 +282,7 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
            cpus: int = typer.Option(8, help="slurm: CPUs per cell"),
            hours: float = typer.Option(24.0, help="slurm: time limit per cell"),
            cluster: Optional[str] = typer.Option(None, hidden=True, help="submitit cluster (local: for testing)"),
-           track: bool = TrackOpt,
+           track: bool = TrackOpt, sets: Optional[List[str]] = SetOpt,
            as_json: bool = typer.Option(False, "--json", help="print {cell: state} as one JSON line, last")):
     """Run a grid of experiments x seeds: train, then evaluate each cell on the val split at its snapshots and its
     end; compact results and the tidy table RESULTS/evals.csv. Resumable: a rerun skips finished cells and resumes
@@ -273,8 +292,9 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
     if backend not in ("local", "slurm"):
         raise KitError(f"--backend must be local or slurm, got {backend!r}")
     grid = load_grid(grid_file)
-    if track:
-        grid.extra.append("train.track=true")
+    grid.extra += list(sets or []) + ["train.track=true"] * track  # every cell, after the grid file's own
+    for cell in grid.cells():  # the overrides fit every cell before the first one starts
+        grid.load(*cell)
     slurm = {"timeout_min": int(hours * 60), "cpus_per_task": cpus, "gpus_per_node": gpus, "tasks_per_node": 1,
              "nodes": 1, **({"slurm_partition": partition} if partition else {}),
              **({"cluster": cluster} if cluster else {})}
@@ -294,7 +314,7 @@ def report(results: Path = typer.Option(Path("results/mini"), help="a grid's res
     that the runs feed, the claims with their verdicts, and OUT/REPORT.md."""
     from replicate.report import report as run_report
 
-    path = run_report(results, out, log=console.print)
+    path = run_report(results, _folder(out, "--out"), log=console.print)
     console.print(f"report: {path}")
 
 
@@ -310,6 +330,20 @@ def demo():
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
+
+
+def _version(value: bool):
+    if value:
+        import replicate
+
+        print(f"replicate {replicate.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the kit's version and exit")):
+    """Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck."""
 
 
 def main():

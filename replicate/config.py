@@ -12,8 +12,10 @@ The paper-vs-code switches and their values: docs/agent.md §11.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 import re
+import sys
 import types
 import typing
 from dataclasses import dataclass, field
@@ -322,6 +324,8 @@ class TrainConfig:
         if not 0.0 < self.sync_frac <= 1.0 or not 0.0 <= self.min_rollout_frac <= 1.0:
             raise KitError("train.sync_frac must be in (0, 1] and train.min_rollout_frac in [0, 1], got "
                            f"{self.sync_frac!r} and {self.min_rollout_frac!r}")
+        if self.track is True and "wandb" not in sys.modules and importlib.util.find_spec("wandb") is None:
+            raise KitError("train.track (--track) needs wandb: pip install -e '.[track]' (or drop --track)")
 
 
 @dataclass
@@ -347,9 +351,10 @@ class VOConfig:
     batch: int = 128
     lr: float = 1.0e-3
     val_fraction: float = 0.1  # share of the collected episodes held out for the per-step errors
+    pairs: int = 20000  # depth pairs a grid's odometry cell collects (`vo collect --pairs` overrides it)
 
     def __post_init__(self):
-        _positive_ints("vo", self, ("channels", "hidden", "epochs", "batch"))
+        _positive_ints("vo", self, ("channels", "hidden", "epochs", "batch", "pairs"))
         if not 0.0 < self.val_fraction < 1.0:
             raise KitError(f"vo.val_fraction must be in (0, 1), got {self.val_fraction!r}")
 
@@ -367,6 +372,14 @@ class Config:
     eval: EvalConfig = field(default_factory=EvalConfig)
     vo: VOConfig = field(default_factory=VOConfig)
     seed: int = 0
+
+    def __post_init__(self):
+        goal_from_gps = self.agent.use_aux or self.agent.no_aux_goal == "subtract_gps"
+        if self.task.goal_coords == "polar" and self.train.goal_sensor == "pointgoal" and goal_from_gps:
+            raise KitError("task.goal_coords=polar: this agent corrects its start-frame goal with its predicted GPS "
+                           "in metres (pointgoal - GPS_pred, docs/agent.md §2 row 12), which needs cartesian goals; keep "
+                           "task.goal_coords=cartesian (the GPS+Compass agent, train.goal_sensor="
+                           "pointgoal_with_gps_compass, takes polar)")
 
 
 # ---------------------------------------------------------------------------------------------- loading

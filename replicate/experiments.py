@@ -55,6 +55,8 @@ def progress_bar(cfg, label: str, console):
 def train_command(command: str, config, sets, run_dir, seed, resume: bool, console) -> dict | None:
     """`replicate pretrain | train`: in this process or as train.workers DD-PPO processes; returns the last record."""
     sets = list(sets or [])  # typer gives None for no --set
+    if resume and config is None and (Path(run_dir) / "config.yaml").is_file():
+        config = Path(run_dir) / "config.yaml"  # --resume continues the run as it was configured
     cfg = load_config(config, sets)
     if seed is not None:
         cfg.seed = seed

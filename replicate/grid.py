@@ -2,7 +2,9 @@
 its policy snapshots (the val curves) and at its end, its compact results written under the grid's `results` folder.
 
 A grid file (paper_configs/grids/) names the experiments, each a config file, and the seeds; a `pretrain` experiment
-makes the frozen encoder other experiments name with `encoder:` (and its own eval is the GPS+Compass ceiling). A cell
+makes the frozen encoder other experiments name with `encoder:` (and its own eval is the GPS+Compass ceiling); an
+`odometry` experiment drives the GPS+Compass agent of the pretrain experiment it names with `encoder:` on a
+visual-odometry estimate (collect, train the VO model, evaluate: the odometry baseline, docs/odometry.md §6). A cell
 is done when RESULTS/EXPERIMENT/seedS/done.json exists: a rerun skips it, resumes a cell whose run folder holds a
 checkpoint, and starts the others. Cells run in their own processes (`--jobs N` side by side, or one SLURM job each
 through submitit), so a failing cell is reported and the others go on. docs/grid.md describes the format and the
@@ -11,6 +13,7 @@ results folder; `replicate.analysis.results` reads it back.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import gzip
 import io
@@ -20,16 +23,19 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from replicate.config import _yaml_load, load_config, resolve_config_path
+import yaml
+
+from replicate.config import dump_config, from_dict, load_config, resolve_config_path
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from replicate.train import launch
 from replicate.train.runs import SNAPSHOTS, read_log
 
-KINDS = ("pretrain", "train")
+KINDS = ("pretrain", "train", "odometry")
+POLICY = "policy.pt"  # a pretrain cell's GPS+Compass agent (weights and config only): what its odometry cells drive
 DONE = "done.json"
 TABLE = "evals.csv"  # the tidy table: a row per cell and evaluated checkpoint
 TABLE_KEYS = ("experiment", "seed", "frames", "final", "split", "episodes", "success", "spl", "softspl",
@@ -41,7 +47,8 @@ class Experiment:
     name: str  # "semi_idealized/aux_ib": also its folder under run_root and results
     config: str
     kind: str = "train"
-    encoder: str = ""  # the pretrain experiment whose encoder.pt (seed 0) this one freezes, or an encoder.pt file
+    encoder: str = ""  # the pretrain experiment whose encoder.pt (seed 0) this one freezes, or an encoder.pt file;
+    # for kind odometry: the pretrain experiment whose policy.pt (seed 0) it drives, or such a file
     seeds: list[int] = field(default_factory=list)
     sets: list[str] = field(default_factory=list)
 
@@ -75,16 +82,19 @@ class Grid:
         return self.results / name / f"seed{seed}"
 
     def encoder_of(self, name: str) -> Path | None:
-        enc = self.experiments[name].encoder
-        if not enc:
+        exp = self.experiments[name]
+        if not exp.encoder:
             return None
-        return Path(enc) if enc.endswith(".pt") else self.result_dir(enc, 0) / "encoder.pt"
+        what = POLICY if exp.kind == "odometry" else "encoder.pt"
+        return Path(exp.encoder) if exp.encoder.endswith(".pt") else self.result_dir(exp.encoder, 0) / what
 
     def load(self, name: str, seed: int):
         """(config path, overrides, Config) of a cell."""
         exp = self.experiments[name]
         sets = list(self.sets) + list(exp.sets) + list(self.extra)
-        if exp.encoder:
+        if exp.kind == "odometry":  # the cell's own VO model replaces the sensor at eval
+            sets.append(f"eval.odometry={self.run_dir(name, seed) / 'vo.pt'}")
+        elif exp.encoder:
             sets.append(f"train.encoder_path={self.encoder_of(name)}")
         cfg = load_config(exp.config, sets)
         cfg.seed = seed
@@ -95,6 +105,48 @@ def _where(path, key) -> str:
     return f"{path}: {key}"
 
 
+@dataclass
+class ExperimentSpec:
+    """One experiment of a grid file (docs/grid.md §1)."""
+    config: str = ""  # its config file (paper_configs/...)
+    kind: str = "train"  # train | pretrain (an encoder the others freeze) | odometry (docs/odometry.md §6)
+    encoder: str = ""  # a pretrain experiment of the grid, or a .pt file
+    seeds: list[int] = field(default_factory=list)  # the grid's seeds when empty
+    sets: list[str] = field(default_factory=list)  # its own overrides, after the grid's
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise KitError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        if any(s < 0 for s in self.seeds):
+            raise KitError(f"seeds must be integers >= 0, got {self.seeds!r}")
+
+
+@dataclass
+class EvalSpec:
+    episodes: int = 0  # the final eval: 0 = the whole split
+    curve_episodes: int = 100  # each snapshot's eval, round-robin over the split's scenes
+    trajectories: int = 10  # the final eval keeps the agent's path in the split's first N episodes
+
+    def __post_init__(self):
+        if min(self.episodes, self.curve_episodes, self.trajectories) < 0:
+            raise KitError(f"episodes, curve_episodes and trajectories must be >= 0, got {self!r}")
+
+
+@dataclass
+class GridFile:
+    """A grid file as written (docs/grid.md §1), typed: read with config.from_dict like every config."""
+    run_root: str = "runs/grid"
+    results: str = "results/grid"
+    seeds: list[int] = field(default_factory=lambda: [0])
+    sets: list[str] = field(default_factory=list)  # overrides for every cell
+    eval: EvalSpec = field(default_factory=EvalSpec)
+    experiments: dict[str, dict] = field(default_factory=dict)  # NAME: an ExperimentSpec's fields
+
+    def __post_init__(self):
+        if not self.seeds or any(s < 0 for s in self.seeds):
+            raise KitError(f"seeds must be a non-empty list of integers >= 0, got {self.seeds!r}")
+
+
 def load_grid(path, root: Path | None = None) -> Grid:
     """Read and check a grid file: every experiment's config loads and every `encoder:` names a pretrain experiment.
     Relative paths in it are relative to `root` (default: the current folder)."""
@@ -102,68 +154,51 @@ def load_grid(path, root: Path | None = None) -> Grid:
     if not path.is_file():
         raise KitError(f"grid file {path} not found (see paper_configs/grids/)")
     try:
-        data = _yaml_load(path.read_text()) or {}
-    except Exception as e:  # noqa: BLE001 - yaml's errors: one line
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
         raise KitError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
-    known = {"run_root", "results", "seeds", "sets", "eval", "experiments"}
-    if not isinstance(data, dict) or set(data) - known:
-        raise KitError(f"{path}: unknown keys {sorted(set(data) - known) if isinstance(data, dict) else data!r} "
-                       f"(known: {sorted(known)})")
+    if not isinstance(data, dict):
+        raise KitError(f"{path}: a grid file is a mapping of {[f.name for f in fields(GridFile)]}, got {data!r}")
+    try:
+        spec = from_dict(GridFile, data)
+    except KitError as e:
+        raise KitError(f"{path}: {e}") from None
     root = Path(root) if root else Path(".")
-    seeds = data.get("seeds", [0])
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and s >= 0 for s in seeds):
-        raise KitError(f"{_where(path, 'seeds')} must be a non-empty list of integers >= 0, got {seeds!r}")
-    ev = data.get("eval", {}) or {}
-    if not isinstance(ev, dict) or set(ev) - {"episodes", "curve_episodes", "trajectories"} or not all(
-            isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in ev.values()):
-        raise KitError(f"{_where(path, 'eval')} takes episodes, curve_episodes and trajectories, integers >= 0, "
-                       f"got {ev!r}")
-    for key in ("run_root", "results"):
-        if not isinstance(data.get(key, ""), str):
-            raise KitError(f"{_where(path, key)} must be a folder name, got {data[key]!r}")
-    if not isinstance(data.get("experiments") or {}, dict):
-        raise KitError(f"{_where(path, 'experiments')} must be a mapping of NAME: {{config: ...}}")
     exps = {}
-    for name, spec in (data.get("experiments") or {}).items():
-        if not isinstance(spec, dict) or "config" not in spec or set(spec) - {"config", "kind", "encoder", "seeds",
-                                                                               "sets"}:
-            raise KitError(f"{_where(path, f'experiments.{name}')} must be a mapping with config (and kind, encoder, "
-                           f"seeds, sets), got {spec!r}")
-        ok = (isinstance(spec["config"], str) and isinstance(spec.get("kind", ""), str)
-              and isinstance(spec.get("encoder", ""), str) and isinstance(spec.get("seeds", []), list)
-              and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in spec.get("seeds", []))
-              and isinstance(spec.get("sets", []), list) and all(isinstance(x, str) for x in spec.get("sets", [])))
-        if not ok:
-            raise KitError(f"{_where(path, f'experiments.{name}')}: config, kind and encoder are strings, seeds a "
-                           f"list of integers >= 0, sets a list of key=value strings; got {spec!r}")
-        exp = Experiment(name=str(name), config=str(spec["config"]), kind=spec.get("kind", "train"),
-                         encoder=spec.get("encoder", ""), seeds=list(spec.get("seeds", [])),
-                         sets=list(spec.get("sets", [])))
-        if exp.kind not in KINDS:
-            raise KitError(f"{_where(path, f'experiments.{name}.kind')} must be one of {KINDS}, got {exp.kind!r}")
-        cfg_path = resolve_config_path(exp.config) or resolve_config_path(root / exp.config)
+    for name, e in spec.experiments.items():
+        where = _where(path, f"experiments.{name}")
+        try:
+            e = from_dict(ExperimentSpec, e, f"experiments.{name}")
+        except KitError as err:
+            raise KitError(f"{where}: {err}") from None
+        if not e.config:
+            raise KitError(f"{where}: needs config: (its config file)")
+        cfg_path = resolve_config_path(e.config) or resolve_config_path(root / e.config)
         if cfg_path is None:
-            raise KitError(f"{_where(path, f'experiments.{name}.config')}: file {exp.config} not found")
-        exp.config = str(cfg_path)
-        exps[exp.name] = exp
+            raise KitError(f"{_where(path, f'experiments.{name}.config')}: file {e.config} not found")
+        exps[name] = Experiment(name=str(name), config=str(cfg_path), kind=e.kind, encoder=e.encoder,
+                                seeds=list(e.seeds), sets=list(e.sets))
+    seeds, sets, ev = spec.seeds, spec.sets, spec.eval
     if not exps:
         raise KitError(f"{path}: no experiments")
     for exp in exps.values():
+        if exp.kind == "odometry" and not exp.encoder:
+            raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: an odometry experiment names the "
+                           f"pretrain experiment whose GPS+Compass agent it drives (or that agent's policy.pt)")
         if exp.encoder.endswith(".pt"):
             exp.encoder = str(root / exp.encoder) if not Path(exp.encoder).is_absolute() else exp.encoder
+            if not Path(exp.encoder).is_file():
+                raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: file {exp.encoder} not found "
+                               f"(name a pretrain experiment of the grid, or an existing .pt file)")
         elif exp.encoder and (exp.encoder not in exps or exps[exp.encoder].kind != "pretrain"):
             raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: '{exp.encoder}' is neither a "
                            f"pretrain experiment of this grid nor an encoder.pt file")
         elif exp.encoder and 0 not in (exps[exp.encoder].seeds or seeds):
             raise KitError(f"{_where(path, f'experiments.{exp.name}.encoder')}: '{exp.encoder}' has no seed 0, "
                            f"whose encoder.pt the other experiments use")
-    sets = data.get("sets", []) or []
-    if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
-        raise KitError(f"{_where(path, 'sets')} must be a list of key=value strings, got {sets!r}")
-    grid = Grid(path=path, run_root=root / data.get("run_root", "runs/grid"), results=root / data.get("results",
-                "results/grid"), experiments=exps, seeds=seeds, sets=sets, root=root,
-                eval_episodes=int(ev.get("episodes", 0)), curve_episodes=int(ev.get("curve_episodes", 100)),
-                trajectories=int(ev.get("trajectories", 10)))
+    grid = Grid(path=path, run_root=root / spec.run_root, results=root / spec.results, experiments=exps,
+                seeds=seeds, sets=sets, root=root, eval_episodes=ev.episodes, curve_episodes=ev.curve_episodes,
+                trajectories=ev.trajectories)
     for name, seed in grid.cells():  # every cell's config is valid before the first one starts
         try:
             grid.load(name, seed)
@@ -175,13 +210,6 @@ def load_grid(path, root: Path | None = None) -> Grid:
 # ---------------------------------------------------------------------------------------------- one cell
 def is_done(grid: Grid, name: str, seed: int) -> bool:
     return (grid.result_dir(name, seed) / DONE).is_file()
-
-
-def _gz(data: bytes) -> bytes:
-    buf = io.BytesIO()
-    with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0) as f:  # mtime 0: the same bytes for the same content
-        f.write(data)
-    return buf.getvalue()
 
 
 def _frames_of(checkpoint: Path) -> int:
@@ -204,8 +232,6 @@ def _checkpoints(run_dir: Path) -> list[tuple[int, Path, bool]]:
 
 def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=print) -> dict:
     """Train (or resume) one cell, evaluate its snapshots and its end on the val split, write its results."""
-    from replicate.train.evaluate import evaluate
-
     res = grid.result_dir(name, seed)
     if (res / DONE).is_file():
         return json.loads((res / DONE).read_text())
@@ -213,7 +239,13 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     config, sets, cfg = grid.load(name, seed)
     enc = grid.encoder_of(name)
     if enc is not None and not enc.is_file():
-        raise KitError(f"cell {name} seed {seed}: its encoder {enc} is missing: run the grid's '{exp.encoder}' first")
+        if exp.kind == "odometry" and (enc.parent / DONE).is_file():  # a pretrain cell of a kit before policy.pt
+            raise KitError(f"cell {name} seed {seed}: the finished cell {enc.parent} has no {POLICY} (made before the "
+                           f"odometry baseline): remove that folder and rerun the grid to make it again")
+        raise KitError(f"cell {name} seed {seed}: its {'agent' if exp.kind == 'odometry' else 'encoder'} {enc} is "
+                       f"missing: run the grid's '{exp.encoder}' first")
+    if exp.kind == "odometry":
+        return _run_odometry_cell(grid, name, seed, cfg, enc, log)
     run_dir = grid.run_dir(name, seed)
     ckpt = run_dir / "checkpoint.pt"
     t0 = time.time()
@@ -226,8 +258,25 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
             launch.train_here_or_in_workers(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), None, seed)
     train_s = time.time() - t0
     t1 = time.time()
+    _evaluate(grid, name, seed, cfg, run_dir, _checkpoints(run_dir), log)
+    eval_s = time.time() - t1
+    _copy_run_files(res, run_dir)
+    atomic_write_bytes(res / "log.jsonl.gz", gzip.compress((run_dir / "log.jsonl").read_bytes(), mtime=0))
+    if exp.kind == "pretrain":
+        atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())
+        atomic_write_bytes(res / POLICY, _policy_only(ckpt))
+    last = read_log(run_dir)[-1]
+    return _finish(grid, name, seed, last["frames"], train_s, eval_s, last.get("elapsed_s", 0.0))
+
+
+def _evaluate(grid: Grid, name: str, seed: int, cfg, run_dir: Path, checkpoints, log) -> None:
+    """Evaluate each (frames, checkpoint, final) not evaluated yet: a snapshot on the grid's curve episodes, the end
+    on its eval episodes (with the traced trajectories); RESULTS/eval/ gets each summary and its episode records."""
+    from replicate.train.evaluate import evaluate
+
+    res = grid.result_dir(name, seed)
     evals = res / "eval"
-    for frames, path, final in _checkpoints(run_dir):
+    for frames, path, final in checkpoints:
         out = evals / f"frames_{frames:010d}.json"
         if out.is_file():
             continue
@@ -238,25 +287,72 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
         if final and grid.trajectories:
             _write_trajectories(res, summary.pop("trajectories"), frames)
         records = (tmp / f"eval_{summary['split']}_episodes.jsonl").read_bytes()
-        atomic_write_bytes(evals / f"frames_{frames:010d}_episodes.jsonl.gz", _gz(records))
-        summary.update(frames=frames, final=final, checkpoint=str(path.relative_to(run_dir)))
+        atomic_write_bytes(evals / f"frames_{frames:010d}_episodes.jsonl.gz", gzip.compress(records, mtime=0))
+        summary.update(frames=frames, final=final, checkpoint=str(path.relative_to(run_dir)) if
+                       path.is_relative_to(run_dir) else str(path))
         atomic_write_json(out, summary)  # last: its presence says this eval is complete
     shutil.rmtree(run_dir / "eval_tmp", ignore_errors=True)
-    eval_s = time.time() - t1
+
+
+def _copy_run_files(res: Path, run_dir: Path) -> None:
     for f in ("config.yaml", "meta.json"):
         if (run_dir / f).is_file():
             atomic_write_bytes(res / f, (run_dir / f).read_bytes())
-    atomic_write_bytes(res / "log.jsonl.gz", _gz((run_dir / "log.jsonl").read_bytes()))
-    if exp.kind == "pretrain":
-        atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())
-    last = read_log(run_dir)[-1]
-    final = json.loads(sorted(evals.glob("frames_*[0-9].json"))[-1].read_text())
-    done = {"experiment": name, "seed": seed, "frames": last["frames"], "train_s": round(train_s, 1),
-            "eval_s": round(eval_s, 1), "elapsed_train_s": round(last.get("elapsed_s", 0.0), 1),
+
+
+def _finish(grid: Grid, name: str, seed: int, frames: int, train_s: float, eval_s: float, elapsed_s: float) -> dict:
+    """RESULTS/done.json (the cell's frames, wall-clock and final means; written last) and evals.csv."""
+    res = grid.result_dir(name, seed)
+    final = json.loads(sorted((res / "eval").glob("frames_*[0-9].json"))[-1].read_text())
+    done = {"experiment": name, "seed": seed, "frames": frames, "train_s": round(train_s, 1),
+            "eval_s": round(eval_s, 1), "elapsed_train_s": round(elapsed_s, 1),
             **{k: final[k]["mean"] for k in ("success", "spl", "softspl", "distance_to_goal")}}
     atomic_write_json(res / DONE, done)
     write_table(grid.results)
     return done
+
+
+def _policy_only(checkpoint: Path) -> bytes:
+    """The GPS+Compass agent of a pretrain run's checkpoint without its optimizer and rollouts: the policy weights,
+    the run's config and frames, enough for `replicate eval` and `vo collect` (weights_only loadable)."""
+    import torch
+
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    buf = io.BytesIO()
+    torch.save({k: ckpt[k] for k in ("policy", "config", "frames", "command")}, buf)
+    return buf.getvalue()
+
+
+def _run_odometry_cell(grid: Grid, name: str, seed: int, cfg, policy: Path, log) -> dict:
+    """The odometry baseline (docs/odometry.md §6): the pretrain cell's GPS+Compass agent walks the train split to
+    collect depth pairs, the cell's VO model trains on them, and the agent is evaluated on the val split with the
+    integrated VO estimate for its sensor. Each step's output in the run folder is kept, so a rerun resumes."""
+    from replicate.train.runs import run_meta
+    from replicate.train.vo import collect, train_vo
+
+    res, run_dir = grid.result_dir(name, seed), grid.run_dir(name, seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    clock = run_dir / "clock.json"  # each step's seconds, kept across resumed pieces
+    spent = json.loads(clock.read_text()) if clock.is_file() else {}
+    if not (run_dir / "meta.json").is_file():
+        atomic_write_json(run_dir / "meta.json", run_meta(cfg, "odometry"))
+    atomic_write_text(run_dir / "config.yaml", dump_config(cfg))
+    pairs = run_dir / "pairs.npz"
+    for step, out, work in (("collect_s", pairs, lambda: collect(cfg, policy, cfg.vo.pairs, pairs, "train")),
+                            ("vo_train_s", run_dir / "vo.pt", lambda: train_vo(cfg, pairs, run_dir))):
+        if not out.is_file():
+            log(f"{name} seed {seed}: {step[:-2].replace('_', ' ')} in {run_dir}")
+            t = time.time()
+            work()
+            spent[step] = round(time.time() - t, 1)
+            atomic_write_json(clock, spent)
+    t1 = time.time()
+    _evaluate(grid, name, seed, cfg, run_dir, [(_frames_of(policy), policy, True)], log)
+    eval_s = time.time() - t1
+    _copy_run_files(res, run_dir)
+    atomic_write_bytes(res / "vo_metrics.json", (run_dir / "vo_metrics.json").read_bytes())
+    train_s = sum(spent.values())
+    return _finish(grid, name, seed, _frames_of(policy), train_s, eval_s, train_s)
 
 
 TRAJECTORIES = "trajectories.json.gz"
@@ -264,7 +360,7 @@ TRAJECTORIES = "trajectories.json.gz"
 
 def _write_trajectories(res: Path, trajectories: list, frames: int) -> None:
     data = json.dumps({"frames": frames, "episodes": trajectories}).encode()
-    atomic_write_bytes(res / TRAJECTORIES, _gz(data))
+    atomic_write_bytes(res / TRAJECTORIES, gzip.compress(data, mtime=0))  # mtime 0: same content, same bytes
 
 
 def _torchrun(command, config, sets, run_dir, cfg, resume, seed):
@@ -366,7 +462,7 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
         return "yes" if st == "done" else "never" if st in ("failed", "skipped", "missing") else "wait"
 
     with Live(_state_table(grid, states, notes), console=console, refresh_per_second=1, transient=False) \
-            if live else _nothing() as view:
+            if live else contextlib.nullcontext() as view:
         while True:
             for cell in [c for c, st in states.items() if st == "pending"]:
                 r = ready(cell)
@@ -399,14 +495,6 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
         console.print(_state_table(grid, states, notes))
     write_table(grid.results)
     return states
-
-
-class _nothing:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *a):
-        return False
 
 
 def _start(grid: Grid, cell, executor):

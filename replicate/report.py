@@ -19,8 +19,9 @@ def parameters(results: Path, out: Path) -> str:
     return f"# parameters (set by replicate report)\nRESULTS = {str(results)!r}\nOUT = {str(out)!r}"
 
 
-def run_notebook(path: Path, results: Path, out: Path, timeout: int = 1200):
-    """Execute one notebook with its parameters cell replaced; the executed copy is returned, not saved."""
+def run_notebook(path: Path, results, out, timeout: int = 1200, cwd: Path | None = None):
+    """Execute one notebook with its parameters cell replaced, in `cwd` (default: this folder); the executed copy is
+    returned, not saved."""
     import nbformat
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
@@ -33,7 +34,7 @@ def run_notebook(path: Path, results: Path, out: Path, timeout: int = 1200):
     # the kernel runs in the folder report was started from, so relative paths in the runs' configs (data/...)
     # mean what they meant in training
     client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
-                            resources={"metadata": {"path": str(Path.cwd())}})
+                            resources={"metadata": {"path": str(cwd or Path.cwd())}})
     try:
         client.execute(stderr=subprocess.DEVNULL)  # the kernel's own warnings; cell errors come as messages
     except CellExecutionError as e:
@@ -64,6 +65,52 @@ def report(results, out, notebooks=NOTEBOOKS, notebook_dir: Path | None = None,
     return write_report(results, out)
 
 
+CAPTIONS = {  # a figure's file name (its start) -> what it shows, as the paper numbers it (docs/grid.md §5)
+    "fig3_": "Fig. 3: the semi-idealized ablation, val SPL / SoftSPL / Success against frames",
+    "figA1_": "Fig. A1: the realistic ablation, val curves",
+    "figA2_": "Fig. A2: AUX+IB with the pretrained vs the scratch encoder (semi-idealized)",
+    "figA3_": "Fig. A3: the semi-idealized agents with DSR",
+    "figA4_": "Fig. A4: AUX+IB vs No Info Bot with DSR, val SPL",
+    "figA5_": "Fig. A5: Fig. A4 in the first half of training",
+    "figA6_": "Fig. A6: the sum of the aux losses during training (AUX+IB vs No Info Bot, DSR)",
+    "figA7_": "Fig. A7: Fig. A6 in the first quarter of training",
+    "fig4_": "Fig. 4: the KL of the bottleneck during training, beta = 10 with DSR",
+    "figA8_": "Fig. A8: one val episode from above, AUX+IB and No Both (agent blue, oracle path green, metres)",
+    "figA9_": "Fig. A9: beta = 1 against beta = 10 (realistic, DSR)",
+    "figA10_": "Fig. A10: beta decay against beta = 10 (realistic, DSR)",
+    "fig_odometry_drift": "The odometry baseline: distance between the VO estimate and the true position, by step",
+}
+
+
+def caption(stem: str) -> str:
+    return next((c for k, c in CAPTIONS.items() if stem.startswith(k)), stem)
+
+
+def scale(results: Path) -> str:
+    """One line on the scale of the kit's runs, to read beside the paper's columns: frames, image size, step limit,
+    val scenes and episodes (from the runs' own configs and eval records)."""
+    import yaml
+
+    from replicate.analysis import results as R
+
+    try:
+        ev = R.load_evals(results)
+    except R.Missing:
+        return ""
+    agents = ev[ev["final"] & ~ev["experiment"].str.startswith("pretrain/") & ~ev["experiment"].str.endswith("odometry")]
+    if agents.empty:
+        return ""
+    row = agents.iloc[0]
+    cfg = yaml.safe_load((results / row["experiment"] / f"seed{int(row['seed'])}" / "config.yaml").read_text())
+    keys = R.episode_matrix(results, row["experiment"], "success", ev)[2]
+    frames = sorted({int(f) for f in agents["frames"]})
+    return (f"Scale of the kit's runs: {', '.join(f'{f:,}' for f in frames)} frames per agent, "
+            f"{cfg['sim']['width']}x{cfg['sim']['height']} depth, {cfg['task']['max_episode_steps']}-step episodes, "
+            f"{len(set(R.scenes_of(keys)))} val scenes x {len(keys)} val episodes; the paper: 120M-350M frames, "
+            "640x360 depth, 500-step episodes on Gibson's val scenes (994 val episodes). The paper columns are its "
+            "numbers.")
+
+
 def write_report(results: Path, out: Path) -> Path:
     """OUT/REPORT.md: where the runs come from, the tables, the claims, the figures."""
     commits = sorted({json.loads(p.read_text()).get("git_commit", "?")[:10] for p in results.glob("**/meta.json")})
@@ -76,8 +123,8 @@ def write_report(results: Path, out: Path) -> Path:
     titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",
-              "ceiling": "The GPS+Compass agents (ceiling)"}
-    lines += ["## Tables", ""]
+              "vo_errors": "The odometry baseline's visual odometry: per-step errors"}
+    lines += ["## Tables", "", scale(results), ""]
     for name, title in titles.items():
         p = out / "tables" / f"{name}.md"
         if p.is_file():
@@ -88,12 +135,17 @@ def write_report(results: Path, out: Path) -> Path:
 
     try:
         done = R.cells(results)
+        pct = done.assign(**{m: (100 * done[m]).round(1) for m in ("success", "spl", "softspl")})
         lines += ["## The runs", "", f"{len(done)} finished cells, {done['train_min'].sum() / 60:.2f} h of training "
                   f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock; "
-                  "training across all its pieces when it was resumed):", "",
-                  R.markdown(done), ""]
+                  "training across all its pieces when it was resumed; final val Success, SPL and SoftSPL in %):",
+                  "", R.markdown(pct), ""]
     except R.Missing:
         pass
     figs = sorted(out.glob("*.png"))
-    lines += ["## Figures", ""] + [f"- [{p.stem}]({p.name})" for p in figs] + [""]
+    lines += ["## Figures", "", "Val curves: the mean over seeds, the band between the seeds' min and max at each "
+              "evaluated frame count (the last point is the final eval on the whole val split). Training-log curves "
+              "(KL, aux losses): a 20-update moving average, the same band.", ""]
+    for p in figs:
+        lines += [f"![{caption(p.stem)}]({p.name})", "", f"*{p.stem}: {caption(p.stem)}*", ""]
     return atomic_write_text(out / "REPORT.md", "\n".join(lines))

@@ -98,7 +98,17 @@ def test_paper_table_puts_the_kit_beside_the_paper(results):
     assert row["success (kit)"].startswith("62.5 [")  # 5/8 in %
     assert t[t["agent"] == "No AUX Loss"].iloc[0]["success (kit)"] == "missing"
     t2 = R.paper_table("table2", results)
-    assert t2[t2["agent"] == "Odometry baseline"].iloc[0]["success (kit)"] == "no run"
+    assert t2[t2["agent"] == "Odometry baseline"].iloc[0]["success (kit)"] == "missing"
+    assert t2.iloc[0]["agent"] == "GPS+Compass agent (true sensor)" and t2.iloc[0]["success (kit)"] == "missing"
+    write_cell(results, "semi_idealized/odometry", 0, 200, scores([0, 1, 1, 0]))  # the odometry baseline's cell
+    write_cell(results, "pretrain/semi_idealized", 0, 200, scores([1, 1, 1, 1]))  # the top row: true sensor
+    write_table(results)
+    t2 = R.paper_table("table2", results)
+    top, odo = t2.iloc[0], t2[t2["agent"] == "Odometry baseline"].iloc[0]
+    assert top["success (kit)"] == "100.0 [100.0, 100.0]" and np.isnan(top["success (paper)"])
+    assert odo["success (kit)"].startswith("50.0 [") and odo["success (paper)"] == 53.50
+    assert list(t2["agent"]) == ["GPS+Compass agent (true sensor)", "Baseline", "Odometry baseline", "AUX+IB",
+                                 "AUX+IB+DSR"]
 
 
 def test_missing_runs_name_the_experiments_and_the_command(results):
@@ -204,3 +214,20 @@ def test_a_single_seed_never_supports_a_claim():
     assert C.check(None, claim)[0]["verdict"] == "inconclusive"
     comps[0]["seeds"] = 3
     assert C.check(None, claim)[0]["verdict"] == "supported"
+
+
+def test_the_odometry_claim_pairs_aux_ib_with_the_odometry_cells_against_the_papers_table_rows(results):
+    """AUX+IB - the odometry baseline, seed with seed on the same episodes; the paper's differences are Table 2's
+    rows (74.95 - 53.50 Success, 65.59 - 50.80 SPL) and Table 3's in the realistic setting."""
+    write_cell(results, "semi_idealized/odometry", 0, 200, scores([1, 0, 0, 0]))
+    write_cell(results, "semi_idealized/odometry", 1, 200, scores([0, 0, 0, 0]))
+    write_table(results)
+    claim = next(c for c in C.CLAIMS if "odometry baseline" in c["claim"])
+    semi = next(s for s in C.check(results, claim) if s["setting"] == "semi_idealized")
+    succ, spl = semi["comparisons"]
+    assert (succ["a"], succ["b"], succ["metric"], spl["metric"]) == \
+        ("semi_idealized/aux_ib", "semi_idealized/odometry", "success", "spl")
+    assert succ["paper"] == pytest.approx(21.45) and spl["paper"] == pytest.approx(14.79)
+    assert succ["diff"] == pytest.approx(5 / 8 - 1 / 8)  # seed 0: 2/4 - 1/4, seed 1: 3/4 - 0
+    real = next(s for s in C.check(results, claim) if s["setting"] == "realistic")
+    assert real["verdict"] == "missing"

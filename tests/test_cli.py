@@ -38,6 +38,13 @@ def test_scenes_and_episodes_commands_write_habitat_files(pipeline):
     assert (scenes / e["scene_id"]).is_file()
 
 
+def test_version_prints_the_packages_version(tmp_path):
+    import replicate
+
+    r = run("--version", tmp_path=tmp_path)
+    assert r.returncode == 0 and r.stdout.strip() == f"replicate {replicate.__version__}", r.stderr
+
+
 def test_view_writes_a_png(pipeline):
     tmp, scenes, eps, _, _ = pipeline
     out = tmp / "view.png"
@@ -259,23 +266,25 @@ BAD = [  # (id, command line: {r} = the kit folder, {o} = a fresh output path, {
     ("eval-other-frame-size", EVAL + " {sets} --set sim.width=96 --set sim.height=64",
      "at 96x64 (size mismatch for visual_embed.0.weight"),
     ("eval-empty-split", EVAL + " {sets} --set data.episodes_dir={r}/empty", "has no episodes"),
-    ("eval-no-split", EVAL + " {sets} --split nosuch", "no 'nosuch' episodes"),
+    ("eval-no-split", EVAL + " {sets} --split nosuch", "no 'nosuch' split under {r}/episodes: it has test, train, val"),
     ("eval-no-scene-meshes", EVAL + " {sets} --set data.scenes_dir={r}/noscenes", "point data.scenes_dir at"),
     ("eval-negative-episodes", EVAL + " {sets} --episodes -1", ">= 0"),
     ("eval-no-envs", EVAL + " {sets} --set eval.num_envs=0", "eval.num_envs must be a positive integer"),
     ("ablate-no-grid-file", "ablate {r}/grids/none.yaml", "grid file {r}/grids/none.yaml not found"),
-    ("ablate-grid-unknown-key", "ablate {r}/grids/unknown-key.grid.yaml", "unknown keys ['runroot']"),
+    ("ablate-grid-unknown-key", "ablate {r}/grids/unknown-key.grid.yaml", "unknown key 'runroot' (known here:"),
     ("ablate-grid-config-missing", "ablate {r}/grids/no-config.grid.yaml",
      "experiments.a.config: file {r}/grids/none.yaml not found"),
     ("ablate-grid-encoder-not-a-pretrain-experiment", "ablate {r}/grids/encoder-not-pretrain.grid.yaml",
      "experiments.b.encoder: 'a' is neither a pretrain experiment of this grid nor an encoder.pt file"),
     ("ablate-grid-config-unknown-key", "ablate {r}/grids/config-unknown-key.grid.yaml",
      "experiments.a: {r}/grids/typo.yaml: unknown key 'agent.use_ibb'"),
-    ("ablate-grid-seeds-not-a-list", "ablate {r}/grids/seeds-not-a-list.grid.yaml", "seeds must be a non-empty list"),
-    ("ablate-grid-eval-not-a-number", "ablate {r}/grids/eval-not-a-number.grid.yaml", "integers >= 0, got"),
+    ("ablate-grid-seeds-not-a-list", "ablate {r}/grids/seeds-not-a-list.grid.yaml", "seeds: expected a list, got 0"),
+    ("ablate-grid-eval-not-a-number", "ablate {r}/grids/eval-not-a-number.grid.yaml",
+     "eval.episodes: expected an integer, got 'all'"),
     ("ablate-grid-experiments-a-list", "ablate {r}/grids/experiments-a-list.grid.yaml",
-     "experiments must be a mapping"),
-    ("ablate-grid-encoder-a-number", "ablate {r}/grids/encoder-a-number.grid.yaml", "encoder are strings"),
+     "experiments: expected a mapping, got ['a']"),
+    ("ablate-grid-encoder-a-number", "ablate {r}/grids/encoder-a-number.grid.yaml",
+     "experiments.a.encoder: expected a string, got 5"),
     ("report-not-a-results-folder", "report --results {r}/scenes --out {o}", "no evals.csv, not a grid's results"),
     ("ablate-backend-unknown", "ablate {r}/grids/none.yaml --backend lsf", "--backend must be local or slurm"),
     ("episodes-unknown-key", "episodes --scenes {r}/scenes --out {o} {sets} --set episodes.sed=1",
@@ -314,3 +323,34 @@ def test_every_command_rejects_bad_input_in_one_line_and_leaves_no_file(kit, lin
     after = snapshot(root)
     changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
     assert not changed, changed  # no run directory, no records, no half-written split, nothing rewritten
+
+
+@pytest.mark.parametrize("args", [["scenes", "--out", "{f}"], ["episodes", "--out", "{f}"],
+                                  ["train", "--run-dir", "{f}"], ["pretrain", "--run-dir", "{f}/sub"],
+                                  ["eval", "{d}", "--out", "{f}"], ["report", "--out", "{f}"],
+                                  ["vo", "train", "{d}/pairs.npz", "--run-dir", "{f}"]], ids=lambda a: a[0])
+def test_an_output_folder_that_is_a_file_is_one_line_and_exit_2(args, tmp_path):
+    """issue 25 §3: before, a 50-line FileExistsError and exit 1. Now one line naming the option and the file, and
+    nothing written: the file is as it was and no folder appears."""
+    f = tmp_path / "taken"
+    f.write_text("mine")
+    r = run(*[a.format(f=f, d=tmp_path) for a in args], tmp_path=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr[-2000:]
+    assert lines[0].startswith("error: --") and f"{f} is a file" in lines[0], lines
+    assert f.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def test_track_without_wandb_is_refused_before_anything_is_written(tmp_path):
+    """issue 25 §3: `--track` on a machine without wandb used to leave config.yaml and meta.json behind."""
+    import importlib.util
+
+    if importlib.util.find_spec("wandb") is not None:
+        pytest.skip("wandb is installed here")
+    run_dir = tmp_path / "run"
+    for args in (["train", "--track", "--run-dir", str(run_dir)], ["pretrain", "--run-dir", str(run_dir), "--set",
+                                                                   "train.track=true"]):
+        r = run(*args, tmp_path=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "needs wandb" in lines[0], r.stderr[-2000:]
+        assert not run_dir.exists()

@@ -23,9 +23,10 @@ def test_paired_difference_by_hand(tmp_path):
     a = load_records(records(tmp_path / "a" / "eval_val_episodes.jsonl", [1, 0, 1, 1]).parent)  # the folder form
     b = load_records(records(tmp_path / "b.jsonl", [0, 0, 1, 0]))
     r = paired(a, b)
-    # d = (1, 0, 0, 1): mean 0.5, sd = sqrt(4 * 0.25 / 3) = 0.57735, half-width 1.96 * 0.57735 / 2 = 0.5658
+    # d = (1, 0, 0, 1): mean 0.5, sd = sqrt(4 * 0.25 / 3) = 0.57735; one seed, one scene: the episodes are the
+    # clusters, a t interval with 3 degrees of freedom: 3.182446 * 0.57735 / 2 = 0.9187 (the report's interval)
     assert (r["episodes"], r["a"], r["b"], r["diff"]) == (4, 0.75, 0.25, 0.5)
-    assert r["ci95"] == pytest.approx(1.96 * math.sqrt(1 / 3) / 2, abs=1e-4)
+    assert r["ci95"] == pytest.approx(3.182446 * math.sqrt(1 / 3) / 2, abs=1e-4)
     assert (r["only_a"], r["only_b"], r["unshared"]) == (2, 0, 0)
     assert paired(a, b, "spl")["diff"] == 0.25  # spl = success / 2 here
 
@@ -38,6 +39,29 @@ def test_episodes_are_matched_by_id_not_by_order(tmp_path):
     r = paired(a, load_records(b_path))
     # shared ids 1, 2: A (1, 0), B (0, 1) -> d = (1, -1), mean 0; unshared: A's 0, B's 3 and 4
     assert (r["episodes"], r["diff"], r["only_a"], r["only_b"], r["unshared"]) == (2, 0.0, 1, 1, 3)
+
+
+def test_across_pairs_the_interval_is_the_reports_over_seeds_and_scenes(tmp_path):
+    """Three pairs (seeds) over 4 shared episodes in 2 scenes: the across-pairs interval is results.interval's on
+    the [pairs x episodes] matrix of A - B, the estimator of the report's tables and claims."""
+    from replicate.analysis.compare import compare
+    from replicate.analysis.intervals import interval
+
+    paths, rows = [], [([1, 1, 0, 1], [0, 1, 0, 0]), ([1, 0, 1, 1], [1, 0, 0, 0]), ([0, 1, 1, 1], [0, 0, 0, 1])]
+    for i, (a, b) in enumerate(rows):
+        for side, s in (("a", a), ("b", b)):
+            p = tmp_path / f"{side}{i}.jsonl"
+            records(p, s[:2], scene="val/x.glb")
+            with open(p, "a") as f:
+                f.write(records(tmp_path / "tail.jsonl", s[2:], scene="val/y.glb", start=2).read_text())
+            paths.append(p)
+    res = compare([paths[0], paths[1], paths[2], paths[3], paths[4], paths[5]])
+    import numpy as np
+    d = np.array([np.subtract(a, b) for a, b in rows], float)
+    want = interval(d, ["val/x.glb"] * 2 + ["val/y.glb"] * 2)
+    assert res["across"]["lo"] == pytest.approx(want["lo"], abs=1e-4)
+    assert res["across"]["hi"] == pytest.approx(want["hi"], abs=1e-4)
+    assert res["across"]["diff"] == pytest.approx(d.mean(), abs=1e-4)
 
 
 def test_across_seeds():

@@ -267,7 +267,7 @@ def test_every_shipped_config_loads(path):
 
 def test_every_paper_scale_experiment_has_a_mini_twin_and_back():
     """docs/grid.md §1: every experiment is one file at paper scale and one mini twin, under the same name."""
-    assert sorted(_rel(_paper_twin(p)) for p in MINI) == sorted(_rel(p) for p in PAPER) and len(PAPER) == 17
+    assert sorted(_rel(_paper_twin(p)) for p in MINI) == sorted(_rel(p) for p in PAPER) and len(PAPER) == 19
 
 
 @pytest.mark.parametrize("path", MINI, ids=_rel)
@@ -291,7 +291,7 @@ MINI_SIZES = {"sim.width", "sim.height", "sim.goal_field_cache", "task.max_episo
                                        "aux_hidden", "trunk_dim")),
               *(f"ppo.{k}" for k in ("num_envs", "num_steps", "num_minibatches", "lr")),
               *(f"train.{k}" for k in ("total_frames", "max_minutes", "checkpoint_every", "snapshot_every",
-                                       "workers", "threads"))}
+                                       "workers", "threads")), "vo.pairs"}
 MINI_PREFIXES = ("scenes.", "data.")
 BETA_DECAY = {"agent.beta_decay_start", "agent.beta_decay_steps"}  # frames: scaled with the budget
 SWITCHES = ("agent.goal_update", "agent.privileged", "agent.aux_reduction", "agent.beta", "agent.beta_schedule",
@@ -326,7 +326,10 @@ def test_mini_beta_decay_covers_the_paper_share_of_its_budget():
 
 
 def _budget(rel: str) -> int:
-    """The paper's frame budget of an experiment (docs/agent.md §8, "Budgets in the paper"; pretrain: the ablation's)."""
+    """The paper's frame budget of an experiment (docs/agent.md §8, "Budgets in the paper"; pretrain: the ablation's,
+    and the odometry baseline's agent is its setting's pretraining)."""
+    if rel.endswith("odometry.yaml"):
+        return 120_000_000
     if rel.startswith("realistic/"):
         return 350_000_000
     return 300_000_000 if rel.endswith("_dsr.yaml") else 120_000_000  # pretrain and the Table-1 runs: 120M
@@ -441,3 +444,14 @@ def test_values_out_of_range_are_rejected_at_loading(override, needle):
     with pytest.raises(KitError) as e:
         load_config(None, [override])
     assert needle in str(e.value) and str(e.value).startswith(f"--set {override}: ")
+
+
+def test_polar_goals_are_refused_for_an_agent_that_subtracts_its_predicted_gps():
+    """issue 25 §3: task.goal_coords=polar used to train silently wrong (pointgoal - GPS_pred subtracts metres from
+    [rho, -phi]); it is refused at loading, naming the key, for every agent that feeds pg; the GPS+Compass agent and
+    a No AUX agent with the raw goal take polar."""
+    for sets in ([], ["agent.use_aux=false"], ["agent.use_ib=false"]):
+        with pytest.raises(KitError, match=r"task.goal_coords=polar: .*cartesian"):
+            load_config(None, ["task.goal_coords=polar", *sets])
+    for sets in (["train.goal_sensor=pointgoal_with_gps_compass"], ["agent.use_aux=false", "agent.no_aux_goal=raw"]):
+        assert load_config(None, ["task.goal_coords=polar", *sets]).task.goal_coords == "polar"

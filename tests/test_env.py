@@ -132,7 +132,8 @@ def test_pointgoal_is_the_goal_in_the_start_frame_and_constant(world, ep):
 
 def test_pointgoal_polar(world):
     ep = episode("left", (3.0, 0.0, 3.0), 0.0, (2.0, 0.0, 2.0))  # 1 m ahead, 1 m to the left
-    obs, _ = make(world, [ep], ["task.goal_coords=polar"]).reset(seed=0)
+    # the sensor alone; the agents that subtract a predicted GPS refuse polar (test_config), the raw-goal one takes it
+    obs, _ = make(world, [ep], ["task.goal_coords=polar", "agent.use_aux=false", "agent.no_aux_goal=raw"]).reset(seed=0)
     np.testing.assert_allclose(obs["pointgoal"], [math.sqrt(2), math.pi / 4], atol=1e-5)  # [rho, -phi], left > 0
     obs, _ = make(world, [ep]).reset(seed=0)
     np.testing.assert_allclose(obs["pointgoal"], [1.0, -1.0], atol=1e-5)  # cartesian [forward, right]
@@ -600,3 +601,34 @@ def test_the_goal_field_memory_cache_is_bounded_in_bytes_and_changes_nothing(wor
     assert runs[1e-6][1] == 1 and runs[1e-6][2] == field_bytes
     assert runs[1024][1] == len({tuple(e.goal_position) for e in EPS}) and runs[1024][2] == runs[1024][1] * field_bytes
     np.testing.assert_array_equal(runs[1e-6][0], runs[1024][0])
+
+
+def test_gym_make_gives_the_registered_env_with_an_rgb_render(tmp_path, monkeypatch):
+    """issue 25 §5: `gym.make("replicate/PointNav-v0", sets=..., render_mode="rgb_array")` on the config's train
+    split (gymnasium's passive checker wraps it); render() is the depth frame (white = far) beside the top-down map,
+    the goal's cell red, one blue cell per position visited."""
+    import gymnasium as gym
+
+    import replicate  # noqa: F401  (registers the id)
+    from kits import tiny_data
+
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
+    sets = tiny_data(tmp_path)
+    env = gym.make("replicate/PointNav-v0", sets=sets, render_mode="rgb_array")
+    obs, _ = env.reset(seed=0)
+    img = env.render()
+    inner = env.unwrapped
+    grid = inner.vec.scene[0].grid
+    h, w = obs["depth"].shape[:2]
+    assert img.dtype == np.uint8 and img.shape == (grid.shape[0], grid.shape[0] * w // h + grid.shape[1], 3)
+    assert img[0, 0, 0] == int(255 * obs["depth"][0, 0, 0] / inner.observation_space["depth"].high.max())
+    goal = np.asarray(inner.vec.ep[0].goal_position)
+    col = int((goal[0] - grid.origin[0]) // grid.cell) + grid.shape[0] * w // h
+    row = int((goal[2] - grid.origin[1]) // grid.cell)
+    assert tuple(img[row, col]) == (220, 30, 30)
+    for _ in range(3):
+        obs, *_ = env.step(1)  # MOVE_FORWARD
+    assert len(inner._path) == 4 and tuple(env.render()[row, col]) == (220, 30, 30)
+    plain = gym.make("replicate/PointNav-v0", sets=sets)
+    plain.reset(seed=0)
+    assert plain.render() is None  # no render_mode: nothing drawn

@@ -196,12 +196,30 @@ def test_eval_command_episodes_option(kit, tmp_path):
     assert not (tmp_path / "neg").exists()
 
 
+def test_eval_of_a_run_folder_uses_the_runs_own_config(kit, tmp_path):
+    """`replicate eval RUN` (issue 25 §2): a run folder, no --config, no --set: RUN/config.yaml gives the sizes and
+    data, so a 32x32 tiny run evaluates as it was trained; a misspelt --split names the splits there are."""
+    root, sets, ckpt = kit
+    env = {**os.environ, "REPLICATE_CACHE": str(root / "cache")}
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt.parent), "--episodes", "2",
+                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=240, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 2
+    assert [(x["scene_id"], x["episode_id"]) for x in records(tmp_path)] == split_ids(root)[:2]
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt.parent), "--split", "vall",
+                        "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=240, env=env)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "no 'vall' split" in lines[0] and \
+        "it has test, train, val" in lines[0], r.stderr
+
+
 def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
     """`replicate video RUN --episode 1 --gif`: one frame per action (the depth it acted on), then the end pose held
     for a second, read back from the files."""
     import imageio.v3 as iio
 
-    from replicate.analysis.video import FPS, record, resolve_run
+    from replicate.analysis.video import FPS, record
+    from replicate.train.runs import resolve_run
 
     root, sets, ckpt = kit
     args = [a for s in sets for a in ("--set", s)]

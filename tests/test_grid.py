@@ -297,7 +297,7 @@ def test_every_shipped_grid_loads_and_pairs_each_experiment_with_its_config_and_
     """From any folder: each experiment SETTING/NAME runs paper_configs/[mini/]SETTING/NAME.yaml on the encoder
     of pretrain/SETTING (the scratch-encoder one on none), a pretrain experiment runs its setting's pretrain file."""
     monkeypatch.chdir(tmp_path)
-    grid = load_grid(path)
+    grid = load_grid(path, REPO if path.stem == "demo" else None)  # demo.yaml names a clone's encoder.pt file
     configs = REPO / "replicate" / "paper_configs" / ("" if path.stem == "paper" else "mini")
     assert grid.experiments
     for name, exp in grid.experiments.items():
@@ -313,3 +313,56 @@ def test_every_shipped_grid_loads_and_pairs_each_experiment_with_its_config_and_
                 assert exp.encoder == f"pretrain/{setting}" or \
                     Path(exp.encoder).parts[-4:] == ("pretrain", setting, "seed0", "encoder.pt"), name
         assert Path(exp.config).resolve() == want.resolve(), name
+
+
+# ---------------------------------------------------------------------------------------------- the odometry baseline
+def test_an_odometry_cell_collects_trains_its_vo_and_evaluates_the_pretrain_cells_agent_on_it(data, tmp_path):
+    """docs/odometry.md §6: the pretrain cell keeps its GPS+Compass agent (policy.pt: the checkpoint's weights and
+    config); the odometry cell collects pairs with it, trains its VO model and evaluates that agent on the whole val
+    split with the VO estimate for its sensor; its frames are the agent's, its seconds the collection and VO
+    training; the traced episodes carry the estimate beside the true path."""
+    import torch
+
+    exps = {"pre": {"config": "pre.yaml", "kind": "pretrain"},
+            "odo": {"config": "pre.yaml", "kind": "odometry", "encoder": "pre"}}
+    folder = tmp_path / "g"
+    states, _ = run_here(write_grid(folder, [*data[1], "vo.pairs=40", "vo.epochs=1"], exps))
+    assert states == {("pre", 0): "done", ("odo", 0): "done"}
+    res, runs = folder / "results", folder / "runs"
+    policy = torch.load(res / "pre" / "seed0" / "policy.pt", weights_only=True)
+    ckpt = torch.load(runs / "pre" / "seed0" / "checkpoint.pt", weights_only=True)
+    assert set(policy) == {"policy", "config", "frames", "command"} and policy["frames"] == ckpt["frames"] == 64
+    assert all(torch.equal(policy["policy"][k], ckpt["policy"][k]) for k in ckpt["policy"])
+    cell = res / "odo" / "seed0"
+    metrics = json.loads((cell / "vo_metrics.json").read_text())
+    assert metrics["pairs"] == 40 and metrics == json.loads((runs / "odo" / "seed0" / "vo_metrics.json").read_text())
+    (summary,) = evals(cell).values()
+    assert (summary["frames"], summary["final"], summary["episodes"]) == (64, True, 3)
+    assert summary["odometry"] == str(runs / "odo" / "seed0" / "vo.pt")
+    assert summary["checkpoint"] == str(res / "pre" / "seed0" / "policy.pt")
+    done = json.loads((cell / "done.json").read_text())
+    clock = json.loads((runs / "odo" / "seed0" / "clock.json").read_text())
+    assert done["frames"] == 64 and done["train_s"] == pytest.approx(clock["collect_s"] + clock["vo_train_s"], abs=0.2)
+    assert json.loads((cell / "meta.json").read_text())["command"] == "odometry"
+    traced = json.loads(gzip.decompress((cell / "trajectories.json.gz").read_bytes()))["episodes"]
+    assert traced and all(len(t["estimate"]) == len(t["agent"]) == t["steps"] + 1 for t in traced)
+    rows = list(csv.DictReader(open(res / "evals.csv")))
+    assert [(r["experiment"], r["frames"]) for r in rows if r["experiment"] == "odo"] == [("odo", "64")]
+
+
+def test_an_odometry_experiment_must_name_its_gps_compass_agent(data, tmp_path):
+    from replicate.errors import KitError
+
+    exps = {"pre": {"config": "pre.yaml", "kind": "pretrain"}, "odo": {"config": "pre.yaml", "kind": "odometry"}}
+    with pytest.raises(KitError, match=r"experiments.odo.encoder: an odometry experiment names the pretrain"):
+        load_grid(write_grid(tmp_path, data[1], exps), tmp_path)
+
+
+def test_a_grid_naming_a_missing_encoder_file_is_refused_at_load(data, tmp_path):
+    """issue 25 §3: before, the grid ran, printed a 'skipped' table, wrote an empty evals.csv and exited 1."""
+    from replicate.errors import KitError
+
+    exps = {"a": {"config": "aux_ib.yaml", "encoder": "gone/encoder.pt"}}
+    with pytest.raises(KitError, match=r"experiments.a.encoder: file .*gone/encoder.pt not found"):
+        load_grid(write_grid(tmp_path, data[1], exps), tmp_path)
+    assert not (tmp_path / "results").exists()

@@ -20,7 +20,9 @@ def test_window_mean_weights_each_update_by_its_episodes():
     assert window_mean(log, 0, 200) == pytest.approx((2 * 0.5 + 6 * 0.0) / 8)  # 0.125, not the plain mean 0.25
     assert window_mean(log, 200, 400) == pytest.approx(1.0)  # (lo, hi]: the update at 200 is not in it
     assert math.isnan(window_mean(log, 250, 350))  # no episode finished there
-    assert window_mean(log, 0, 400, "spl") == pytest.approx((2 * 0.25 + 6 * 0.0 + 2 * 0.5) / 10)
+    assert window_mean(log, 0, 400, "train_spl") == pytest.approx((2 * 0.25 + 6 * 0.0 + 2 * 0.5) / 10)
+    kl = [{**r, "information": v} for r, v in zip(log, (0.4, 0.2, 0.1, 0.05))]  # not an episode metric: per update
+    assert window_mean(kl, 100, 400, "information") == pytest.approx((0.2 + 0.1 + 0.05) / 3)
 
 
 def test_paired_t_by_hand():

@@ -90,7 +90,8 @@ def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
     text, claims = check_report(out)
     assert "Results: `mini` (" in text  # relative to where it ran: a committed REPORT.md names no machine's path
     assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]  # the headline's runs ship
-    assert (out / "fig3_ablation_semi_idealized.png").is_file() and (out / "tables" / "ceiling.md").is_file()
+    assert (out / "fig3_ablation_semi_idealized.png").is_file()
+    assert "| GPS+Compass agent (true sensor) | 1 |" in (out / "tables" / "table2.md").read_text()  # the top row
     # the extras' seed-0 cells ship too (results/README.md): each feeds its figure and its claim's verdict
     for fig in ("figA2_scratch", "fig4_kl", "figA9_beta1_kl", "figA10_beta_decay_kl", "figA4_nav_realistic",
                 "figA6_aux_losses"):
@@ -125,3 +126,17 @@ def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tm
     assert "[1/4]" in log and "[3/4]" in log and "your run vs the reference" in log
     header = [line for line in log.splitlines() if line.startswith("| agent")]
     assert len(header) == 1 and header[0].rstrip().endswith("softspl (reference) |"), header  # a row is one line
+
+
+def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root(tmp_path):
+    """issue 25 §4: Jupyter runs a notebook in notebooks/; the default RESULTS = "results/mini" then means the
+    clone's results/mini (every claim was "missing" before), and nothing lands in notebooks/."""
+    from replicate.report import run_notebook
+
+    before = sorted(p.name for p in NOTEBOOK_DIR.rglob("*"))
+    for name in NOTEBOOKS:
+        run_notebook(NOTEBOOK_DIR / f"{name}.ipynb", "results/mini", tmp_path, cwd=NOTEBOOK_DIR)
+    claims = (tmp_path / "claims.md").read_text()
+    assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]
+    assert (tmp_path / "tables" / "table1.md").is_file() and (tmp_path / "fig3_ablation_semi_idealized.png").is_file()
+    assert sorted(p.name for p in NOTEBOOK_DIR.rglob("*")) == before

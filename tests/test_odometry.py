@@ -208,3 +208,43 @@ def test_eval_with_odometry_feeds_the_integrated_estimate_to_the_gps_compass_age
         if still[t][1]:  # the episode goes on: the estimate has not moved, the goal is the start-frame one
             np.testing.assert_allclose(still[t][0], still[t - 1][0], atol=1e-6)
     assert recs["nominal"]["odometry"] == "any.pt" and "odometry" not in recs["true"]
+
+
+def test_eval_traces_the_vo_estimate_beside_the_true_path(gps_agent, monkeypatch):
+    """The drift figure's data (docs/odometry.md §6): a traced episode keeps the VO estimate of the position at every
+    step beside the true path. With a VO that returns each action's nominal move, an episode without a collision
+    has its estimate on the true path at every step (semi-idealized: every move is the nominal one); with a VO
+    that never moves, the estimate stays at the start."""
+    import torch
+
+    from replicate.agent import vo
+    from replicate.config import load_config
+    from replicate.task.odometry import dead_reckoning
+    from replicate.train.evaluate import evaluate
+
+    root, sets = gps_agent
+
+    class Nominal(torch.nn.Module):
+        def __init__(self, scale):
+            super().__init__()
+            self.scale = scale
+
+        def forward(self, before, after, action):
+            return self.scale * torch.from_numpy(dead_reckoning(action.numpy(), 0.25, 30.0))
+
+    cfg = load_config(None, [*sets, "eval.num_envs=2", "task.max_episode_steps=40", "eval.odometry=any.pt"])
+    checked = 0
+    for scale in (1.0, 0.0):
+        monkeypatch.setattr(vo, "load_vo", lambda path, s=scale: Nominal(s))
+        traced = evaluate(cfg, root / "pre" / "checkpoint.pt", split="val", trace=6)["trajectories"]
+        assert len(traced) == 3  # the tiny val split's episodes
+        for t in traced:
+            est, true = np.array(t["estimate"]), np.array(t["agent"])
+            assert est.shape == true.shape == (t["steps"] + 1, 2)
+            np.testing.assert_allclose(est[0], true[0], atol=1e-3)
+            if scale == 0.0:
+                np.testing.assert_allclose(est, np.repeat(true[:1], len(est), 0), atol=1e-3)
+            elif t["collisions"] == 0:
+                np.testing.assert_allclose(est, true, atol=2e-3)
+                checked += 1
+    assert checked >= 1

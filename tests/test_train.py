@@ -123,6 +123,38 @@ def test_resume_after_a_real_kill_matches_an_uninterrupted_run(data, tmp_path):
         train(cfg_for(base), run, "train")
 
 
+def test_the_final_checkpoint_is_written_once(data, tmp_path, monkeypatch):
+    """issue 25 §6: 4 updates with train.checkpoint_every=2 write checkpoint.pt after update 2 and once at the end
+    (the loop used to write the end twice: as a due checkpoint, then again after the loop)."""
+    from replicate.train.runs import RunDir
+
+    _, sets = data
+    written, save = [], RunDir.save_checkpoint
+
+    def spy(self, state, name="checkpoint.pt"):
+        written.append((name, state.get("update")))
+        return save(self, state, name)
+    monkeypatch.setattr(RunDir, "save_checkpoint", spy)
+    train(cfg_for(sets, "agent.encoder=scratch", "train.total_frames=64", "train.checkpoint_every=2"),
+          tmp_path / "r", "train")  # 16 frames an update
+    assert [w for w in written if w[0] == "checkpoint.pt"] == [("checkpoint.pt", 2), ("checkpoint.pt", 4)]
+
+
+def test_resume_without_config_continues_the_run_as_it_was_configured(data, tmp_path):
+    """issue 25 §2: `--resume` with no --config reads RUN/config.yaml (here a 16x16 scratch-encoder agent that the
+    default config could not load); a --set on top still applies (a larger budget)."""
+    from procs import run_cli, set_args
+
+    _, sets = data
+    run = tmp_path / "r"
+    r = run_cli("train", *set_args([*sets, "agent.encoder=scratch", "train.total_frames=32"]), "--run-dir", str(run))
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = run_cli("train", "--run-dir", str(run), "--resume", "--set", "train.total_frames=64")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["frames"] == 64
+    assert load_config(run / "config.yaml").sim.width == 16
+
+
 def test_resume_gives_every_ddppo_rank_its_own_generator_env_and_rollout():
     """The checkpoint holds every rank's state (rank 0 gathers it); on --resume rank r takes its own, not rank
     0's: each rank's generator is its own stream (seeded with worker_seed)."""

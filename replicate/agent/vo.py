@@ -58,10 +58,12 @@ class OdometryTracker:
         return torch.from_numpy(depth_to_uint8(depth) / 255.0)
 
     def step(self, before, after, actions, moved):
-        """Integrate the predicted move of the agents in `moved` (their episode goes on); reset the others."""
+        """Integrate the predicted move of every agent, keep it as `last` (the estimate at the step's end, the drift
+        figure's), then go on from it for the agents in `moved` (their episode goes on) and reset the others."""
         with torch.no_grad():
             delta = self.model(self.frames(before), self.frames(after), torch.as_tensor(actions)).double().numpy()
         gps, compass = integrate(self.gps, self.compass, delta)
+        self.last = gps.copy()
         self.gps[moved], self.compass[moved] = gps[moved], compass[moved]
         self.gps[~moved], self.compass[~moved] = 0.0, 0.0
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from replicate.analysis import results as R
-from replicate.analysis.paper_numbers import TABLE1, TABLE3
+from replicate.analysis.paper_numbers import TABLE1, TABLE2, TABLE3
 
 SETTINGS = ("semi_idealized", "realistic")
 
@@ -115,6 +115,14 @@ CLAIMS = [
            lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
            sign=-1, note="realistic only; the KL over the last half of training is reported beside",
            kl=("beta1", "aux_ib_dsr")),
+    _claim("AUX+IB beats the odometry baseline (Datta et al.: the GPS+Compass agent on a visual-odometry estimate)",
+           "Success 74.95 vs 53.50, SPL 65.59 vs 50.80 (semi-idealized, Table 2); Success 23.14 vs 6.00, SPL 16.59 "
+           "vs 4.70 (realistic, Table 3)",
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/odometry", m,
+                              _p(TABLE2 if s == "semi_idealized" else TABLE3, "aux_ib", "odometry_baseline", m))
+                         for m in ("success", "spl")],
+           note="the kit's baseline is not fine-tuned on the estimate (docs/odometry.md §4); the paper's text "
+                "quotes AUX+IB+DSR against it (+21.55 Success semi-idealized, +20.66 realistic)"),
     _claim("The pretrained encoder beats training it from scratch",
            "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78)] if s == "semi_idealized"

@@ -1,9 +1,10 @@
 """Paired comparison of two agents evaluated on the same episodes (`replicate compare`).
 
 Two eval runs on one episode split share their episodes, so the per-episode difference A_i - B_i removes the
-episodes' own difficulty from the comparison: its mean is the gap, and its 95 % half-width (normal approximation,
-1.96 sd / sqrt(n)) is usually much narrower than the two runs' separate CIs suggest. With several pairs (one per
-seed) the gaps' spread across seeds is the variance of training, which one pair cannot show.
+episodes' own difficulty from the comparison: its mean is the gap. Its 95 % interval is the kit's one interval
+(`intervals.interval`, docs/grid.md §4), the one the report uses: for one pair over the episodes clustered by val
+scene (conditional on that seed), across several pairs (one per seed) over seeds, scenes and episodes, so the
+seed-to-seed variance of training, which one pair cannot show, is in it.
 """
 
 from __future__ import annotations
@@ -12,8 +13,11 @@ import json
 import statistics
 from pathlib import Path
 
+import numpy as np
+
+from replicate.analysis.intervals import interval
 from replicate.errors import KitError
-from replicate.task.metrics import EPISODE_KEYS as METRICS, mean_ci
+from replicate.task.metrics import EPISODE_KEYS as METRICS
 
 LOWER_IS_BETTER = {"distance_to_goal"}
 
@@ -40,37 +44,50 @@ def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
     return out
 
 
+def _keys_scenes(keys) -> list[str]:
+    return [k[0] for k in keys]
+
+
 def paired(a: dict, b: dict, metric: str = "success") -> dict:
-    """Mean of A_i - B_i over the shared episodes, its 95 % half-width, and the episodes where A_i > B_i or A_i < B_i
-    (for success: the episodes only A or only B solves)."""
+    """Mean of A_i - B_i over the shared episodes, its 95 % half-width (one seed: over the episodes clustered by
+    scene), and the episodes where A_i > B_i or A_i < B_i (for success: the episodes only A or only B solves)."""
     keys = sorted(set(a) & set(b))
     if len(keys) < 2:
         raise KitError(f"the two evals share {len(keys)} episode(s); evaluate both on the same split")
-    d = [a[k][metric] - b[k][metric] for k in keys]
-    gap = mean_ci(d)  # the eval summary's own mean and 95 % half-width, on the per-episode differences
+    d = np.array([a[k][metric] - b[k][metric] for k in keys])
+    gap = interval(d[None, :], _keys_scenes(keys))
     return {"episodes": len(keys), "unshared": len(set(a) ^ set(b)),
-            "a": mean_ci([a[k][metric] for k in keys])["mean"], "b": mean_ci([b[k][metric] for k in keys])["mean"],
-            "diff": gap["mean"], "ci95": gap["ci95"],
-            "only_a": sum(x > 0 for x in d), "only_b": sum(x < 0 for x in d)}
+            "a": float(np.mean([a[k][metric] for k in keys])), "b": float(np.mean([b[k][metric] for k in keys])),
+            "diff": gap["mean"], "ci95": gap["hi"] - gap["mean"],
+            "only_a": int((d > 0).sum()), "only_b": int((d < 0).sum()), "keys": keys}
 
 
-def across_seeds(diffs: list[float], metric: str = "success") -> dict:
-    """The pairs' gaps: mean, sd across pairs (training variance), and how many favour A (a lower distance is better)."""
+def across_seeds(diffs: list[float], metric: str = "success", matrix=None, keys=None) -> dict:
+    """The pairs' gaps: mean, sd across pairs (training variance), how many favour A (a lower distance is better),
+    and with `matrix` ([pairs x common episodes] of A - B) the interval over seeds, scenes and episodes."""
     sign = -1 if metric in LOWER_IS_BETTER else 1
-    return {"pairs": len(diffs), "mean_diff": round(statistics.fmean(diffs), 4),
-            "sd": round(statistics.stdev(diffs), 4) if len(diffs) > 1 else None,
-            "a_ahead": sum(sign * x > 0 for x in diffs)}
+    out = {"pairs": len(diffs), "mean_diff": round(statistics.fmean(diffs), 4),
+           "sd": round(statistics.stdev(diffs), 4) if len(diffs) > 1 else None,
+           "a_ahead": sum(sign * x > 0 for x in diffs)}
+    if matrix is not None and len(diffs) > 1:
+        est = interval(matrix, _keys_scenes(keys))
+        out.update(diff=round(est["mean"], 4), lo=round(est["lo"], 4), hi=round(est["hi"], 4))
+    return out
 
 
 def compare(evals: list, metric: str = "success", split: str = "val") -> dict:
-    """`replicate compare A B [A2 B2 ...]`: the paired gap of each pair (one per seed) and across the pairs."""
+    """`replicate compare A B [A2 B2 ...]`: the paired gap of each pair (one per seed) and across the pairs (on the
+    episodes every pair shares)."""
     if metric not in METRICS:
         raise KitError(f"compare: --metric must be one of {METRICS}, got {metric!r}")
     if len(evals) % 2:
         raise KitError(f"compare: give the evals in pairs A B [A2 B2 ...], got {len(evals)} path(s)")
-    rows = [{"a_path": str(a), "b_path": str(b), **paired(load_records(a, split), load_records(b, split), metric)}
-            for a, b in zip(evals[::2], evals[1::2])]
-    return {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows], metric)}
+    loaded = [(a, b, load_records(a, split), load_records(b, split)) for a, b in zip(evals[::2], evals[1::2])]
+    rows = [{"a_path": str(a), "b_path": str(b), **paired(ra, rb, metric)} for a, b, ra, rb in loaded]
+    common = sorted(set.intersection(*[set(r.pop("keys")) for r in rows]))
+    matrix = np.array([[ra[k][metric] - rb[k][metric] for k in common] for _, _, ra, rb in loaded]) if common \
+        else None
+    return {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows], metric, matrix, common)}
 
 
 def compare_table(result: dict):

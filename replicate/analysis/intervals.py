@@ -57,7 +57,7 @@ def components(scores, scenes=None) -> dict:
 def _df(c: dict) -> float:
     """Satterthwaite's degrees of freedom of seed_var + scene_var."""
     a, b = c["seed_var"], c["scene_var"]
-    parts = ([(a, c["seeds"] - 1)] if a > 0 else []) + [(b, c["clusters"] - 1)]
+    parts = ([(a, c["seeds"] - 1)] if a > 0 else []) + ([(b, c["clusters"] - 1)] if b > 0 or not a else [])
     den = sum(v * v / d for v, d in parts)
     return (a + b) ** 2 / den if den > 0 else float(c["clusters"] - 1)
 
@@ -66,7 +66,10 @@ def interval(scores, scenes=None) -> dict:
     """Mean and 95 % t interval of a [seeds x episodes] matrix (`scenes`: each column's val scene; None = every
     episode its own scene), with the standard error, the degrees of freedom and the minimum detectable effect."""
     c = components(scores, scenes)
-    if c["seed_var"] + c["scene_var"] == 0 and np.ptp(np.asarray(scores, float)) > 0:
+    if c["episodes"] == 1:  # one value per seed (a frame window's mean, `replicate compare`'s per-seed gaps): a
+        # t interval over the seeds, n - 1 degrees of freedom
+        c = {**c, "scene_var": 0.0, "clusters": c["seeds"]}
+    elif c["seed_var"] + c["scene_var"] == 0 and np.ptp(np.asarray(scores, float)) > 0:
         # the scene means happen to coincide (one seed, few scenes): the episodes' own spread is the floor
         c = {**components(scores), "scenes": c["scenes"]}
     se = float(np.sqrt(c["seed_var"] + c["scene_var"])) if c["clusters"] > 1 else float("nan")

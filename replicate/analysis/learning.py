@@ -13,30 +13,33 @@ import math
 import statistics
 from pathlib import Path
 
-from scipy import stats
+import numpy as np
 
+from replicate.analysis.intervals import interval
 from replicate.errors import KitError
 from replicate.train.runs import read_log
 
 
-def window_mean(log: list[dict], lo: float, hi: float, metric: str = "success") -> float:
-    """The mean of train_<metric> over the episodes finished in frames (lo, hi]; nan if none finished there."""
+def window_mean(log: list[dict], lo: float, hi: float, key: str = "train_success") -> float:
+    """The mean of a log key over the updates in frames (lo, hi]: a training-episode metric (train_*) over the
+    episodes finished there (each update's mean weighted by its episode count), any other key (the KL, a loss) over
+    the updates; nan if there is none."""
     num = den = 0.0
     for r in log:
-        value = r.get(f"train_{metric}")
-        if lo < r["frames"] <= hi and r.get("episodes") and value is not None:
-            num += value * r["episodes"]
-            den += r["episodes"]
+        value = r.get(key)
+        weight = r.get("episodes") if key.startswith("train_") else 1
+        if lo < r["frames"] <= hi and weight and value is not None:
+            num += value * weight
+            den += weight
     return num / den if den else math.nan
 
 
 def paired_t(diffs: list[float]) -> tuple[float, float]:
-    """Mean of the paired differences and the half-width of its 95 % t interval (nan for one pair)."""
-    n = len(diffs)
-    mean = statistics.fmean(diffs)
-    if n < 2:
-        return mean, math.nan
-    return mean, float(stats.t.ppf(0.975, n - 1)) * statistics.stdev(diffs) / math.sqrt(n)
+    """Mean of the per-seed paired differences and the half-width of its 95 % interval: the kit's one interval
+    (`intervals.interval`, docs/grid.md §4) on one value per seed, a t interval with n - 1 degrees of freedom
+    (nan for one pair)."""
+    est = interval(np.asarray(diffs, dtype=float)[:, None])
+    return est["mean"], est["hi"] - est["mean"]
 
 
 def same_learning(out_dir, seeds, windows: int = 3, metrics=("success", "spl", "softspl")) -> str:
@@ -53,8 +56,8 @@ def same_learning(out_dir, seeds, windows: int = 3, metrics=("success", "spl", "
             "|---|---|---|---|---|"]
     for lo, hi in zip(edges[:-1], edges[1:]):
         for m in metrics:
-            old = [window_mean(logs["old", s], lo, hi, m) for s in seeds]
-            new = [window_mean(logs["new", s], lo, hi, m) for s in seeds]
+            old = [window_mean(logs["old", s], lo, hi, f"train_{m}") for s in seeds]
+            new = [window_mean(logs["new", s], lo, hi, f"train_{m}") for s in seeds]
             diff, half = paired_t([b - a for a, b in zip(old, new)])
             rows.append(f"| {lo:,.0f}-{hi:,.0f} | {m} | {statistics.fmean(old):.4f} | {statistics.fmean(new):.4f} | "
                         f"{diff:+.4f} ± {half:.4f} |")

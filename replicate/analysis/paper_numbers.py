@@ -31,4 +31,5 @@ def cell(ref) -> dict:
 
 TABLE1, TABLE2, TABLE3, TABLE4 = (table(f"table{k}") for k in range(1, 5))
 NAMES = {"aux_ib": "AUX+IB", "no_both": "No Both", "no_info_bot": "No Info Bot", "no_aux": "No AUX Loss",
-         "aux_ib_dsr": "AUX+IB+DSR", "baseline": "Baseline", "odometry_baseline": "Odometry baseline"}
+         "aux_ib_dsr": "AUX+IB+DSR", "baseline": "Baseline", "odometry_baseline": "Odometry baseline",
+         "gps_compass": "GPS+Compass agent (true sensor)"}

@@ -1,11 +1,12 @@
 """The notebooks' figures (docs/grid.md §5 lists which paper figure each rebuilds): val curves over frames, training-
-log curves (KL, aux losses), and top-down trajectories; each saved as PNG and PDF."""
+log curves (KL, aux losses), top-down trajectories and the odometry drift; each saved as PNG and PDF."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -94,9 +95,29 @@ def trajectories(panels: list[tuple[str, dict]], grid_map, out, title: str = "")
         ax.plot(*tr["start"], "o", color="tab:blue")
         ax.plot(*tr["goal"], "*", color="tab:red", ms=12)
         ax.set_title(f"{name}\nSuccess {tr['success']:.0f}, SPL {tr['spl']:.2f}", fontsize=10)
-        ax.set_xticks([])
-        ax.set_yticks([])
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("z (m)")
     axes[0][0].legend(fontsize=8, loc="lower left")
     if title:
         fig.suptitle(title, y=1.04)
+    return save(fig, out)
+
+
+def drift(panels: list[tuple[str, list]], out, title: str = "") -> list[Path]:
+    """The odometry estimate's drift along an episode: for each (title, [per-episode drift (m) by step]) every
+    episode as a thin line and the mean over the episodes still running at each step."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
+    for ax, (name, curves) in zip(axes[0], panels):
+        for c in curves:
+            ax.plot(np.arange(len(c)), c, color="0.6", lw=0.6, alpha=0.6)
+        n = max(len(c) for c in curves)
+        mean = [np.mean([c[t] for c in curves if len(c) > t]) for t in range(n)]
+        ax.plot(np.arange(n), mean, color="tab:red", lw=2, label=f"mean over {len(curves)} episodes")
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("step")
+        ax.set_ylabel("|VO estimate - true position| (m)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
     return save(fig, out)

@@ -25,11 +25,21 @@ GRID_HINT = "replicate ablate paper_configs/grids/mini.yaml"  # what makes every
 # the paper's table rows and the kit's experiment that fills each (None: the kit has no such agent)
 TABLE_EXPERIMENTS = {
     "table1": {a: f"semi_idealized/{a}" for a in ("no_both", "no_info_bot", "no_aux", "aux_ib")},
-    "table2": {"baseline": "semi_idealized/no_both", "odometry_baseline": None, "aux_ib": "semi_idealized/aux_ib",
-               "aux_ib_dsr": "semi_idealized/aux_ib_dsr"},
-    "table3": {"baseline": "realistic/no_both", "odometry_baseline": None, "aux_ib": "realistic/aux_ib",
-               "aux_ib_dsr": "realistic/aux_ib_dsr"},
+    "table2": {"baseline": "semi_idealized/no_both", "odometry_baseline": "semi_idealized/odometry",
+               "aux_ib": "semi_idealized/aux_ib", "aux_ib_dsr": "semi_idealized/aux_ib_dsr"},
+    "table3": {"baseline": "realistic/no_both", "odometry_baseline": "realistic/odometry",
+               "aux_ib": "realistic/aux_ib", "aux_ib_dsr": "realistic/aux_ib_dsr"},
 }
+# Tables 2-3's top row: the GPS+Compass agent with its true sensor, the kit's only (the paper gives no number for it)
+TOP_ROW = {"table2": "pretrain/semi_idealized", "table3": "pretrain/realistic"}
+
+
+ROOT = Path(__file__).resolve().parents[2]  # the clone's root: what the notebooks' relative paths mean
+
+
+def from_root(path) -> Path:
+    """A relative path as the notebooks mean it: from the clone's root, whatever folder Jupyter runs them in."""
+    return Path(path) if Path(path).is_absolute() else ROOT / path
 
 
 class Missing(Exception):
@@ -42,6 +52,7 @@ def label(experiment: str) -> str:
     setting, _, agent = experiment.partition("/")
     extra = {"aux_ib_scratch": "AUX+IB, scratch encoder", "no_info_bot_dsr": "No Info Bot+DSR",
              "beta1": "AUX+IB+DSR, β = 1", "beta_decay": "AUX+IB+DSR, β decay",
+             "odometry": "Odometry baseline (GPS+Compass agent on VO)",
              "semi_idealized": "GPS+Compass agent", "realistic": "GPS+Compass agent"}
     name = NAMES.get(agent) or extra.get(agent, agent)
     return f"{name} ({setting.replace('_', '-')})"
@@ -203,22 +214,44 @@ def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) 
 
 
 def window_mean(results, experiment: str, key: str, lo: float, hi: float) -> float:
-    """The mean of a log key over the updates whose budget share frames/total is in [lo, hi), over seeds."""
+    """The mean over seeds of a log key over the updates whose budget share frames / total is in (lo, hi]
+    (`learning.window_mean` on each seed's log)."""
+    from replicate.analysis.learning import window_mean as in_window
+
     evals = load_evals(results)
     vals = []
     for s in sorted(evals[evals["experiment"] == experiment]["seed"].unique()):
         recs = log(results, experiment, int(s))
-        total = recs[-1]["frames"]
-        vals += [r[key] for r in recs if lo <= r["frames"] / total < hi and r.get(key) is not None]
+        vals.append(in_window(recs, lo * recs[-1]["frames"], hi * recs[-1]["frames"], key))
+    vals = [v for v in vals if v == v]
     if not vals:
         raise Missing(f"missing runs: {experiment} ({GRID_HINT})")
     return float(np.mean(vals))
 
 
+def vo_errors(results) -> pd.DataFrame:
+    """The odometry cells' VO models (their vo_metrics.json, docs/odometry.md §3): per setting the mean over seeds of
+    the held-out per-step translation error (cm) and rotation error (degrees), the VO model's and dead reckoning's."""
+    rows = []
+    for s in ("semi_idealized", "realistic"):
+        ms = [json.loads(p.read_text()) for p in sorted((Path(results) / s / "odometry").glob("seed*/vo_metrics.json"))]
+        if not ms:
+            continue
+        row = {"setting": s, "seeds": len(ms), "held-out pairs": int(np.mean([m["val_pairs"] for m in ms]))}
+        for who, name in (("vo", "VO"), ("dead_reckoning", "dead reckoning")):
+            row[f"{name} translation (cm)"] = round(100 * float(np.mean([m[who]["translation_m"] for m in ms])), 2)
+            row[f"{name} rotation (deg)"] = round(float(np.mean([m[who]["rotation_deg"] for m in ms])), 2)
+        rows.append(row)
+    if not rows:
+        raise Missing(f"missing runs: */odometry ({GRID_HINT})")
+    return pd.DataFrame(rows)
+
+
 # ---------------------------------------------------------------------------------------------- the paper's tables
 def paper_table(name: str, results=None) -> pd.DataFrame:
     """One of the paper's Tables 1-4: a row per agent with the paper's value of each metric (%), and for Tables 1-3
-    the kit's mean with its 95 % interval (%) from `results` (rows the kit has no run for say so)."""
+    the kit's mean with its 95 % interval (%) from `results` (rows the kit has no run for say so); Tables 2-3 start
+    with the kit's GPS+Compass agent evaluated with its true sensor (`TOP_ROW`), for which the paper has no values."""
     table = paper()["tables"][name]
     metrics = [m for m in ("success", "spl", "softspl", "distance_to_goal") if any(m in r for r in
                                                                                    table["rows"].values())]
@@ -226,7 +259,9 @@ def paper_table(name: str, results=None) -> pd.DataFrame:
     ev = load_evals(results) if kit else None
     have = set(ev[ev["final"]]["experiment"]) if kit else set()  # a final eval, not only snapshots
     rows = []
-    for agent, values in table["rows"].items():
+    top = {"gps_compass": {}} if kit and name in TOP_ROW else {}  # the paper has no values for it
+    kit = {"gps_compass": TOP_ROW[name], **kit} if top else kit
+    for agent, values in {**top, **table["rows"]}.items():
         row = {"agent": NAMES.get(agent, agent)}
         exp = kit.get(agent)
         est = {}

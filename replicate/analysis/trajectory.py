@@ -1,5 +1,6 @@
 """Fig. A8: one val episode seen from above, two agents' paths (blue) over the navigable map with the oracle
-shortest path (green). The paths come from the grid's `trajectories.json.gz` (the final eval keeps the agent's
+shortest path (green); and the odometry baseline's drift, the distance between its VO estimate and its true
+position step by step (docs/odometry.md §6). The paths come from the grid's `trajectories.json.gz` (the final eval keeps the agent's
 positions in the val split's first episodes, docs/grid.md §3); the map and the oracle path from the scene itself,
 which `replicate scenes` rebuilds bit for bit from the run's config when it is not on disk."""
 
@@ -14,6 +15,7 @@ import numpy as np
 from replicate.analysis import plots
 from replicate.analysis import results as R
 from replicate.config import from_dict, Config
+from replicate.io import cache_dir
 
 
 def load(results, experiment: str, seed: int = 0) -> dict:
@@ -33,17 +35,21 @@ def pick(a: dict, b: dict) -> tuple[dict, dict]:
 
 
 def scene_grid(results, experiment: str, scene_id: str, seed: int = 0):
-    """The navigable grid of a scene, from the run's own config (its scenes made again if they are not on disk)."""
+    """The navigable grid of a scene, from the run's own config (its scenes, relative to the clone's root, or made
+    again under the kit's cache when they are not on disk)."""
     import yaml
 
     from replicate.sim.scenes import write_scene_set
     from replicate.sim.world import World
 
     cfg = from_dict(Config, yaml.safe_load((Path(results) / experiment / f"seed{seed}" / "config.yaml").read_text()))
-    scenes = Path(cfg.data.scenes_dir)
-    if not (scenes / "manifest.json").is_file():
-        write_scene_set(scenes, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed, tuple(cfg.scenes.splits),
-                        cfg.scenes.format)
+    scenes = R.from_root(cfg.data.scenes_dir)
+    if not (scenes / "manifest.json").is_file():  # made again in the cache, not in the folder the report runs from
+        key = f"{cfg.scenes.preset}_{cfg.scenes.count}_{cfg.scenes.seed}_{'-'.join(map(str, cfg.scenes.splits))}"
+        scenes = cache_dir() / "scenes" / f"{key}_{cfg.scenes.format}"
+        if not (scenes / "manifest.json").is_file():
+            write_scene_set(scenes, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed, tuple(cfg.scenes.splits),
+                            cfg.scenes.format)
     return cfg, World(cfg.sim, scenes).get(scene_id).grid
 
 
@@ -60,3 +66,19 @@ def figure(results, a: str, b: str, out, seed: int = 0) -> list[Path]:
         panels.append((name, {"agent": t["agent"], "oracle": oracle.tolist(), "start": start[[0, 2]],
                               "goal": goal[[0, 2]], "success": t["success"], "spl": t["spl"]}))
     return plots.trajectories(panels, (image, extent), out, title=f"{ta['scene_id']} episode {ta['episode_id']}")
+
+
+def drift(results, experiment: str) -> list[np.ndarray]:
+    """The odometry cells' traced val episodes, every seed: per episode the distance (m) between the VO estimate of
+    the agent's position and the true one at each step (0 at the start)."""
+    seeds = sorted(int(p.name[4:]) for p in (Path(results) / experiment).glob("seed*"))
+    out = []
+    for s in seeds:
+        try:
+            episodes = load(results, experiment, s)["episodes"]
+        except R.Missing:
+            continue
+        out += [np.linalg.norm(np.subtract(e["estimate"], e["agent"]), axis=1) for e in episodes if "estimate" in e]
+    if not out:
+        raise R.Missing(f"missing odometry trajectories: {experiment} ({R.GRID_HINT})")
+    return out

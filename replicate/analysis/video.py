@@ -15,7 +15,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from replicate.config import load_config  # noqa: E402
 from replicate.errors import KitError  # noqa: E402
 from replicate.io import load_checkpoint  # noqa: E402
 from replicate.sim.world import World  # noqa: E402
@@ -26,19 +25,6 @@ from replicate.train.evaluate import eval_observation, policy_from_checkpoint  #
 from replicate.train.rollouts import to_torch  # noqa: E402
 
 FPS = 4
-
-
-def resolve_run(run, config=None, sets=()):
-    """(config, checkpoint) of a run folder (RUN/checkpoint.pt, RUN/config.yaml) or of a checkpoint file (the
-    config.yaml beside it); `config` replaces the run's own."""
-    run = Path(run)
-    ckpt = run / "checkpoint.pt" if run.is_dir() else run
-    if not ckpt.is_file():
-        raise KitError(f"{run}: no checkpoint.pt (give a run folder of `replicate train` or its checkpoint.pt)")
-    cfg_path = Path(config) if config else ckpt.parent / "config.yaml"
-    if not cfg_path.is_file():
-        raise KitError(f"{cfg_path} not found: give the run's config with --config")
-    return load_config(cfg_path, sets), ckpt
 
 
 def record(cfg, checkpoint, index: int, split: str = "val") -> dict:

@@ -288,23 +288,63 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
 
 
 class PointNavEnv(gym.Env):
-    """One PointNav agent (the vector env with N = 1 and no autoreset); passes gymnasium's env checker."""
+    """One PointNav agent (the vector env with N = 1 and no autoreset); passes gymnasium's env checker. Registered
+    as "replicate/PointNav-v0": `gym.make("replicate/PointNav-v0", config="paper_configs/mini/...yaml")` takes a
+    config file (or a Config) with `sets` overrides, and the config's `split` episodes unless `episodes` are given.
+    render_mode="rgb_array": the depth frame beside a top-down map with the path so far and the goal."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
-    def __init__(self, cfg, episodes, world: World | None = None, privileged: bool = True, seed: int = 0):
+    def __init__(self, cfg=None, episodes=None, world: World | None = None, privileged: bool = True, seed: int = 0,
+                 config=None, sets=(), split: str = "train", render_mode: str | None = None):
+        from replicate.config import Config, load_config
+        from replicate.task.episodes import split_episodes
+
+        cfg = cfg if cfg is not None else config if isinstance(config, Config) else load_config(config, list(sets))
+        if render_mode not in (None, "rgb_array"):
+            raise KitError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        episodes = episodes if episodes is not None else split_episodes(cfg.data.episodes_dir, split)
         self.vec = VectorPointNavEnv(cfg, episodes, 1, seed, world, privileged, shuffle=True, autoreset=False)
         self.observation_space = self.vec.single_observation_space
         self.action_space = self.vec.single_action_space
+        self.render_mode, self._depth, self._path = render_mode, None, []
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         obs, info = self.vec.reset(seed=seed)
+        self._depth, self._path = obs["depth"][0], [self.vec.pos[0].copy()]
         return _first(obs), _first(info)
 
     def step(self, action):
         obs, r, term, trunc, info = self.vec.step(np.array([action]))
+        self._depth = obs["depth"][0]
+        self._path.append(self.vec.pos[0].copy())
         return _first(obs), float(r[0]), bool(term[0]), bool(trunc[0]), _first(info)
+
+    def render(self):
+        """rgb_array: (H, H + map width, 3) uint8; left the depth (white = far), right the navigable map (light),
+        the agent's path (blue), where it is now (dark blue) and the goal (red), one pixel per grid cell."""
+        if self.render_mode != "rgb_array" or self._depth is None:
+            return None
+        grid, ep = self.vec.scene[0].grid, self.vec.ep[0]
+        top = np.repeat(np.where(grid.navigable, 235, 90).astype(np.uint8)[..., None], 3, axis=2)
+
+        def cell(p):
+            col = int(np.clip((p[0] - grid.origin[0]) // grid.cell, 0, grid.shape[1] - 1))
+            row = int(np.clip((p[2] - grid.origin[1]) // grid.cell, 0, grid.shape[0] - 1))
+            return row, col
+        for p in self._path:
+            top[cell(p)] = (70, 120, 230)
+        r, c = cell(self._path[-1])
+        top[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] = (20, 40, 160)
+        r, c = cell(np.asarray(ep.goal_position))
+        top[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] = (220, 30, 30)
+        d = self._depth[..., 0] / max(float(self.observation_space["depth"].high.max()), 1e-6)
+        h = top.shape[0]
+        rows = (np.arange(h) * d.shape[0] // h).clip(0, d.shape[0] - 1)
+        cols = (np.arange(h * d.shape[1] // d.shape[0]) * d.shape[0] // h).clip(0, d.shape[1] - 1)
+        depth = np.repeat((255 * d[rows][:, cols]).clip(0, 255).astype(np.uint8)[..., None], 3, axis=2)
+        return np.concatenate([depth, top], axis=1)
 
 
 def _first(d: dict) -> dict:

@@ -151,6 +151,10 @@ def split_episodes(episodes_dir, split: str) -> list[Episode]:
     """The episodes of one split of an episode set (`replicate episodes` writes EPISODES_DIR/SPLIT/SPLIT.json.gz)."""
     path = Path(episodes_dir) / split
     if not path.exists():
+        have = sorted(p.name for p in Path(episodes_dir).iterdir() if p.is_dir()) if Path(episodes_dir).is_dir() \
+            else []
+        if have:
+            raise KitError(f"no '{split}' split under {episodes_dir}: it has {', '.join(have)}")
         raise KitError(f"no '{split}' episodes under {episodes_dir} (make them with `replicate episodes`)")
     eps = load_episodes(path)
     if not eps:

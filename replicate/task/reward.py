@@ -8,7 +8,6 @@ import math
 from replicate.config import RewardConfig
 from replicate.errors import KitError
 
-SLACK_CODE = -0.001  # docs/agent.md §6 / §11 row 1: the authors' default.py, never overridden (kit default)
 SLACK_PAPER = -0.01  # docs/agent.md §6 / §11 row 1: the paper's lambda = 0.01 (`--set task.reward.slack=-0.01`)
 
 

@@ -22,6 +22,7 @@ from replicate.sim.world import World
 from replicate.task.env import PRIVILEGED, VectorPointNavEnv
 from replicate.task.episodes import split_episodes, spread_over_scenes
 from replicate.task.metrics import EPISODE_KEYS, mean_ci
+from replicate.task.sensors import from_start_frame
 from replicate.train.rollouts import to_torch
 
 
@@ -104,6 +105,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     by_key = {(e.scene_id, e.episode_id): e for e in episodes[:trace]}
     traced = set(by_key)
     paths = [[env.pos[i][[0, 2]].round(3).tolist()] for i in range(num_envs)]
+    estimates = [list(p) for p in paths]  # with eval.odometry: the VO estimate of the position, step by step
+    starts = [(env.start_pos[i].copy(), float(env.start_yaw[i])) for i in range(num_envs)]
     trajectories = []
     while env.active.any():
         with torch.no_grad():
@@ -122,6 +125,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
         if traced:
             for i in np.flatnonzero(info["active"] & ~ended):
                 paths[i].append(info["position"][i][[0, 2]].round(3).tolist())
+            if tracker:
+                for i in np.flatnonzero(info["active"] | ended):
+                    estimates[i].append(from_start_frame(*starts[i], tracker.last[i])[[0, 2]].round(3).tolist())
         for i in np.flatnonzero(ended):
             rec = {k: float(info["episode"][k][i]) for k in EPISODE_KEYS}
             rec.update(episode_id=info["episode"]["episode_id"][i], scene_id=info["episode"]["scene_id"][i],
@@ -131,8 +137,10 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
             if (rec["scene_id"], rec["episode_id"]) in traced:
                 ep = by_key[(rec["scene_id"], rec["episode_id"])]
                 trajectories.append({**rec, "start": list(ep.start_position), "goal": list(ep.goal_position),
-                                     "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()]})
+                                     "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()],
+                                     **({"estimate": estimates[i]} if tracker else {})})
             paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
+            estimates[i], starts[i] = list(paths[i]), (env.start_pos[i].copy(), float(env.start_yaw[i]))
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}

@@ -31,7 +31,7 @@ except ImportError:  # not POSIX: no lock
 import torch
 
 import replicate
-from replicate.config import dump_config
+from replicate.config import dump_config, load_config
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text, file_sha256
 from replicate.sim.redwood import resolve_table_path
@@ -151,6 +151,26 @@ def input_checksums(cfg) -> dict:
     return out
 
 
+def resolve_run(run, config=None, sets=()):
+    """(config, checkpoint) of a run folder (RUN/checkpoint.pt, RUN/config.yaml) or of a checkpoint file (the
+    config.yaml beside it; the defaults when there is none); `config` replaces the run's own."""
+    run = Path(run)
+    ckpt = run / CHECKPOINT if run.is_dir() else run
+    if not ckpt.is_file():
+        raise KitError(f"{run}: no {CHECKPOINT} found there (give a run folder of `replicate pretrain | train` or "
+                       f"its checkpoint file)" if run.is_dir() else f"checkpoint {ckpt} not found")
+    if config is None and not (ckpt.parent / "config.yaml").is_file():
+        return load_config(None, list(sets)), ckpt  # a checkpoint on its own: the defaults and --set
+    return load_config(Path(config) if config else ckpt.parent / "config.yaml", list(sets)), ckpt
+
+
+def run_meta(cfg, command: str) -> dict:
+    """A run's meta.json: the command, seed, code (commit, dirty tree), versions and the inputs' checksums."""
+    return {"command": command, "seed": cfg.seed, "version": replicate.__version__, "git_commit": git_commit(),
+            "git_dirty": git_dirty(), "torch": torch.__version__, "python": platform.python_version(),
+            "started": time.time(), **input_checksums(cfg)}
+
+
 class RunDir:
     """Checks the folder on construction (writes nothing); `create()` writes it once the run's inputs are validated,
     so a run rejected at validation leaves no half-made run directory."""
@@ -177,11 +197,8 @@ class RunDir:
         self.lock = RunLock.acquire(self.path)  # before anything is written (config, meta, the log's cut on resume)
         self._check_checkpoint()  # again under the lock: another writer may have changed the folder meanwhile
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
-        meta = {"command": self.command, "seed": cfg.seed, "version": replicate.__version__,
-                "git_commit": git_commit(), "git_dirty": git_dirty(), "torch": torch.__version__, "python": platform.python_version(),
-                "started": time.time(), **input_checksums(cfg)}
         if not self.resume:
-            atomic_write_json(self.path / "meta.json", meta)
+            atomic_write_json(self.path / "meta.json", run_meta(cfg, self.command))
 
     # ------------------------------------------------------------------ log
     def truncate_log(self, last_update: int):

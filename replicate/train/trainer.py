@@ -58,11 +58,11 @@ def _restore(run_dir, policy, optimizer) -> tuple[int, int, float, dict]:
                        f"({Path(run_dir) / 'config.yaml'})") from None
 
 
-def _timed(clock: dict, fn, *args):
-    """fn(*args), its seconds added to clock["comm"] (the time in collectives, waiting for other workers included)."""
+def _timed(p: "Progress", fn, *args):
+    """fn(*args), its seconds added to p.comm (the time in collectives, waiting for other workers included)."""
     t0 = time.perf_counter()
     out = fn(*args)
-    clock["comm"] += time.perf_counter() - t0
+    p.comm += time.perf_counter() - t0
     return out
 
 
@@ -80,15 +80,70 @@ def _record(update, frames, fps, times, elapsed, lr, losses, finished, window) -
     return record
 
 
+@dataclasses.dataclass
+class Progress:
+    """Where a run stands between two updates: counters, the recurrent state, the window of recent training
+    episodes, and the clocks (t_start: wall-clock start, minus the time of the resumed pieces; comm: seconds in
+    collectives since the last record)."""
+    update: int = 0
+    frames: int = 0
+    state: dict | None = None
+    window: list = dataclasses.field(default_factory=list)
+    t_start: float = 0.0
+    comm: float = 0.0
+
+
 def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None) -> dict:
     """Run PPO until train.total_frames (or train.max_minutes); returns the last log record.
 
     progress(record, buffer, steps, policy) is called after every update, before the buffer moves on to the next
     rollout: the CLI's progress bar reads the record, `replicate bench train` the rollout it replays."""
+    dist, run, policy, optimizer, env, buf, gen, p = _setup(cfg, run_dir, command, resume)
+    params = policy.trainable_parameters()
+    grad_hook = (lambda: _timed(p, ddppo.allreduce_grads, params)) if dist.world_size > 1 else None
+    preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
+    writer, record = _tensorboard(run.path, cfg) if run else None, {}
+    while p.frames < cfg.train.total_frames and not _timed(p, _out_of_time, cfg, p.t_start):
+        t0 = time.perf_counter()
+        steps, finished, times = collect_rollout(env, policy, buf, p, gen, preempt, dist.device)  # rollout
+        bootstrap_returns(policy, buf, p.state, steps, cfg.ppo, gen)  # GAE (docs/agent.md §5)
+        frames_all = _timed(p, ddppo.allreduce_sum, steps * env.num_envs)  # preempted workers collect fewer
+        p.frames += frames_all
+        beta, lr, elapsed = _schedules(cfg, optimizer, p)  # beta (docs/agent.md §7) and lr, the same on every rank
+        u0, c0 = time.perf_counter(), p.comm
+        losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook)  # §4, §5
+        times["update"] = time.perf_counter() - u0 - (p.comm - c0)  # the gradient all-reduce is comm
+        losses = _timed(p, ddppo.allreduce_mean, losses)  # log the mean over workers
+        times["comm"], p.comm = p.comm, 0.0
+        p.update += 1
+        p.window = (p.window + finished)[-100:]
+        record = _record(p.update, p.frames, frames_all / (time.perf_counter() - t0), times, elapsed, lr, losses,
+                         finished, p.window)
+        if progress is not None:
+            progress(record, buf, steps, policy)
+        buf.after_update(p.state, steps)
+        _log(run, writer, record)
+        due = p.update % cfg.train.checkpoint_every == 0 and p.frames < cfg.train.total_frames  # the end: below
+        rollouts = gather_rollouts(env, buf, p.window, gen) if due else None  # every rank's, to rank 0
+        if run and due:
+            _checkpoint(run, cfg, policy, optimizer, p, gen, command, rollouts)
+        if run:
+            _snapshot(run, cfg, policy, p, frames_all, command)
+    rollouts = gather_rollouts(env, buf, p.window, gen)
+    if run:  # the final checkpoint, once
+        _checkpoint(run, cfg, policy, optimizer, p, gen, command, rollouts)
+        _close(writer, cfg)
+    ddppo.cleanup()
+    return record
+
+
+def _setup(cfg: Config, run_dir, command: str, resume: bool):
+    """The run's pieces: (dist, RunDir on rank 0 else None, policy, optimizer, env, rollout buffer, generator,
+    Progress). Every input is checked before rank 0 writes the run folder; --resume restores the weights, the
+    optimizer, this rank's generator, envs, rollout start and episode window (exact resume, docs/ddppo.md)."""
     dist = ddppo.init_distributed()
     torch.set_num_threads(max(1, cfg.train.threads))
-    rank0 = dist.rank == 0
-    run = RunDir(run_dir, cfg, command, resume) if rank0 else None  # checks only: written once inputs are valid
+    run = RunDir(run_dir, cfg, command, resume) if dist.rank == 0 else None  # checks only: written below
     seed = ddppo.worker_seed(cfg.seed, dist.rank, cfg.ppo.num_envs)
     torch.manual_seed(seed)
     device = dist.device  # cuda:LOCAL_RANK when CUDA is there, else the CPU
@@ -104,7 +159,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     env = VectorPointNavEnv(cfg, episodes, cfg.ppo.num_envs, seed, world, privileged=True,
                             goal_sensor=cfg.train.goal_sensor)
     update, frames, elapsed0, ckpt = _restore(run_dir, policy, optimizer) if resume else (0, 0, 0.0, None)
-    if rank0:  # every input is valid: now the run directory is written (and locked)
+    if run:  # every input is valid: now the run directory is written (and locked)
         run.create()
         if resume:
             run.truncate_log(update)
@@ -112,75 +167,62 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
                 if int(snap.stem.split("_")[1]) > frames:                 # stopped run: this run makes its own
                     snap.unlink()
     ddppo.broadcast_state(policy)
-    clock = {"comm": 0.0}  # seconds in collectives since the last record
-    params = policy.trainable_parameters()
-    grad_hook = (lambda: _timed(clock, ddppo.allreduce_grads, params)) if dist.world_size > 1 else None
-    preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
-    writer = _tensorboard(run.path, cfg) if rank0 else None
-
     obs, _ = env.reset(seed=seed + update)
     state = policy.initial_state(env.num_envs, device)
     first = observe(obs, policy, device)
     buf = RolloutBuffer(cfg.ppo.num_steps, env.num_envs, {k: tuple(v.shape[1:]) for k, v in first.items()}, state,
                         device)
     buf.set_first(first, state)
-    t_start, record, window = time.time() - elapsed0, {}, []
+    p = Progress(update, frames, state, [], time.time() - elapsed0)
     if resume:  # this rank's generator, envs, rollout start, recurrent state and episode window (exact resume)
-        state, window = restore_rollouts(ckpt, dist.rank, dist.world_size, env, buf, state, window, gen)
-    while frames < cfg.train.total_frames and not _timed(clock, _out_of_time, cfg, t_start):
-        t0 = time.perf_counter()
-        steps, finished, state, times = collect_rollout(env, policy, buf, state, gen, preempt, cfg.ppo, device)
-        frames_all = _timed(clock, ddppo.allreduce_sum, steps * env.num_envs)  # preempted workers collect fewer
-        frames += frames_all
-        elapsed = _timed(clock, ddppo.mean_over_workers, time.time() - t_start)  # every rank the same beta and lr
-        beta = beta_at(frames, cfg.agent, budget_progress(cfg, frames, elapsed))  # docs/agent.md §7
-        lr = lr_at(cfg.ppo, budget_progress(cfg, frames, elapsed))
-        for group in optimizer.param_groups:
-            group["lr"] = lr
-        u0, c0 = time.perf_counter(), clock["comm"]
-        losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook)
-        times["update"] = time.perf_counter() - u0 - (clock["comm"] - c0)  # the gradient all-reduce is comm
-        losses = _timed(clock, ddppo.allreduce_mean, losses)  # log the mean over workers
-        times["comm"], clock["comm"] = clock["comm"], 0.0
-        update += 1
-        window = (window + finished)[-100:]
-        record = _record(update, frames, frames_all / (time.perf_counter() - t0), times, elapsed, lr, losses,
-                         finished, window)
-        if progress is not None:
-            progress(record, buf, steps, policy)
-        buf.after_update(state, steps)
-        due = update % cfg.train.checkpoint_every == 0 or frames >= cfg.train.total_frames
-        rollouts = gather_rollouts(env, buf, window, gen) if due else None  # every rank's, to rank 0
-        if rank0:
-            run.log(record)
-            for k, v in record.items():
-                if isinstance(v, (int, float)) and k != "update":
-                    writer.add_scalar(k, v, frames)
-            if due:
-                _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
-            every = cfg.train.snapshot_every
-            if every and frames // every > (frames - frames_all) // every:  # crossed a multiple: a val-curve point
-                # named by the multiple, so seeds whose updates held a different number of frames (DD-PPO's
-                # straggler rule) share the curve's frame counts; the frames it was taken at are inside
-                run.save_checkpoint({"policy": policy.state_dict(), "config": _plain(config_to_dict(cfg)),
-                                     "frames": frames, "update": update, "command": command},
-                                    f"{SNAPSHOTS}/frames_{frames // every * every:010d}.pt")
-    rollouts = gather_rollouts(env, buf, window, gen)
-    if rank0:
-        _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, time.time() - t_start, rollouts)
-        writer.close()
-        if cfg.train.track:
-            import wandb
-
-            wandb.finish()
-    ddppo.cleanup()
-    return record
+        p.state, p.window = restore_rollouts(ckpt, dist.rank, dist.world_size, env, buf, state, p.window, gen)
+    return dist, run, policy, optimizer, env, buf, gen, p
 
 
-def collect_rollout(env, policy, buf: RolloutBuffer, state: dict, gen, preempt, ppo, device):
+def _schedules(cfg: Config, optimizer, p: Progress) -> tuple[float, float, float]:
+    """(beta, lr, elapsed seconds) for this update, from the used share of the budget (docs/agent.md §5, §7); the
+    elapsed time is the mean over workers, so every rank gets the same beta and lr."""
+    elapsed = _timed(p, ddppo.mean_over_workers, time.time() - p.t_start)
+    beta = beta_at(p.frames, cfg.agent, budget_progress(cfg, p.frames, elapsed))
+    lr = lr_at(cfg.ppo, budget_progress(cfg, p.frames, elapsed))
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+    return beta, lr, elapsed
+
+
+def _log(run, writer, record: dict) -> None:
+    """Rank 0: one log.jsonl line and the TensorBoard scalars of the update."""
+    if run is None:
+        return
+    run.log(record)
+    for k, v in record.items():
+        if isinstance(v, (int, float)) and k != "update":
+            writer.add_scalar(k, v, record["frames"])
+
+
+def _snapshot(run, cfg: Config, policy, p: Progress, frames_all: int, command: str) -> None:
+    """A val-curve point each time the frames cross a multiple of train.snapshot_every: SNAPSHOTS/frames_N.pt, named
+    by the multiple, so seeds whose updates held a different number of frames (DD-PPO's straggler rule) share the
+    curve's frame counts; the frames it was taken at are inside."""
+    every = cfg.train.snapshot_every
+    if every and p.frames // every > (p.frames - frames_all) // every:
+        run.save_checkpoint({"policy": policy.state_dict(), "config": _plain(config_to_dict(cfg)),
+                             "frames": p.frames, "update": p.update, "command": command},
+                            f"{SNAPSHOTS}/frames_{p.frames // every * every:010d}.pt")
+
+
+def _close(writer, cfg: Config) -> None:
+    writer.close()
+    if cfg.train.track:
+        import wandb
+
+        wandb.finish()
+
+
+def collect_rollout(env, policy, buf: RolloutBuffer, p: Progress, gen, preempt, device):
     """Up to ppo.num_steps steps of every env into `buf` (fewer when the DD-PPO straggler rule stops this worker,
-    docs/agent.md §5), then the bootstrap value and GAE. Returns (steps, finished episodes' metrics, recurrent
-    state, {"sim": s, "forward": s}); the frozen backbone's map counts as policy forward."""
+    docs/agent.md §5), p.state carried along. Returns (steps, finished episodes' metrics, {"sim": s,
+    "forward": s}); the frozen backbone's map counts as policy forward."""
     t_sim = t_fwd = 0.0
     finished, steps = [], buf.num_steps
     preempt.start_rollout()
@@ -190,9 +232,9 @@ def collect_rollout(env, policy, buf: RolloutBuffer, state: dict, gen, preempt, 
             steps = t
             break
         a = time.perf_counter()
-        out = policy.act({k: v[t] for k, v in buf.obs.items()}, buf.prev_actions[t], buf.masks[t], state,
+        out = policy.act({k: v[t] for k, v in buf.obs.items()}, buf.prev_actions[t], buf.masks[t], p.state,
                          generator=gen)
-        state = out["state"]
+        p.state = out["state"]
         b = time.perf_counter()
         obs, rew, term, trunc, info = env.step(out["actions"].cpu().numpy())
         c = time.perf_counter()
@@ -205,19 +247,25 @@ def collect_rollout(env, policy, buf: RolloutBuffer, state: dict, gen, preempt, 
             for i in np.flatnonzero(info["_episode"]):
                 finished.append({k: float(info["episode"][k][i]) for k in EPISODE_KEYS})
     preempt.finished()
+    return steps, finished, {"sim": t_sim, "forward": t_fwd}
+
+
+def bootstrap_returns(policy, buf: RolloutBuffer, state: dict, steps: int, ppo, gen) -> None:
+    """The value of the observation after the rollout's last step (the bootstrap), then GAE over the first `steps`
+    steps (RolloutBuffer.compute_returns, docs/agent.md §5: gamma 0.99, lambda 0.95)."""
     nxt = policy.act({k: v[steps] for k, v in buf.obs.items()}, buf.prev_actions[steps], buf.masks[steps], state,
                      generator=gen)
     buf.compute_returns(nxt["values"], ppo.gamma, ppo.gae_lambda, steps)
-    return steps, finished, state, {"sim": t_sim, "forward": t_fwd}
 
 
-def _checkpoint(run, cfg, policy, optimizer, update, frames, gen, command, elapsed_s, rollouts=None):
-    run.save_checkpoint({"policy": policy.state_dict(), "optimizer": optimizer.state_dict(), "update": update,
-                         "frames": frames, "generator": gen.get_state(), "config": _plain(config_to_dict(cfg)),
-                         "command": command, "elapsed_s": float(elapsed_s), ROLLOUTS: rollouts})
+def _checkpoint(run, cfg, policy, optimizer, p: Progress, gen, command, rollouts=None):
+    """RUN/checkpoint.pt (everything an exact resume needs) and, for pretrain, RUN/encoder.pt."""
+    run.save_checkpoint({"policy": policy.state_dict(), "optimizer": optimizer.state_dict(), "update": p.update,
+                         "frames": p.frames, "generator": gen.get_state(), "config": _plain(config_to_dict(cfg)),
+                         "command": command, "elapsed_s": float(time.time() - p.t_start), ROLLOUTS: rollouts})
     if command == "pretrain":
         run.save_checkpoint({"backbone": policy.backbone_state_dict(), "agent": _plain(dataclasses.asdict(cfg.agent)),
-                             "frames": frames}, "encoder.pt")
+                             "frames": p.frames}, "encoder.pt")
 
 
 def _plain(obj):

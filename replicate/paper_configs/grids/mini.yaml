@@ -1,5 +1,6 @@
 # Every mini experiment: the core grid (mini_core.yaml) plus, at 3 seeds, DSR in both settings, beta = 1 (realistic)
-# and the scratch encoder (semi-idealized), and 1 seed each of No Info Bot with DSR and beta decay (realistic). Feeds
+# and the scratch encoder (semi-idealized) and the odometry baseline (both settings), and 1 seed each of No Info Bot
+# with DSR and beta decay (realistic). Feeds
 # every table and figure of the notebooks. `replicate ablate paper_configs/grids/mini.yaml` (docs/grid.md).
 run_root: runs/grid/mini
 results: results/mini
@@ -23,3 +24,5 @@ experiments:
   realistic/beta1: {config: paper_configs/mini/realistic/beta1.yaml, encoder: pretrain/realistic}
   realistic/beta_decay: {config: paper_configs/mini/realistic/beta_decay.yaml, encoder: pretrain/realistic, seeds: [0]}
   semi_idealized/aux_ib_scratch: {config: paper_configs/mini/semi_idealized/aux_ib_scratch.yaml}
+  semi_idealized/odometry: {config: paper_configs/mini/semi_idealized/odometry.yaml, kind: odometry, encoder: pretrain/semi_idealized}
+  realistic/odometry: {config: paper_configs/mini/realistic/odometry.yaml, kind: odometry, encoder: pretrain/realistic}

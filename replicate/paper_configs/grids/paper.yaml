@@ -14,6 +14,7 @@ experiments:
   semi_idealized/aux_ib: {config: paper_configs/semi_idealized/aux_ib.yaml, encoder: pretrain/semi_idealized}
   semi_idealized/aux_ib_dsr: {config: paper_configs/semi_idealized/aux_ib_dsr.yaml, encoder: pretrain/semi_idealized}
   semi_idealized/no_info_bot_dsr: {config: paper_configs/semi_idealized/no_info_bot_dsr.yaml, encoder: pretrain/semi_idealized}
+  semi_idealized/odometry: {config: paper_configs/semi_idealized/odometry.yaml, kind: odometry, encoder: pretrain/semi_idealized}
   realistic/no_both: {config: paper_configs/realistic/no_both.yaml, encoder: pretrain/realistic}
   realistic/no_info_bot: {config: paper_configs/realistic/no_info_bot.yaml, encoder: pretrain/realistic}
   realistic/no_aux: {config: paper_configs/realistic/no_aux.yaml, encoder: pretrain/realistic}
@@ -23,3 +24,4 @@ experiments:
   realistic/beta1: {config: paper_configs/realistic/beta1.yaml, encoder: pretrain/realistic}
   realistic/beta_decay: {config: paper_configs/realistic/beta_decay.yaml, encoder: pretrain/realistic}
   semi_idealized/aux_ib_scratch: {config: paper_configs/semi_idealized/aux_ib_scratch.yaml}
+  realistic/odometry: {config: paper_configs/realistic/odometry.yaml, kind: odometry, encoder: pretrain/realistic}

@@ -46,3 +46,5 @@ train:
   threads: 1
 eval:
   num_envs: 8
+vo:
+  pairs: 20000      # the odometry baseline's depth pairs (paper scale 50,000 at 256x256; 64x64 here: 160 MB)

@@ -1,0 +1,2 @@
+# Mini twin of ../../realistic/odometry.yaml (sizes and budget of ../base/sizes.yaml).
+inherit: [../../realistic/odometry.yaml, ../base/sizes.yaml]

@@ -1,0 +1,43 @@
+"""The training loop's exactness across its refactor (issue 25 §6): a tiny AUX+IB run, in one process and as two
+DD-PPO workers, logs, timing fields aside, byte for byte what the loop logged before the refactor
+(`tests/data/log_*.jsonl`, written by `python tests/test_log_exact.py` at the commit named in the files' README)."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).with_name("data")
+TIMING = {"fps", "time_sim", "time_forward", "time_update", "time_comm", "elapsed_s"}
+CASES = {"one_worker": ["train.workers=1"], "two_workers": ["train.workers=2", "ppo.num_envs=2", "ppo.num_minibatches=1",
+                                                     "train.sync_frac=1.0"]}  # no preemption: it follows the clock
+
+
+def logged(case: str, root: Path) -> str:
+    """The case's log.jsonl with the timing fields taken out, one JSON object a line."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from kits import tiny_data
+    from procs import cli_env, run_cli, set_args
+
+    sets = tiny_data(root, ["agent.encoder=scratch", "train.total_frames=96", "train.checkpoint_every=2",
+                            *CASES[case]])
+    r = run_cli("train", *set_args(sets), "--run-dir", str(root / "run"), "--seed", "3",
+                env=cli_env(REPLICATE_CACHE=root / "cache"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    lines = (root / "run" / "log.jsonl").read_text().splitlines()
+    return "".join(json.dumps({k: v for k, v in json.loads(x).items() if k not in TIMING}) + "\n" for x in lines)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_log_is_the_one_the_loop_wrote_before_its_refactor(case, tmp_path):
+    assert logged(case, tmp_path) == (DATA / f"log_{case}.jsonl").read_text()
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    for case in CASES:
+        with tempfile.TemporaryDirectory() as d:
+            (DATA / f"log_{case}.jsonl").write_text(logged(case, Path(d)))
+            print(f"wrote {DATA / f'log_{case}.jsonl'}")
