@@ -12,10 +12,8 @@ The paper-vs-code switches and their values: docs/agent.md §11.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 import re
-import sys
 import types
 import typing
 from dataclasses import dataclass, field
@@ -56,30 +54,30 @@ RENAMED = {
 @dataclass
 class SimConfig:
     """The simulator: sensor, embodiment, actuation and depth noise (docs/simulator.md §1-3, §6)."""
-    width: int = 640
-    height: int = 360
-    hfov: float = 70.0
-    sensor_height: float = 0.88
-    min_depth: float = 0.1
-    max_depth: float = 10.0
-    normalize_depth: bool = True
-    agent_radius: float = 0.18
-    agent_height: float = 0.88
-    max_climb: float = 0.2
-    cell_size: float = 0.05
+    width: int = 640  # depth image width, pixels (docs/simulator.md §1, §4.5: HC2020 and the paper)
+    height: int = 360  # depth image height, pixels (docs/simulator.md §1, §4.5)
+    hfov: float = 70.0  # horizontal field of view, degrees; it spans the image width (docs/simulator.md §1)
+    sensor_height: float = 0.88  # camera height above the agent's position, metres (docs/simulator.md §1, §4.5)
+    min_depth: float = 0.1  # depth clipped below here, metres (docs/simulator.md §1 step 3)
+    max_depth: float = 10.0  # depth clipped above here, metres (docs/simulator.md §1 step 3)
+    normalize_depth: bool = True  # map depth to (d - min) / (max - min) in [0, 1] (docs/simulator.md §1 step 5)
+    agent_radius: float = 0.18  # body cylinder radius, metres; erodes the walkable area (docs/simulator.md §4.5, §6)
+    agent_height: float = 0.88  # body cylinder height, metres: the column kept clear (docs/simulator.md §4.5, §6)
+    max_climb: float = 0.2  # highest a walkable surface may lie above the floor, metres (docs/simulator.md §6)
+    cell_size: float = 0.05  # navigable-grid cell side, metres; habitat's navmesh cellSize (docs/simulator.md §6)
     geodesic_upsample: int = 2  # FMM on cells subdivided this many times (accuracy, see navgrid.py)
     goal_field_cache: bool = False  # keep each goal's distance field on disk ($REPLICATE_CACHE/fields): fresh
     #   processes start warm (mini: ~0.15 MB per goal; off at paper scale, where fields are large and goals many)
-    forward_step: float = 0.25
-    turn_angle: float = 30.0
-    allow_sliding: bool = True
+    forward_step: float = 0.25  # MOVE_FORWARD distance, metres (docs/simulator.md §3, §4.5)
+    turn_angle: float = 30.0  # TURN_LEFT / TURN_RIGHT angle, degrees (docs/simulator.md §3, §4.5)
+    allow_sliding: bool = True  # slide along walls (semi-idealized); realistic: false (docs/simulator.md §6)
     actuation: str = "none"  # "none" (habitat v0 actions) or "pyrobot" (pyrobotnoisy, docs/simulator.md §3)
-    noise_robot: str = "LoCoBot"
-    noise_controller: str = "Proportional"
-    noise_multiplier: float = 0.5
+    noise_robot: str = "LoCoBot"  # pyrobot noise table: LoCoBot | LoCoBot-Lite (docs/simulator.md §3.1, §3.5)
+    noise_controller: str = "Proportional"  # ILQR | Proportional | Movebase (docs/simulator.md §3.1, §3.5)
+    noise_multiplier: float = 0.5  # scales the actuation noise; HC2020: 0.5 (docs/simulator.md §3.5)
     redwood: str = "off"  # off | fixed | v017_cpu | v017_cuda (docs/simulator.md §2.3; v017_cuda: what the paper most
     #   likely trained and evaluated with)
-    redwood_multiplier: float = 1.0
+    redwood_multiplier: float = 1.0  # Redwood noise_multiplier m; HC2020 passes none, so 1 (docs/simulator.md §2)
     redwood_table: str = ""  # path to redwood-depth-dist-model.npy; else $REPLICATE_REDWOOD_TABLE
     up_axis: str = "auto"  # of user meshes: auto (detected, docs/scenes.md §2), y (habitat .glb) or z
     floor_y: typing.Optional[float] = None  # floor level to navigate on; None = detect
@@ -93,7 +91,7 @@ class SimConfig:
 class RewardConfig:
     """Reward settings (docs/agent.md §6, §11 rows 1 and 16)."""
 
-    slack: float = -0.001  # docs/agent.md §11 row 1: the authors' code -0.001; the paper's lambda = 0.01 is slack = -0.01
+    slack: float = -0.001  # per step, the authors' code (docs/agent.md §11 row 1); the paper's lambda = 0.01 is -0.01
     success_reward: float = 2.5  # docs/simulator.md §4.2: SUCCESS_REWARD (habitat-lab >= 0.1.7, HC2020, the paper)
     dsr: bool = False  # docs/agent.md §6: bonus success_reward * exp((R - d) / R), R = success distance
     stop_step: str = "full_reward"  # docs/agent.md §11 row 16: "full_reward" slack + progress + bonus on the STOP step
@@ -106,12 +104,12 @@ class RewardConfig:
 @dataclass
 class TaskConfig:
     """PointNav task (docs/simulator.md §4; docs/agent.md §11 rows 16-18)."""
-    success_distance: float = 0.36
-    max_episode_steps: int = 500
+    success_distance: float = 0.36  # R_PG, metres: STOP within it succeeds (docs/simulator.md §4.1, §4.5)
+    max_episode_steps: int = 500  # actions per episode, STOP included (docs/simulator.md §4.3)
     goal_coords: str = "cartesian"  # the paper's code; HC2020 uses polar
     success_cmp: str = "lt"  # habitat: d < R; the paper's text: d <= R ("le")
-    softspl_clamp: bool = True
-    reward: RewardConfig = field(default_factory=RewardConfig)
+    softspl_clamp: bool = True  # habitat's max(0, .) in SoftSPL; false = paper eq. 9 (docs/agent.md §11 row 18)
+    reward: RewardConfig = field(default_factory=RewardConfig)  # task.reward.* (docs/agent.md §6)
 
     def __post_init__(self):
         _one_of("task", self, {"goal_coords": ("cartesian", "polar"), "success_cmp": ("lt", "le")})
@@ -120,11 +118,11 @@ class TaskConfig:
 @dataclass
 class ScenesConfig:
     """Procedural scene set (`replicate scenes`)."""
-    preset: str = "mini"
-    count: int = 12
-    seed: int = 0
-    splits: list[float] = field(default_factory=lambda: [0.7, 0.15, 0.15])
-    format: str = "glb"
+    preset: str = "mini"  # procedural apartments: mini (small, CPU) | gibson (Gibson-sized) (docs/simulator.md §4.5)
+    count: int = 12  # apartments `replicate scenes` writes (1-1000)
+    seed: int = 0  # scene k is generated from seed * 1000 + k: the same seed gives the same files
+    splits: list[float] = field(default_factory=lambda: [0.7, 0.15, 0.15])  # train / val / test shares of count
+    format: str = "glb"  # mesh file type: glb | ply | obj (docs/scenes.md §1)
 
     def __post_init__(self):
         _one_of("scenes", self, {"preset": ("mini", "gibson"), "format": ("glb", "ply", "obj")})
@@ -134,12 +132,12 @@ class ScenesConfig:
 @dataclass
 class GeneratorConfig:
     """habitat-lab `pointnav_generator.py` defaults (docs/simulator.md §5); the mini scale narrows the distance range."""
-    closest_dist_limit: float = 1.0
-    furthest_dist_limit: float = 30.0
-    geodesic_to_euclid_min_ratio: float = 1.1
-    number_retries_per_target: int = 10
-    island_radius_limit: float = 1.5
-    same_floor_tolerance: float = 0.5
+    closest_dist_limit: float = 1.0  # shortest start-goal geodesic, metres (docs/simulator.md §5 step 2)
+    furthest_dist_limit: float = 30.0  # longest start-goal geodesic, metres (docs/simulator.md §5 step 2)
+    geodesic_to_euclid_min_ratio: float = 1.1  # below it a start is mostly rejected (docs/simulator.md §5 step 2)
+    number_retries_per_target: int = 10  # start draws per goal (docs/simulator.md §5 step 2)
+    island_radius_limit: float = 1.5  # smallest island radius for start and goal, metres (docs/simulator.md §5)
+    same_floor_tolerance: float = 0.5  # largest height gap of start and goal, metres (docs/simulator.md §5 step 2)
     legacy_retry_bug: bool = False  # habitat-lab <= 0.1.6: only the last retry counts (fixed in #560)
     max_targets: int = 100000  # give up after this many target draws
 
@@ -147,32 +145,33 @@ class GeneratorConfig:
 @dataclass
 class EpisodesConfig:
     """Episode generation (`replicate episodes`) on top of habitat's generator rules."""
+    # episodes generated per scene of each split (docs/scenes.md §1)
     per_scene: dict[str, int] = field(default_factory=lambda: {"train": 200, "val": 50, "test": 50})
-    seed: int = 0
-    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    seed: int = 0  # episode RNG seed, combined with each scene's seed and the split
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)  # habitat's rules (docs/simulator.md §5)
 
 
 @dataclass
 class DataConfig:
-    scenes_dir: str = "data/scenes/mini"
-    episodes_dir: str = "data/episodes/mini"
+    scenes_dir: str = "data/scenes/mini"  # the scene set: `replicate scenes` output or own meshes (docs/scenes.md §1)
+    episodes_dir: str = "data/episodes/mini"  # episodes by split, habitat's json.gz (docs/scenes.md §1, §3)
 
 
 AGENT_CHOICES = {  # docs/agent.md §11: each named option is a string field (first = kit default)
-    "no_ib": ("unit_prior", "softplus_prior", "zeros"),  # row 8
-    "eval_z": ("prior", "zero"),  # row 19
-    "no_aux_goal": ("subtract_gps", "raw"),  # row 9
-    "privileged": ("magnitude_direction", "gps_compass"),  # row 10
-    "goal_update": ("subtract_gps", "gps_and_compass"),  # row 11
-    "delta_target": ("agent_frame", "opposite_rotation", "start_frame"),  # row 12
-    "flow_reset": ("embed_zero", "zero_embedding"),  # row 14
-    "ego_head": ("linear", "mlp2"),  # row 15
-    "kl_reduction": ("mean", "sum"),  # row 6
-    "aux_reduction": ("subsampled", "mean"),  # row 7
-    "beta_schedule": ("constant", "loglinear"),  # row 5, §7
+    "no_ib": ("unit_prior", "softplus_prior", "zeros"),  # §11 row 8
+    "eval_z": ("prior", "zero"),  # §11 row 19
+    "no_aux_goal": ("subtract_gps", "raw"),  # §11 row 9
+    "privileged": ("magnitude_direction", "gps_compass"),  # §11 row 10
+    "goal_update": ("subtract_gps", "gps_and_compass"),  # §11 row 11
+    "delta_target": ("agent_frame", "opposite_rotation", "start_frame"),  # §11 row 12
+    "flow_reset": ("embed_zero", "zero_embedding"),  # §11 row 14
+    "ego_head": ("linear", "mlp2"),  # §11 row 15
+    "kl_reduction": ("mean", "sum"),  # §11 row 6
+    "aux_reduction": ("subsampled", "mean"),  # §11 row 7
+    "beta_schedule": ("constant", "loglinear"),  # §11 row 5, §7
     "beta_unit": ("frames", "budget"),  # kit option: §7's s0, D in frames, or as fractions of the run's budget
 }
-ENCODERS = ("pretrained", "scratch")  # row 20; "file:<path>" = frozen, loaded from <path> by the trainer
+ENCODERS = ("pretrained", "scratch")  # §11 row 20; "file:<path>" = frozen, loaded from <path> by the trainer
 
 
 @dataclass
@@ -180,31 +179,31 @@ class AgentConfig:
     """Every switch of the agent (docs/agent.md §2 sizes; §11 named options, defaults = "Kit default")."""
 
     # sizes (docs/agent.md §2)
-    backbone_planes: int = 32  # row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
-    backbone_groups: int = 16  # row 3: GroupNorm groups (fewer when the channels do not divide)
-    avg_pool: int = 3  # row 2
-    compression_channels: str | int = "auto"  # row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73; or "85"
-    compression_flat: int = 2048  # row 4: the flattened size "auto" aims at
-    visual_dim: int = 384  # row 5: E_v
-    flow_hidden: int = 256  # row 6: E_f hidden
-    flow_dim: int = 128  # row 6: E_f
-    hidden: int = 512  # row 9: LSTM hidden
-    lstm_layers: int = 2  # row 9
-    aux_hidden: int = 256  # row 10: GPS / compass head hidden
-    goal_embed_dim: int = 32  # rows 11-12: g_t and the predicted-goal embedding
-    ib_hidden: int = 128  # row 11
-    latent_dim: int = 32  # row 11: z
-    combine_dim: int = 32  # row 13
-    trunk_dim: int = 256  # row 14
+    backbone_planes: int = 32  # §2 row 3: ResNet-18 widths planes*(1,2,4,8); 8 or 16 = the mini encoder
+    backbone_groups: int = 16  # §2 row 3: GroupNorm groups (fewer when the channels do not divide)
+    avg_pool: int = 3  # §2 row 2
+    compression_channels: str | int = "auto"  # §2 row 4 / §11 row 4: "auto" = round(compression_flat/(h*w)) = 73 | "85"
+    compression_flat: int = 2048  # §2 row 4: the flattened size "auto" aims at
+    visual_dim: int = 384  # §2 row 5: E_v
+    flow_hidden: int = 256  # §2 row 6: E_f hidden
+    flow_dim: int = 128  # §2 row 6: E_f
+    hidden: int = 512  # §2 row 9: LSTM hidden
+    lstm_layers: int = 2  # §2 row 9
+    aux_hidden: int = 256  # §2 row 10: GPS / compass head hidden
+    goal_embed_dim: int = 32  # §2 rows 11-12: g_t and the predicted-goal embedding
+    ib_hidden: int = 128  # §2 row 11
+    latent_dim: int = 32  # §2 row 11: z
+    combine_dim: int = 32  # §2 row 13
+    trunk_dim: int = 256  # §2 row 14
     # information bottleneck (docs/agent.md §3; §11 rows 8, 10, 19)
-    use_ib: bool = True
+    use_ib: bool = True  # the IB on; false = No Info Bot (docs/agent.md §3 "No Info Bot", §8)
     no_ib: str = "unit_prior"  # use_ib=False: "unit_prior" z ~ N(0, I) (the paper's text) | "softplus_prior"
     #   mu = 0, raw sigma = 1, so sigma = softplus(1) (the authors' code) | "zeros" z = 0
     eval_z: str = "prior"  # "prior" fresh z ~ N(0, I) every step | "zero"
     privileged: str = "magnitude_direction"  # the IB's goal input: "magnitude_direction" [|v|, v^] of
     #   pointgoal_with_gps, the start frame (the authors' code) | "gps_compass" the agent-frame goal (the paper's text)
     # auxiliary losses and their use (docs/agent.md §4; §11 rows 9, 11-15)
-    use_aux: bool = True
+    use_aux: bool = True  # the GPS, compass and delta losses on; false = No AUX Loss (docs/agent.md §4, §8)
     no_aux_goal: str = "subtract_gps"  # use_aux=False: "subtract_gps" pointgoal - GPS_pred (the authors' code) |
     #   "raw" pointgoal
     goal_update: str = "subtract_gps"  # "subtract_gps" pointgoal - GPS_pred (the authors' code) | "gps_and_compass"
@@ -217,11 +216,11 @@ class AgentConfig:
     # loss reductions and beta (docs/agent.md §4, §7; §11 rows 5-7)
     kl_reduction: str = "mean"  # "mean" subsampled mean of elements | "sum" over dims, mean over samples
     aux_reduction: str = "subsampled"  # "subsampled" | "mean"
-    subsample_frac: float = 0.2
+    subsample_frac: float = 0.2  # share of elements a subsampled mean keeps (docs/agent.md §4; §11 row 7)
     beta_schedule: str = "constant"  # "constant" beta | "loglinear" beta_start -> beta_final
-    beta: float = 10.0
-    beta_start: float = 0.01
-    beta_final: float = 10.0
+    beta: float = 10.0  # KL weight of the "constant" schedule (docs/agent.md §7; §11 row 5)
+    beta_start: float = 0.01  # "loglinear": beta up to beta_decay_start (docs/agent.md §7, the authors' YAML)
+    beta_final: float = 10.0  # "loglinear": beta from beta_decay_start + beta_decay_steps on (docs/agent.md §7)
     beta_decay_start: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
     beta_decay_steps: float = 2.5e7  # frames (beta_unit=budget: a fraction of the run's budget)
     beta_unit: str = "frames"  # "budget": progress = max(frames / total_frames, minutes / max_minutes)
@@ -272,11 +271,11 @@ class PPOConfig:
     ppo_epochs: int = 4  # the authors' YAML; the paper's text says 2 (§11 row 2)
     num_minibatches: int = 2  # split by environment
     value_coef: float = 0.5  # applied to 0.5 * (V - R)^2: effective weight 0.25
-    entropy_coef: float = 0.01
-    max_grad_norm: float = 0.5
+    entropy_coef: float = 0.01  # weight of the entropy bonus (docs/agent.md §5 row 9)
+    max_grad_norm: float = 0.5  # gradient-norm clip (docs/agent.md §5 row 9)
     num_steps: int = 96  # rollout length (paper; train.sh)
     num_envs: int = 6  # envs per worker (paper; YAML)
-    use_clipped_value_loss: bool = True
+    use_clipped_value_loss: bool = True  # the value loss clipped by `clip` too (docs/agent.md §5 row 7)
     normalize_advantages: bool = False  # off in the YAML
     lr_decay: str = "none"  # "none" (the authors' YAML) | "linear": lr * (1 - budget progress), habitat-baselines'
 
@@ -302,17 +301,17 @@ class TrainConfig:
     """`replicate pretrain` / `replicate train` budgets and bookkeeping."""
     total_frames: int = 120_000_000  # paper: 120M (ablation), 300M, 350M (realistic)
     max_minutes: float = 0.0  # wall-clock budget; 0 = none
-    split: str = "train"
+    split: str = "train"  # episode split the rollouts draw from
     goal_sensor: str = "pointgoal"  # pretrain: pointgoal_with_gps_compass (the GPS+Compass agent)
     encoder_path: str = ""  # backbone for agent.encoder=pretrained (a pretrain run's encoder.pt)
     checkpoint_every: int = 250  # updates (the authors' YAML)
     track: bool = False  # also log to Weights & Biases (CleanRL's --track; WANDB_MODE=offline works without a login)
-    wandb_project: str = "pointnav-ib"
+    wandb_project: str = "pointnav-ib"  # W&B project of train.track (docs/grid.md §7)
     snapshot_every: int = 0  # frames: keep the policy as snapshots/frames_N.pt each time (0 = none; val curves)
     threads: int = 1  # torch intra-op threads per worker
     workers: int = 1  # DD-PPO worker processes `replicate pretrain|train` starts on this machine (ppo.num_envs each)
     sync_frac: float = 0.6  # DD-PPO straggler rule (docs/agent.md §5)
-    min_rollout_frac: float = 0.25
+    min_rollout_frac: float = 0.25  # preempt a straggler only after this share of its rollout (docs/agent.md §5 row 12)
 
     def __post_init__(self):
         _positive_ints("train", self, ("total_frames", "checkpoint_every", "threads", "workers"))
@@ -324,17 +323,15 @@ class TrainConfig:
         if not 0.0 < self.sync_frac <= 1.0 or not 0.0 <= self.min_rollout_frac <= 1.0:
             raise KitError("train.sync_frac must be in (0, 1] and train.min_rollout_frac in [0, 1], got "
                            f"{self.sync_frac!r} and {self.min_rollout_frac!r}")
-        if self.track is True and "wandb" not in sys.modules and importlib.util.find_spec("wandb") is None:
-            raise KitError("train.track (--track) needs wandb: pip install -e '.[track]' (or drop --track)")
 
 
 @dataclass
 class EvalConfig:
-    split: str = "val"
+    split: str = "val"  # episode split `replicate eval` scores (the paper: Gibson val, docs/agent.md §1)
     num_episodes: int = 0  # 0 = the whole split
-    num_envs: int = 4
+    num_envs: int = 4  # environments stepped in parallel (at most one per episode)
     deterministic: bool = False  # the code samples actions (docs/agent.md §11 row 19); true = greedy
-    odometry: str = ""  # a vo.pt: a GPS+Compass agent gets the integrated VO estimate for its sensor (docs/odometry.md §4)
+    odometry: str = ""  # a vo.pt: a GPS+Compass agent's sensor reads the integrated VO estimate (docs/odometry.md §4)
 
     def __post_init__(self):
         _positive_ints("eval", self, ("num_envs",))
@@ -347,9 +344,9 @@ class VOConfig:
     """The odometry baseline's visual-odometry model and its training (`replicate vo train`, docs/odometry.md §3)."""
     channels: int = 32  # width of the first conv layer (then 2x, 2x)
     hidden: int = 256  # the MLP after the convs
-    epochs: int = 20
-    batch: int = 128
-    lr: float = 1.0e-3
+    epochs: int = 20  # passes over the training pairs (docs/odometry.md §3)
+    batch: int = 128  # pairs per Adam step (docs/odometry.md §3)
+    lr: float = 1.0e-3  # Adam learning rate (docs/odometry.md §3)
     val_fraction: float = 0.1  # share of the collected episodes held out for the per-step errors
     pairs: int = 20000  # depth pairs a grid's odometry cell collects (`vo collect --pairs` overrides it)
 
@@ -361,17 +358,17 @@ class VOConfig:
 
 @dataclass
 class Config:
-    sim: SimConfig = field(default_factory=SimConfig)
-    task: TaskConfig = field(default_factory=TaskConfig)
-    scenes: ScenesConfig = field(default_factory=ScenesConfig)
-    episodes: EpisodesConfig = field(default_factory=EpisodesConfig)
-    data: DataConfig = field(default_factory=DataConfig)
-    agent: AgentConfig = field(default_factory=AgentConfig)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    train: TrainConfig = field(default_factory=TrainConfig)
-    eval: EvalConfig = field(default_factory=EvalConfig)
-    vo: VOConfig = field(default_factory=VOConfig)
-    seed: int = 0
+    sim: SimConfig = field(default_factory=SimConfig)  # sensor, body, actuation, noise (docs/simulator.md §1-3, §6)
+    task: TaskConfig = field(default_factory=TaskConfig)  # the PointNav task and its reward (docs/simulator.md §4)
+    scenes: ScenesConfig = field(default_factory=ScenesConfig)  # `replicate scenes` (docs/scenes.md §1)
+    episodes: EpisodesConfig = field(default_factory=EpisodesConfig)  # `replicate episodes` (docs/simulator.md §5)
+    data: DataConfig = field(default_factory=DataConfig)  # where scenes and episodes live (docs/scenes.md §1, §3)
+    agent: AgentConfig = field(default_factory=AgentConfig)  # the policy and its switches (docs/agent.md §2-4, §11)
+    ppo: PPOConfig = field(default_factory=PPOConfig)  # PPO / DD-PPO hyperparameters (docs/agent.md §5)
+    train: TrainConfig = field(default_factory=TrainConfig)  # budgets and bookkeeping (docs/agent.md §5; docs/ddppo.md)
+    eval: EvalConfig = field(default_factory=EvalConfig)  # `replicate eval` (docs/agent.md §3; §11 row 19)
+    vo: VOConfig = field(default_factory=VOConfig)  # the odometry baseline's VO model (docs/odometry.md §3)
+    seed: int = 0  # worker seed = seed + rank * ppo.num_envs (docs/agent.md §5 row 14; §11 row 34)
 
     def __post_init__(self):
         goal_from_gps = self.agent.use_aux or self.agent.no_aux_goal == "subtract_gps"

@@ -15,7 +15,7 @@ from replicate.config import SHIPPED_CONFIGS, load_config
 from replicate.errors import KitError
 from replicate.io import atomic_write_text
 from replicate.train import launch
-from replicate.train.runs import check_no_live_writer, read_log
+from replicate.train.runs import check_no_live_writer, check_tracking, read_log
 from replicate.train.trainer import budget_progress
 
 
@@ -30,45 +30,77 @@ class _RunProgress(Progress):
         return super().__exit__(exc_type, exc, tb)
 
 
-def progress_bar(cfg, label: str, console):
-    """(context, callback per log record) for a run in this process: a rich bar over the run's budget (frames, or
-    minutes when train.max_minutes ends it first), with frames, fps and the latest training-episode metrics. With
-    train.workers > 1 the workers run in other processes and rank 0 prints its own lines: no bar here."""
-    if cfg.train.workers > 1:
-        console.print(f"{label}: {cfg.train.workers} DD-PPO workers x {cfg.ppo.num_envs} envs, "
-                      f"{cfg.train.threads} thread(s) each")
-        return contextlib.nullcontext(), None
-    bar = _RunProgress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
-                       TimeElapsedColumn(), TimeRemainingColumn(), console=console)
-    task = bar.add_task(label, total=1000, stats="")
+PROGRESS_S = float(os.environ.get("REPLICATE_PROGRESS_S", 15))  # the plain progress line's interval (pipes, logs)
 
-    def update(rec, *_):  # (record, buffer, steps, policy): the bar reads the record
-        done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
-        stats = f"{rec['frames']:,}/{cfg.train.total_frames:,} frames {rec['fps']:.0f} fps"
-        for k in ("window_success", "window_spl"):
-            if rec.get(k) is not None:
-                stats += f" {k[7:]} {rec[k]:.2f}"
-        bar.update(task, completed=1000 * done, stats=stats)
-    return bar, update
+
+def progress_text(cfg, rec: dict) -> str:
+    """A run's progress from its log record: update / total, frames, fps, training Success and SPL, the time left."""
+    done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
+    updates = -(-cfg.train.total_frames // (cfg.ppo.num_envs * cfg.ppo.num_steps * cfg.train.workers))
+    eta = rec.get("elapsed_s", 0.0) * (1 - done) / done if done > 0 else float("nan")
+    out = (f"update {rec['update']}/{updates}, {rec['frames']:,}/{cfg.train.total_frames:,} frames, "
+           f"{rec['fps']:.0f} fps")
+    for k in ("window_success", "window_spl"):
+        if rec.get(k) is not None:
+            out += f", {k[7:]} {rec[k]:.2f}"
+    return out + (f", ETA {eta / 60:.1f} min" if eta == eta else "")
+
+
+def progress_bar(cfg, label: str, console):
+    """(context, callback per log record) for the process that trains (or DD-PPO rank 0): a rich bar over the run's
+    budget on a terminal; elsewhere (a pipe, a log file) a plain line at most PROGRESS_S seconds apart: update /
+    total, frames, fps, the training episodes' Success and SPL, the time left."""
+    header = [f"{label}: {cfg.train.workers} DD-PPO worker(s) x {cfg.ppo.num_envs} envs, {cfg.train.threads} "
+              f"thread(s) each, {cfg.train.total_frames:,} frames"]  # printed with the first update: an input
+    # rejected before it leaves its one error line alone
+
+    def say_header():
+        if header:
+            console.print(header.pop(), markup=False, highlight=False, soft_wrap=True)
+    if console.is_terminal:
+        bar = _RunProgress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
+                           TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False)
+        task = bar.add_task(label, total=1000, stats="", visible=False)
+
+        def update(rec, *_):  # (record, buffer, steps, policy): the bar reads the record
+            say_header()
+            done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))
+            bar.update(task, completed=1000 * done, stats=progress_text(cfg, rec).split(", ", 1)[1], visible=True)
+        return bar, update
+    last = [0.0]
+
+    def line(rec, *_):
+        say_header()
+        if time.time() - last[0] >= PROGRESS_S or rec["frames"] >= cfg.train.total_frames:
+            last[0] = time.time()
+            console.print(f"{label}: {progress_text(cfg, rec)}", markup=False, highlight=False, soft_wrap=True)
+    return contextlib.nullcontext(), line
 
 
 def train_command(command: str, config, sets, run_dir, seed, resume: bool, console) -> dict | None:
-    """`replicate pretrain | train`: in this process or as train.workers DD-PPO processes; returns the last record."""
+    """`replicate pretrain | train`: in this process or as train.workers DD-PPO processes; returns the last record.
+    The process the user started prints the header and the summary; the one that trains (rank 0 of the workers)
+    the progress."""
     sets = list(sets or [])  # typer gives None for no --set
     if resume and config is None and (Path(run_dir) / "config.yaml").is_file():
         config = Path(run_dir) / "config.yaml"  # --resume continues the run as it was configured
     cfg = load_config(config, sets)
     if seed is not None:
         cfg.seed = seed
-    if launch.under_launcher() and os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
+    check_tracking(cfg)  # before the workers start or anything is written
+    worker = launch.under_launcher()
+    if worker and os.environ.get("RANK", "0") != "0":  # DD-PPO: only rank 0 shows progress
         return launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume)
     check_no_live_writer(run_dir)  # one error line, before a progress bar or the workers start
-    bar, update = progress_bar(cfg, command, console)
+    bar, update = progress_bar(cfg, command, console) if worker or cfg.train.workers == 1 else \
+        (contextlib.nullcontext(), None)
     with bar:
         rec = launch.train_here_or_in_workers(command, config, sets, run_dir, cfg, resume, update, seed)
+    if worker:
+        return rec
     rec = rec or read_log(run_dir)[-1]  # the workers' run: its last record
     console.print(f"{command}: {rec.get('frames', 0):,} frames, window success {rec.get('window_success')}, "
-                  f"spl {rec.get('window_spl')}; run in {run_dir}")
+                  f"spl {rec.get('window_spl')}; run in {run_dir}", markup=False, highlight=False, soft_wrap=True)
     return rec
 
 

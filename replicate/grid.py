@@ -32,6 +32,7 @@ from replicate.config import dump_config, from_dict, load_config, resolve_config
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from replicate.train import launch
+from replicate.experiments import PROGRESS_S, progress_text
 from replicate.train.runs import SNAPSHOTS, read_log
 
 KINDS = ("pretrain", "train", "odometry")
@@ -159,6 +160,7 @@ def load_grid(path, root: Path | None = None) -> Grid:
         raise KitError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise KitError(f"{path}: a grid file is a mapping of {[f.name for f in fields(GridFile)]}, got {data!r}")
+    data = {k: v for k, v in data.items() if v is not None}  # an empty section (`eval:`) is its defaults
     try:
         spec = from_dict(GridFile, data)
     except KitError as e:
@@ -167,10 +169,12 @@ def load_grid(path, root: Path | None = None) -> Grid:
     exps = {}
     for name, e in spec.experiments.items():
         where = _where(path, f"experiments.{name}")
+        if not isinstance(e, dict):
+            raise KitError(f"{where} must be a mapping with config (and kind, encoder, seeds, sets), got {e!r}")
         try:
             e = from_dict(ExperimentSpec, e, f"experiments.{name}")
         except KitError as err:
-            raise KitError(f"{where}: {err}") from None
+            raise KitError(f"{path}: {err}") from None
         if not e.config:
             raise KitError(f"{where}: needs config: (its config file)")
         cfg_path = resolve_config_path(e.config) or resolve_config_path(root / e.config)
@@ -238,10 +242,15 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     exp = grid.experiments[name]
     config, sets, cfg = grid.load(name, seed)
     enc = grid.encoder_of(name)
+    if enc is not None and not enc.is_file() and exp.kind == "odometry" and (enc.parent / DONE).is_file():
+        # a pretrain cell finished by a kit before policy.pt: made from its run folder's checkpoint when that is here
+        ckpt = grid.run_dir(exp.encoder, 0) / "checkpoint.pt"
+        if not ckpt.is_file():
+            raise KitError(f"cell {name} seed {seed}: the finished cell {enc.parent} has no {POLICY} (it predates the "
+                           f"odometry baseline) and its run folder {ckpt.parent} has no checkpoint.pt to make it "
+                           f"from: this grid's odometry cells need a pretraining made by this kit")
+        atomic_write_bytes(enc, _policy_only(ckpt))
     if enc is not None and not enc.is_file():
-        if exp.kind == "odometry" and (enc.parent / DONE).is_file():  # a pretrain cell of a kit before policy.pt
-            raise KitError(f"cell {name} seed {seed}: the finished cell {enc.parent} has no {POLICY} (made before the "
-                           f"odometry baseline): remove that folder and rerun the grid to make it again")
         raise KitError(f"cell {name} seed {seed}: its {'agent' if exp.kind == 'odometry' else 'encoder'} {enc} is "
                        f"missing: run the grid's '{exp.encoder}' first")
     if exp.kind == "odometry":
@@ -339,7 +348,8 @@ def _run_odometry_cell(grid: Grid, name: str, seed: int, cfg, policy: Path, log)
     atomic_write_text(run_dir / "config.yaml", dump_config(cfg))
     pairs = run_dir / "pairs.npz"
     for step, out, work in (("collect_s", pairs, lambda: collect(cfg, policy, cfg.vo.pairs, pairs, "train")),
-                            ("vo_train_s", run_dir / "vo.pt", lambda: train_vo(cfg, pairs, run_dir))):
+                            ("vo_train_s", run_dir / "vo_metrics.json", lambda: train_vo(cfg, pairs, run_dir))):
+        # each step's marker is the file it writes last (train_vo: vo.pt, then vo_metrics.json)
         if not out.is_file():
             log(f"{name} seed {seed}: {step[:-2].replace('_', ' ')} in {run_dir}")
             t = time.time()
@@ -415,7 +425,7 @@ def _state_table(grid: Grid, states: dict, notes: dict):
 
 
 def _cell_note(grid: Grid, name: str, seed: int) -> str:
-    """The cell's latest frames (its run log) or its final Success, for the live table."""
+    """The cell's final Success, or its progress as `replicate train` prints it (its run log's last line)."""
     done = grid.result_dir(name, seed) / DONE
     if done.is_file():
         d = json.loads(done.read_text())
@@ -424,20 +434,21 @@ def _cell_note(grid: Grid, name: str, seed: int) -> str:
     if log.is_file():
         lines = log.read_bytes().splitlines()
         try:
-            return f"{json.loads(lines[-1])['frames']:,} frames" if lines else ""
-        except (ValueError, KeyError):
+            return progress_text(grid.load(name, seed)[2], json.loads(lines[-1])) if lines else ""
+        except (ValueError, KeyError, KitError):
             return ""
     return ""
 
 
 def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, poll_s: float = 2.0,
-             slurm: dict | None = None, progress_s: float = 120.0) -> dict:
+             slurm: dict | None = None, progress_s: float | None = None) -> dict:
     """Run every cell not done yet, `jobs` at a time (local processes) or as SLURM jobs; returns {cell: state}.
     A failed cell is reported with the last line of its output; the cells that need its encoder are skipped."""
     from rich.console import Console
     from rich.live import Live
 
     console = console or Console(stderr=True)
+    progress_s = PROGRESS_S if progress_s is None else progress_s  # as `replicate train` prints its progress
     if jobs < 1:
         raise KitError(f"--jobs must be >= 1, got {jobs}")
     states = {c: ("done" if is_done(grid, *c) else "pending") for c in grid.cells()}

@@ -10,7 +10,7 @@ import pytest
 
 def run(*args, env_extra=None, tmp_path=None):
     import os
-    env = dict(os.environ, REPLICATE_CACHE=str(tmp_path / "cache"))
+    env = dict(os.environ, REPLICATE_CACHE=str(tmp_path / "cache"), **(env_extra or {}))
     return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
                           timeout=300)
 
@@ -128,18 +128,64 @@ def test_progress_bar_counts_the_budget_that_ends_the_run():
     from replicate.config import load_config
     from replicate.experiments import progress_bar
 
-    _progress = lambda cfg, label: progress_bar(cfg, label, Console(stderr=True))  # noqa: E731
+    _progress = lambda cfg, label: progress_bar(cfg, label, Console(stderr=True, force_terminal=True))  # noqa: E731
     cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=2", "train.workers=1"])
     bar, update = _progress(cfg, "t")
-    update({"frames": 100, "fps": 10.0, "elapsed_s": 60.0})  # 10 % of the frames, 50 % of the minutes
+    update({"update": 1, "frames": 100, "fps": 10.0, "elapsed_s": 60.0})  # 10 % of the frames, 50 % of the minutes
     assert bar.tasks[0].completed == pytest.approx(500) and bar.tasks[0].total == 1000
-    update({"frames": 800, "fps": 10.0, "elapsed_s": 66.0})  # now the frames lead: 80 %
+    update({"update": 8, "frames": 800, "fps": 10.0, "elapsed_s": 66.0})  # now the frames lead: 80 %
     assert bar.tasks[0].completed == pytest.approx(800)
     cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=0", "train.workers=1"])  # no minute limit
     bar, update = _progress(cfg, "t")
-    update({"frames": 250, "fps": 10.0, "elapsed_s": 600.0})
+    update({"update": 2, "frames": 250, "fps": 10.0, "elapsed_s": 600.0})
     assert bar.tasks[0].completed == pytest.approx(250)
     assert "250/1,000 frames" in bar.tasks[0].fields["stats"]
+
+
+def test_progress_on_a_pipe_is_a_plain_line_at_most_every_interval(monkeypatch):
+    """issue 25 §1: off a terminal, one plain line per PROGRESS_S seconds (and at the end): update / total, frames,
+    fps, Success, SPL, the time left from the budget's used share."""
+    import io
+
+    from rich.console import Console
+
+    from replicate import experiments
+    from replicate.config import load_config
+
+    out = io.StringIO()
+    cfg = load_config(None, ["train.total_frames=1024", "train.workers=1", "ppo.num_envs=4", "ppo.num_steps=32"])
+    monkeypatch.setattr(experiments, "PROGRESS_S", 3600.0)
+    _, line = experiments.progress_bar(cfg, "train", Console(file=out, width=300))
+    rec = {"update": 2, "frames": 256, "fps": 12.0, "elapsed_s": 60.0, "window_success": 0.5, "window_spl": 0.25}
+    line(rec)  # the first line comes at once
+    line({**rec, "update": 3, "frames": 384})  # within the interval: nothing
+    line({**rec, "update": 8, "frames": 1024, "elapsed_s": 240.0})  # the end: always
+    lines = out.getvalue().splitlines()
+    assert lines == ["train: 1 DD-PPO worker(s) x 4 envs, 1 thread(s) each, 1,024 frames",  # with the first update
+                     "train: update 2/8, 256/1,024 frames, 12 fps, success 0.50, spl 0.25, ETA 3.0 min",
+                     "train: update 8/8, 1,024/1,024 frames, 12 fps, success 0.50, spl 0.25, ETA 0.0 min"]
+
+
+def test_two_workers_on_a_pipe_print_one_header_progress_and_one_summary(tmp_path):
+    """issue 25 §1: with 2 DD-PPO workers the run used to print its header and summary twice and nothing in
+    between; now rank 0 prints the header with its first update and the progress lines (REPLICATE_PROGRESS_S=0:
+    every update), the launcher the summary; a rejected input is its one error line (it was 3)."""
+    from kits import tiny_data
+
+    sets = tiny_data(tmp_path, ["agent.encoder=scratch", "train.workers=2", "train.total_frames=64",
+                               "train.sync_frac=1.0"])  # no preemption: 2 updates of 32 frames
+    r = run("train", *[a for x in sets for a in ("--set", x)], "--run-dir", str(tmp_path / "r"), tmp_path=tmp_path,
+            env_extra={"REPLICATE_PROGRESS_S": "0"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert sum(ln.startswith("train: 2 DD-PPO worker(s)") for ln in lines) == 1, lines
+    assert sum(" frames, window success " in ln for ln in lines) == 1, lines
+    progress = [ln for ln in lines if ln.startswith("train: update ")]
+    assert progress and progress[-1].startswith("train: update 2/2, 64/64 frames"), lines
+    r = run("train", *[a for x in sets for a in ("--set", x)], "--set", "data.episodes_dir=nowhere", "--run-dir",
+            str(tmp_path / "r2"), tmp_path=tmp_path)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), r.stderr
 
 
 # ---------------------------------------------------------------------------------------------- bad input per command

@@ -383,7 +383,7 @@ def test_ablation_variants_differ_only_in_the_method_switches(folder):
 
 
 def test_mini_sizes_are_the_measured_mini_setting():
-    """mini/base/sizes.yaml holds the mini scale of figures/README.md's runs: 64x64 depth, the narrow agent, 1-3 m
+    """mini/base/sizes.yaml holds the mini scale of docs/history/README.md's runs: 64x64 depth, the narrow agent, 1-3 m
     episodes of at most 50 steps, 500 val episodes, 409,600 frames of 2 workers x 8 envs x 32 steps (512 frames
     per update), a snapshot every quarter."""
     c = load_config(CONFIGS / "mini" / "base" / "sizes.yaml")
@@ -455,3 +455,42 @@ def test_polar_goals_are_refused_for_an_agent_that_subtracts_its_predicted_gps()
             load_config(None, ["task.goal_coords=polar", *sets])
     for sets in (["train.goal_sensor=pointgoal_with_gps_compass"], ["agent.use_aux=false", "agent.no_aux_goal=raw"]):
         assert load_config(None, ["task.goal_coords=polar", *sets]).task.goal_coords == "polar"
+
+
+# ---------------------------------------------------------------------------------------------- field comments
+def _uncommented_config_fields(source: str) -> list[str]:
+    """`Class.field (line N)` for every dataclass field `    name: type = default` of a *Config class in `source`
+    without a `#` comment on its line or a comment line directly above it. A `#   ` line continues the comment of
+    the line before it, so it does not count as the comment of the field below it."""
+    import ast
+    import io
+    import tokenize
+
+    lines = source.splitlines()
+    commented = {tok.start[0] for tok in tokenize.generate_tokens(io.StringIO(source).readline)
+                 if tok.type == tokenize.COMMENT}
+    missing = []
+    for node in ast.parse(source).body:
+        if not (isinstance(node, ast.ClassDef) and node.name.endswith("Config")):
+            continue
+        for stmt in node.body:
+            if not (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)):
+                continue
+            n = stmt.lineno
+            above = lines[n - 2].strip() if n >= 2 else ""
+            if n in commented or (above.startswith("#") and not above.startswith("#   ")):
+                continue
+            missing.append(f"{node.name}.{stmt.target.id} (line {n})")
+    return missing
+
+
+def test_every_config_field_carries_a_comment():
+    """issue 25 §6: every field of replicate/config.py says what it is, its unit and where the number comes from."""
+    source = (REPO / "replicate" / "config.py").read_text()
+    missing = _uncommented_config_fields(source)
+    assert not missing, f"config fields without a comment: {', '.join(missing)}"
+    # the check sees a field that lost its comment
+    lines = source.splitlines()
+    n = next(i for i, line in enumerate(lines) if line.startswith("    width: int = "))
+    lines[n] = lines[n].split("  #")[0]
+    assert _uncommented_config_fields("\n".join(lines)) == [f"SimConfig.width (line {n + 1})"]

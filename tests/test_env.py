@@ -628,7 +628,15 @@ def test_gym_make_gives_the_registered_env_with_an_rgb_render(tmp_path, monkeypa
     assert tuple(img[row, col]) == (220, 30, 30)
     for _ in range(3):
         obs, *_ = env.step(1)  # MOVE_FORWARD
-    assert len(inner._path) == 4 and tuple(env.render()[row, col]) == (220, 30, 30)
+    img = env.render()
+    assert len(inner._path) == 4 and tuple(img[row, col]) == (220, 30, 30)
+    off = grid.shape[0] * w // h  # the map's first column
+    for p in inner._path[:-1]:  # each position visited: path blue, unless the goal or the agent marker covers it
+        r, c = int((p[2] - grid.origin[1]) // grid.cell), int((p[0] - grid.origin[0]) // grid.cell) + off
+        assert tuple(img[r, c]) in {(70, 120, 230), (20, 40, 160), (220, 30, 30)}
+    p = inner._path[-1]
+    r, c = int((p[2] - grid.origin[1]) // grid.cell), int((p[0] - grid.origin[0]) // grid.cell) + off
+    assert tuple(img[r, c]) in {(20, 40, 160), (220, 30, 30)}  # where it is now: dark blue
     plain = gym.make("replicate/PointNav-v0", sets=sets)
     plain.reset(seed=0)
     assert plain.render() is None  # no render_mode: nothing drawn

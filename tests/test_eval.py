@@ -213,6 +213,22 @@ def test_eval_of_a_run_folder_uses_the_runs_own_config(kit, tmp_path):
         "it has test, train, val" in lines[0], r.stderr
 
 
+def test_a_snapshot_is_read_with_its_runs_config(kit):
+    """RUN/snapshots/frames_N.pt: the run's config.yaml is the folder above (a snapshot evaluated with the defaults
+    would be scored at 640x360 in the semi-idealized setting whatever the run was)."""
+    import shutil
+
+    from replicate.train.runs import resolve_run
+
+    root, sets, ckpt = kit
+    snap = ckpt.parent / "snapshots" / "frames_0000000032.pt"
+    snap.parent.mkdir(exist_ok=True)
+    shutil.copy(ckpt, snap)
+    cfg, path = resolve_run(snap)
+    assert path == snap and (cfg.sim.width, cfg.sim.height) == (16, 16)
+    assert load_config(ckpt.parent / "config.yaml") == cfg
+
+
 def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
     """`replicate video RUN --episode 1 --gif`: one frame per action (the depth it acted on), then the end pose held
     for a second, read back from the files."""

@@ -366,3 +366,24 @@ def test_a_grid_naming_a_missing_encoder_file_is_refused_at_load(data, tmp_path)
     with pytest.raises(KitError, match=r"experiments.a.encoder: file .*gone/encoder.pt not found"):
         load_grid(write_grid(tmp_path, data[1], exps), tmp_path)
     assert not (tmp_path / "results").exists()
+
+
+def test_a_running_cell_shows_its_progress_as_train_prints_it(data, tmp_path):
+    """issue 25 §1: off a terminal, `ablate` prints each running cell's progress line (update / total, frames, fps,
+    Success, SPL, time left), as `replicate train` does, at most progress_s apart (0 here: every poll)."""
+    from rich.console import Console
+
+    out = io.StringIO()
+    path = write_grid(tmp_path, [*data[1], "train.total_frames=256"], {"solo": {"config": "scratch.yaml"}})
+    run_grid(load_grid(path, tmp_path), 1, console=Console(file=out, width=300), poll_s=0.05, progress_s=0)
+    lines = [ln for ln in out.getvalue().splitlines() if ln.startswith("[grid] solo seed 0: running - update ")]
+    assert lines and all(" frames, " in ln and " fps" in ln for ln in lines), out.getvalue()[-2000:]
+    assert lines[-1].split("running - update ")[1].split("/")[1].startswith("16,")  # 256 frames / 16 per update
+
+
+@pytest.mark.parametrize("entry", [None, "aux_ib.yaml", ["aux_ib.yaml"]])
+def test_an_experiment_that_is_not_a_mapping_is_one_line(data, tmp_path, entry):
+    from replicate.errors import KitError
+
+    with pytest.raises(KitError, match=r"experiments.a must be a mapping with config"):
+        load_grid(write_grid(tmp_path, data[1], {"a": entry}), tmp_path)

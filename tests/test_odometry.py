@@ -225,12 +225,15 @@ def test_eval_traces_the_vo_estimate_beside_the_true_path(gps_agent, monkeypatch
     root, sets = gps_agent
 
     class Nominal(torch.nn.Module):
+        """Each action's nominal move x scale; on STOP (which the VO never trains on) a junk move."""
         def __init__(self, scale):
             super().__init__()
             self.scale = scale
 
         def forward(self, before, after, action):
-            return self.scale * torch.from_numpy(dead_reckoning(action.numpy(), 0.25, 30.0))
+            move = self.scale * torch.from_numpy(dead_reckoning(action.numpy(), 0.25, 30.0))
+            move[action == 0] = torch.tensor([5.0, 5.0, 1.0], dtype=move.dtype)
+            return move
 
     cfg = load_config(None, [*sets, "eval.num_envs=2", "task.max_episode_steps=40", "eval.odometry=any.pt"])
     checked = 0
@@ -242,9 +245,10 @@ def test_eval_traces_the_vo_estimate_beside_the_true_path(gps_agent, monkeypatch
             est, true = np.array(t["estimate"]), np.array(t["agent"])
             assert est.shape == true.shape == (t["steps"] + 1, 2)
             np.testing.assert_allclose(est[0], true[0], atol=1e-3)
-            if scale == 0.0:
-                np.testing.assert_allclose(est, np.repeat(true[:1], len(est), 0), atol=1e-3)
-            elif t["collisions"] == 0:
+            if scale == 0.0:  # the last step's move is the action's own (the episode's end: no VO on it)
+                np.testing.assert_allclose(est[:-1], np.repeat(true[:1], len(est) - 1, 0), atol=1e-3)
+                assert np.linalg.norm(est[-1] - est[-2]) <= 0.25 + 1e-3
+            elif t["collisions"] == 0:  # the junk STOP move is not the end of the estimate
                 np.testing.assert_allclose(est, true, atol=2e-3)
                 checked += 1
     assert checked >= 1

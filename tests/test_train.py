@@ -335,9 +335,15 @@ def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(dat
     args = [a for s in [*sets, "agent.encoder=scratch", "train.workers=2", "train.total_frames=64"]
             for a in ("--set", s)]
     (tmp_path / "tmp").mkdir()
+    import subprocess
+    import sys
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / "tmp" / f"replicate-workers-{int(gone.stdout)}-abc"  # a SIGKILLed launcher's (issue 25 §3)
+    stale.mkdir()
+    (stale / "rank1.log").write_text("old\n")
     r = _cli("train", *args, "--run-dir", str(tmp_path / "w"), tmpdir=tmp_path / "tmp")
     assert r.returncode == 0, r.stderr[-3000:]
-    assert not list((tmp_path / "tmp").glob("replicate-workers-*"))  # the worker log is removed after success
+    assert not list((tmp_path / "tmp").glob("replicate-workers-*"))  # removed after success, the stale one too
     log = read_log(tmp_path / "w")
     assert [rec["frames"] for rec in log] == [32, 64]  # 2 workers x 2 envs x 8 steps per update, rank 0 logs
     assert (tmp_path / "w" / "checkpoint.pt").is_file()

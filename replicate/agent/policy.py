@@ -63,33 +63,34 @@ class Policy(nn.Module):
     def __init__(self, cfg: AgentConfig, height: int = 360, width: int = 640):
         super().__init__()
         self.cfg = cfg
-        self.encoder = VisualEncoder(cfg, height, width)  # rows 1-4
+        self.encoder = VisualEncoder(cfg, height, width)  # §2 rows 1-4
         self.visual_shape = feature_shape(height, width, cfg)  # (C, h, w) of v_t
         flat = math.prod(self.visual_shape)  # 2044 at 360x640
         d_in = cfg.visual_dim + cfg.flow_dim  # 512
-        self.visual_embed = _mlp_ln(flat, cfg.visual_dim)  # row 5: E_v
-        self.flow_embed = nn.Sequential(_mlp_ln(flat, cfg.flow_hidden), _mlp_ln(cfg.flow_hidden, cfg.flow_dim))  # row 6
-        self.ego_head = (nn.Linear(cfg.flow_dim, 3) if cfg.ego_head == "linear"  # row 7 / §11 row 15
+        self.visual_embed = _mlp_ln(flat, cfg.visual_dim)  # §2 row 5: E_v
+        # §2 row 6: E_f
+        self.flow_embed = nn.Sequential(_mlp_ln(flat, cfg.flow_hidden), _mlp_ln(cfg.flow_hidden, cfg.flow_dim))
+        self.ego_head = (nn.Linear(cfg.flow_dim, 3) if cfg.ego_head == "linear"  # §2 row 7 / §11 row 15
                          else _head(cfg.flow_dim, cfg.flow_dim, 3))
-        self.prev_action_embed = nn.Embedding(NUM_ACTIONS + 1, d_in)  # row 8: index 0 = no previous action
-        self.goal_embed = nn.Linear(2, d_in)  # row 8: raw pointgoal
-        self.lstm = nn.LSTM(d_in, cfg.hidden, cfg.lstm_layers)  # row 9
-        for name, p in self.lstm.named_parameters():  # row 9: orthogonal weights, zero biases
+        self.prev_action_embed = nn.Embedding(NUM_ACTIONS + 1, d_in)  # §2 row 8: index 0 = no previous action
+        self.goal_embed = nn.Linear(2, d_in)  # §2 row 8: raw pointgoal
+        self.lstm = nn.LSTM(d_in, cfg.hidden, cfg.lstm_layers)  # §2 row 9
+        for name, p in self.lstm.named_parameters():  # §2 row 9: orthogonal weights, zero biases
             if "weight" in name:
                 nn.init.orthogonal_(p)
             else:
                 nn.init.zeros_(p)
-        self.gps_head = _head(cfg.hidden, cfg.aux_hidden, 2)  # row 10
-        self.compass_head = _head(cfg.hidden, cfg.aux_hidden, 1)  # row 10
+        self.gps_head = _head(cfg.hidden, cfg.aux_hidden, 2)  # §2 row 10
+        self.compass_head = _head(cfg.hidden, cfg.aux_hidden, 1)  # §2 row 10
         if cfg.use_ib:
-            self.priv_embed = nn.Linear(3, cfg.goal_embed_dim)  # row 11: g_t
+            self.priv_embed = nn.Linear(3, cfg.goal_embed_dim)  # §2 row 11: g_t
             self.ib = nn.Sequential(_mlp_ln(cfg.hidden + cfg.goal_embed_dim, cfg.ib_hidden),
-                                    nn.Linear(cfg.ib_hidden, 2 * cfg.latent_dim))  # row 11: -> (mu, raw sigma)
-        self.pg_embed = nn.Linear(3, cfg.goal_embed_dim)  # row 12
-        self.combine = nn.Linear(cfg.latent_dim + cfg.goal_embed_dim, cfg.combine_dim)  # row 13
-        self.trunk = nn.Linear(cfg.hidden + cfg.combine_dim, cfg.trunk_dim)  # row 14
-        self.actor = nn.Linear(cfg.trunk_dim, NUM_ACTIONS)  # row 15
-        self.critic = nn.Linear(cfg.trunk_dim, 1)  # row 15
+                                    nn.Linear(cfg.ib_hidden, 2 * cfg.latent_dim))  # §2 row 11: -> (mu, raw sigma)
+        self.pg_embed = nn.Linear(3, cfg.goal_embed_dim)  # §2 row 12
+        self.combine = nn.Linear(cfg.latent_dim + cfg.goal_embed_dim, cfg.combine_dim)  # §2 row 13
+        self.trunk = nn.Linear(cfg.hidden + cfg.combine_dim, cfg.trunk_dim)  # §2 row 14
+        self.actor = nn.Linear(cfg.trunk_dim, NUM_ACTIONS)  # §2 row 15
+        self.critic = nn.Linear(cfg.trunk_dim, 1)  # §2 row 15
         nn.init.orthogonal_(self.actor.weight, gain=0.01)
         nn.init.zeros_(self.actor.bias)
         self.reset_critic()
@@ -152,8 +153,8 @@ class Policy(nn.Module):
             if cfg.privileged == "gps_compass":  # §11 row 10: goal in the current agent frame
                 assert "compass" in obs, "privileged='gps_compass' needs obs['compass'] at train time"
                 v = rotate(v, -obs["compass"].float())  # docs/simulator.md §4.4: agent-frame goal = M(-c)(pg - gps)
-            g = self.priv_embed(norm_dir(v, cfg.eps))  # row 11: g_t = Linear(3->32)([|v|, v^])
-            mu, raw = self.ib(torch.cat([b, g], -1)).chunk(2, -1)  # row 11: IB posterior
+            g = self.priv_embed(norm_dir(v, cfg.eps))  # §2 row 11: g_t = Linear(3->32)([|v|, v^])
+            mu, raw = self.ib(torch.cat([b, g], -1)).chunk(2, -1)  # §2 row 11: IB posterior
             sigma = F.softplus(raw)
             return mu, sigma, mu + sigma * noise()  # reparameterized z ~ N(mu, sigma)
         mu = b.new_zeros(shape)
@@ -189,31 +190,31 @@ class Policy(nn.Module):
         if "backbone_features" in obs:  # a frozen backbone's map, computed once per frame by the trainer
             assert self.encoder.frozen, "obs['backbone_features'] is only valid with a frozen backbone"
             f = obs["backbone_features"].float()
-            v = self.encoder.compression(f.reshape(T * N, *f.shape[2:]))  # row 4
+            v = self.encoder.compression(f.reshape(T * N, *f.shape[2:]))  # §2 row 4
         else:
             depth = obs["depth"]
             assert depth.shape[:2] == (T, N), f"depth must be time-major ({T}, {N}, H, W, 1), got {tuple(depth.shape)}"
-            v = self.encoder(depth.reshape(T * N, *depth.shape[2:]))  # rows 1-4
+            v = self.encoder(depth.reshape(T * N, *depth.shape[2:]))  # §2 rows 1-4
         v = v.reshape(T, N, *self.visual_shape)
         v_prev = torch.cat([state["prev_visual"].unsqueeze(0), v[:-1]], 0)
-        e_v = self.visual_embed(v.flatten(2))  # row 5
-        e_f = self.flow_embed((v - v_prev).flatten(2) * m)  # row 6: input zeroed at episode start
+        e_v = self.visual_embed(v.flatten(2))  # §2 row 5
+        e_f = self.flow_embed((v - v_prev).flatten(2) * m)  # §2 row 6: input zeroed at episode start
         if cfg.flow_reset == "zero_embedding":  # §11 row 14
             e_f = e_f * m
-        delta_pred = self.ego_head(e_f)  # row 7: (dx, dy, dtheta)
+        delta_pred = self.ego_head(e_f)  # §2 row 7: (dx, dy, dtheta)
 
         a = prev_actions.long()
         assert not bool(((a < 0) | (a >= NUM_ACTIONS)).any()), f"prev_actions must be in 0..{NUM_ACTIONS - 1}"
-        a = (a + 1) * masks.long()  # row 8: 0 = no previous action
-        x = torch.cat([e_v, e_f], -1) + self.prev_action_embed(a) + self.goal_embed(pointgoal)  # row 8
-        b, h, c = self._lstm(x, masks, state["h"], state["c"])  # row 9: belief b_t
+        a = (a + 1) * masks.long()  # §2 row 8: 0 = no previous action
+        x = torch.cat([e_v, e_f], -1) + self.prev_action_embed(a) + self.goal_embed(pointgoal)  # §2 row 8
+        b, h, c = self._lstm(x, masks, state["h"], state["c"])  # §2 row 9: belief b_t
 
-        gps_pred, compass_pred = self.gps_head(b), self.compass_head(b)  # row 10
-        mu, sigma, z = self._bottleneck(b, obs, generator)  # row 11
-        pg = self._predicted_goal(pointgoal, gps_pred, compass_pred)  # row 12
-        zg = torch.relu(self.combine(torch.cat([z, self.pg_embed(norm_dir(pg, cfg.eps))], -1)))  # row 13
-        feat = torch.relu(self.trunk(torch.cat([b, zg], -1)))  # row 14
-        return {"logits": self.actor(feat), "value": self.critic(feat).squeeze(-1),  # row 15
+        gps_pred, compass_pred = self.gps_head(b), self.compass_head(b)  # §2 row 10
+        mu, sigma, z = self._bottleneck(b, obs, generator)  # §2 row 11
+        pg = self._predicted_goal(pointgoal, gps_pred, compass_pred)  # §2 row 12
+        zg = torch.relu(self.combine(torch.cat([z, self.pg_embed(norm_dir(pg, cfg.eps))], -1)))  # §2 row 13
+        feat = torch.relu(self.trunk(torch.cat([b, zg], -1)))  # §2 row 14
+        return {"logits": self.actor(feat), "value": self.critic(feat).squeeze(-1),  # §2 row 15
                 "mu": mu, "sigma": sigma, "z": z,
                 "gps_pred": gps_pred, "compass_pred": compass_pred, "delta_pred": delta_pred,
                 "state": {"h": h, "c": c, "prev_visual": v[-1]}}

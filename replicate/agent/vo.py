@@ -57,11 +57,15 @@ class OdometryTracker:
         """Depth as the VO model was trained on it: uint8-quantized, back in [0, 1]."""
         return torch.from_numpy(depth_to_uint8(depth) / 255.0)
 
-    def step(self, before, after, actions, moved):
+    def step(self, before, after, actions, moved, nominal=None):
         """Integrate the predicted move of every agent, keep it as `last` (the estimate at the step's end, the drift
-        figure's), then go on from it for the agents in `moved` (their episode goes on) and reset the others."""
+        figure's), then go on from it for the agents in `moved` (their episode goes on) and reset the others. For an
+        agent whose episode ended, `after` is already the next episode's first frame (and the action mostly STOP,
+        which the VO never saw): its last move is `nominal` (the action's own move, dead reckoning) when given."""
         with torch.no_grad():
             delta = self.model(self.frames(before), self.frames(after), torch.as_tensor(actions)).double().numpy()
+        if nominal is not None:
+            delta[~moved] = np.asarray(nominal, dtype=float)[~moved]
         gps, compass = integrate(self.gps, self.compass, delta)
         self.last = gps.copy()
         self.gps[moved], self.compass[moved] = gps[moved], compass[moved]

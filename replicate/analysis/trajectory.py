@@ -43,7 +43,8 @@ def scene_grid(results, experiment: str, scene_id: str, seed: int = 0):
     from replicate.sim.world import World
 
     cfg = from_dict(Config, yaml.safe_load((Path(results) / experiment / f"seed{seed}" / "config.yaml").read_text()))
-    scenes = R.from_root(cfg.data.scenes_dir)
+    here = Path(cfg.data.scenes_dir)  # relative to where the report runs (the grid's folder), else the clone's root
+    scenes = here if (here / "manifest.json").is_file() else R.from_root(cfg.data.scenes_dir)
     if not (scenes / "manifest.json").is_file():  # made again in the cache, not in the folder the report runs from
         key = f"{cfg.scenes.preset}_{cfg.scenes.count}_{cfg.scenes.seed}_{'-'.join(map(str, cfg.scenes.splits))}"
         scenes = cache_dir() / "scenes" / f"{key}_{cfg.scenes.format}"

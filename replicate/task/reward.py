@@ -1,6 +1,6 @@
 """PointNav step reward r_t = slack + (D_{t-1} - D_t) + [bonus on success] (docs/simulator.md §4.2, docs/agent.md §6).
 
-D is the geodesic DistanceToGoal. Options: docs/agent.md §11 row 1 (slack) and row 16 (STOP step).
+D is the geodesic DistanceToGoal. Options: docs/agent.md §11 row 1 (slack) and §11 row 16 (STOP step).
 """
 
 import math

@@ -22,6 +22,7 @@ from replicate.sim.world import World
 from replicate.task.env import PRIVILEGED, VectorPointNavEnv
 from replicate.task.episodes import split_episodes, spread_over_scenes
 from replicate.task.metrics import EPISODE_KEYS, mean_ci
+from replicate.task.odometry import dead_reckoning
 from replicate.task.sensors import from_start_frame
 from replicate.train.rollouts import to_torch
 
@@ -118,7 +119,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
         obs, _, term, trunc, info = env.step(actions.cpu().numpy())
         done = term | trunc
         if tracker:
-            tracker.step(before, obs["depth"], actions.cpu().numpy(), ~done)
+            a = actions.cpu().numpy()
+            tracker.step(before, obs["depth"], a, ~done, dead_reckoning(a, cfg.sim.forward_step, cfg.sim.turn_angle))
             obs = {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)}
         prev, masks = actions, torch.from_numpy((~done).astype(np.float32)).to(device)
         ended = info["_episode"] if "episode" in info else np.zeros(num_envs, bool)

@@ -4,7 +4,8 @@ What `torchrun --standalone --nproc_per_node N` does for one machine, without it
 the same `python -m replicate.cli ...` command with RANK, LOCAL_RANK, WORLD_SIZE, MASTER_ADDR=127.0.0.1 and a free
 MASTER_PORT in its environment, which `ddppo.init_distributed` reads (env://, gloo on CPU, NCCL on GPU). Rank 0
 keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a temporary log file that is
-shown only when such a worker fails alone, and removed after a run without errors. When one worker exits with an
+shown only when such a worker fails alone, and removed after a run without errors (and, for a launcher that was
+killed before it could remove it, by the next launch). When one worker exits with an
 error the others are stopped, so a failed run never hangs in a collective. Several machines: torchrun
 (docs/ddppo.md).
 
@@ -92,13 +93,37 @@ def guard_launcher() -> int | None:
     return pid
 
 
+LOGS_PREFIX = "replicate-workers-"  # TMPDIR/replicate-workers-<launcher pid>-*: the ranks > 0's logs
+FAILED = "FAILED"  # in a failed run's log folder: kept for its error (the sweep leaves it)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _sweep_worker_logs() -> None:
+    """Remove the worker-log folders of launchers that are gone: a SIGKILLed launcher runs no cleanup, so its folder
+    stayed in TMPDIR; the next launch takes it away."""
+    for d in Path(tempfile.gettempdir()).glob(f"{LOGS_PREFIX}*-*"):
+        pid = d.name[len(LOGS_PREFIX):].split("-", 1)[0]
+        if d.is_dir() and pid.isdigit() and not _alive(int(pid)) and not (d / FAILED).exists():
+            shutil.rmtree(d, ignore_errors=True)
+
+
 def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2,
                 module: str = "replicate.cli") -> int:
     """Run `python -m <module> *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1;
     `replicate bench train` runs replicate.bench); returns the first non-zero exit code, or 0. Under `python -P`
     the workers get -P too, so that they import the same tree (scripts/bench_compare.sh)."""
     port = free_port()
-    logs = Path(tempfile.mkdtemp(prefix="replicate-workers-"))
+    _sweep_worker_logs()
+    logs = Path(tempfile.mkdtemp(prefix=f"{LOGS_PREFIX}{os.getpid()}-"))
     procs, files = [], []
     for rank in range(workers):
         env = {**os.environ, "RANK": str(rank), "LOCAL_RANK": str(rank), "WORLD_SIZE": str(workers),
@@ -144,6 +169,8 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
               file=sys.stderr)
     if rc == 0:
         shutil.rmtree(logs, ignore_errors=True)  # kept only when a run failed, for its error
+    else:
+        (logs / FAILED).write_text(f"exit code {rc}\n")
     return rc
 
 

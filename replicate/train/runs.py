@@ -13,11 +13,13 @@ same directory, in another process, stops with one line naming the writer's pid.
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import json
 import os
 import platform
 import subprocess
+import sys
 import time
 import warnings
 import weakref
@@ -152,16 +154,20 @@ def input_checksums(cfg) -> dict:
 
 
 def resolve_run(run, config=None, sets=()):
-    """(config, checkpoint) of a run folder (RUN/checkpoint.pt, RUN/config.yaml) or of a checkpoint file (the
-    config.yaml beside it; the defaults when there is none); `config` replaces the run's own."""
+    """(config, checkpoint) of a run folder (RUN/checkpoint.pt, RUN/config.yaml) or of a checkpoint file (its run's
+    config.yaml: beside it, or above RUN/snapshots/; the defaults when there is none); `config`
+    replaces the run's own."""
     run = Path(run)
     ckpt = run / CHECKPOINT if run.is_dir() else run
     if not ckpt.is_file():
         raise KitError(f"{run}: no {CHECKPOINT} found there (give a run folder of `replicate pretrain | train` or "
                        f"its checkpoint file)" if run.is_dir() else f"checkpoint {ckpt} not found")
-    if config is None and not (ckpt.parent / "config.yaml").is_file():
-        return load_config(None, list(sets)), ckpt  # a checkpoint on its own: the defaults and --set
-    return load_config(Path(config) if config else ckpt.parent / "config.yaml", list(sets)), ckpt
+    if config is not None:
+        return load_config(Path(config), list(sets)), ckpt
+    own = (ckpt.parent.parent if ckpt.parent.name == SNAPSHOTS else ckpt.parent) / "config.yaml"  # the run's
+    if not own.is_file():  # a checkpoint on its own: the defaults and --set (its sizes are checked on loading)
+        return load_config(None, list(sets)), ckpt
+    return load_config(own, list(sets)), ckpt
 
 
 def run_meta(cfg, command: str) -> dict:
@@ -171,11 +177,18 @@ def run_meta(cfg, command: str) -> dict:
             "started": time.time(), **input_checksums(cfg)}
 
 
+def check_tracking(cfg) -> None:
+    """train.track needs wandb: said before anything is written (a config read back from a run is not checked)."""
+    if cfg.train.track and "wandb" not in sys.modules and importlib.util.find_spec("wandb") is None:
+        raise KitError("train.track (--track) needs wandb: pip install -e '.[track]' (or drop --track)")
+
+
 class RunDir:
     """Checks the folder on construction (writes nothing); `create()` writes it once the run's inputs are validated,
     so a run rejected at validation leaves no half-made run directory."""
 
     def __init__(self, path, cfg, command: str, resume: bool = False):
+        check_tracking(cfg)
         self.path = Path(path)
         self.log_path = self.path / "log.jsonl"
         self.ckpt_path = self.path / CHECKPOINT

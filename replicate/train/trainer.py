@@ -1,5 +1,8 @@
-"""The training loop behind `replicate pretrain` and `replicate train`: collect a rollout from the vector env,
-run the PPO update (with the IB + aux losses), log, checkpoint. DD-PPO when launched by torchrun.
+"""The training loop behind `replicate pretrain` and `replicate train`, read top to bottom in `train`: rollout
+(`collect_rollout`) -> returns / GAE (`bootstrap_returns`) -> the update's beta and lr (`_schedules`) -> PPO epochs
+with the IB + aux losses (`ppo_update`) -> log -> checkpoint and val-curve snapshot; the setup and exact resume are
+in `_setup`, the final checkpoint is written once after the loop. DD-PPO when launched by torchrun or by
+`launch.run_workers` (docs/ddppo.md).
 
 pretrain: the GPS+Compass PointNav agent (no IB, no aux; the goal is given from the current pose), whose visual
 backbone is saved as `encoder.pt` (paper Sec. 4.1: "a visual encoder pretrained ... with GPS+Compass").

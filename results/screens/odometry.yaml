@@ -1,5 +1,5 @@
-# Screen 3 of issue 23 / issue 24 (results/screens/README.md): the odometry baseline on the realistic GPS+Compass
-# agent of screen 1 (its policy.pt, taken from that cell's final checkpoint), on the candidate v2 data with the
+# Screen 3 of issue 23 / issue 24 (results/screens/README.md): the odometry baseline on the GPS+Compass agents
+# of screen 1 (realistic; semi-idealized at 3x: their policy.pt, from each cell's final checkpoint), on the v2 data with the
 # 100-step limit: 20,000 depth pairs collected on the train split, the VO model trained on them, then the agent
 # evaluated on all 504 val episodes with the integrated VO estimate for its sensor, 20 of them traced for the drift.
 # `replicate ablate results/screens/odometry.yaml` from a clean worktree (with the v2 data made as in the README).
@@ -19,3 +19,7 @@ experiments:
     config: paper_configs/mini/realistic/odometry.yaml
     kind: odometry
     encoder: results/screens/ceiling/pretrain/realistic/seed0/policy.pt
+  semi_idealized/odometry:
+    config: paper_configs/mini/semi_idealized/odometry.yaml
+    kind: odometry
+    encoder: results/screens/ceiling/pretrain/semi_idealized_3x/seed0/policy.pt

@@ -1,6 +1,6 @@
 # The mini scale: what every mini twin changes from its paper-scale file, and nothing else (sizes and budgets, and
 # the learning rate of the small agent; tests/test_config.py checks it). Small procedural apartments, 64x64 depth, a narrower agent, short episodes
-# (1-3 m geodesic, 50 steps: the one mini setting in which the paper's claims show, figures/README.md), 16 envs
+# (1-3 m geodesic, 50 steps: the one mini setting in which the paper's claims show, docs/history/README.md), 16 envs
 # x 32 steps per update, a frame budget. Make the data once:
 #   replicate scenes --config paper_configs/mini/semi_idealized/aux_ib.yaml
 #   replicate episodes --config paper_configs/mini/semi_idealized/aux_ib.yaml
