@@ -32,7 +32,7 @@ from replicate.config import dump_config, from_dict, load_config, resolve_config
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from replicate.train import launch
-from replicate.experiments import PROGRESS_S, progress_text
+from replicate.train.progress import PROGRESS_S, progress_text
 from replicate.train.runs import SNAPSHOTS, read_log
 
 KINDS = ("pretrain", "train", "odometry")
@@ -299,8 +299,19 @@ def _evaluate(grid: Grid, name: str, seed: int, cfg, run_dir: Path, checkpoints,
         atomic_write_bytes(evals / f"frames_{frames:010d}_episodes.jsonl.gz", gzip.compress(records, mtime=0))
         summary.update(frames=frames, final=final, checkpoint=str(path.relative_to(run_dir)) if
                        path.is_relative_to(run_dir) else str(path))
+        _tb_eval(run_dir, summary)
         atomic_write_json(out, summary)  # last: its presence says this eval is complete
     shutil.rmtree(run_dir / "eval_tmp", ignore_errors=True)
+
+
+def _tb_eval(run_dir: Path, summary: dict) -> None:
+    """The eval's means in the run's TensorBoard, beside its training curves: eval/success, eval/spl, ... at its
+    frames (the final eval on the whole split, the snapshots on the curve episodes)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    with SummaryWriter(str(run_dir / "tb")) as writer:
+        for k in ("success", "spl", "softspl", "distance_to_goal"):
+            writer.add_scalar(f"eval/{k}", summary[k]["mean"], summary["frames"])
 
 
 def _copy_run_files(res: Path, run_dir: Path) -> None:

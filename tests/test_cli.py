@@ -126,7 +126,7 @@ def test_progress_bar_counts_the_budget_that_ends_the_run():
     from rich.console import Console
 
     from replicate.config import load_config
-    from replicate.experiments import progress_bar
+    from replicate.train.progress import progress_bar
 
     _progress = lambda cfg, label: progress_bar(cfg, label, Console(stderr=True, force_terminal=True))  # noqa: E731
     cfg = load_config(None, ["train.total_frames=1000", "train.max_minutes=2", "train.workers=1"])
@@ -149,7 +149,7 @@ def test_progress_on_a_pipe_is_a_plain_line_at_most_every_interval(monkeypatch):
 
     from rich.console import Console
 
-    from replicate import experiments
+    from replicate.train import progress as experiments
     from replicate.config import load_config
 
     out = io.StringIO()

@@ -374,7 +374,7 @@ def _corrupt_gzip():
     ("episodes_not_list.json.gz", gzip.compress(b'{"episodes": {"a": 1}}')),
     ("toplist.json.gz", gzip.compress(b"[1, 2, 3]")),
     ("empty.json.gz", b""),
-])
+], ids=lambda v: v if isinstance(v, str) else "")  # by file name: gzip bytes hold a time stamp (xdist compares ids)
 def test_unreadable_files_are_kit_errors_naming_the_file(tmp_path, name, data):
     p = tmp_path / name
     p.write_bytes(data)

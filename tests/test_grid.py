@@ -131,6 +131,10 @@ def test_a_grid_writes_every_cell_its_results(finished, data):
             "frames_0000000064.json", "frames_0000000064_episodes.jsonl.gz"]
         done = json.loads((cell / "done.json").read_text())
         final = evals(cell)[64]
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+        tb = EventAccumulator(str(run / "tb")).Reload()  # the val evals beside the training curves (issue 25 §1)
+        assert [(e.step, round(e.value, 4)) for e in tb.Scalars("eval/success")] == \
+            [(f, round(evals(cell)[f]["success"]["mean"], 4)) for f in (32, 64)]
         assert (done["experiment"], done["seed"], done["frames"]) == (name, 0, 64)
         assert {k: done[k] for k in ("success", "spl", "softspl")} == {k: final[k]["mean"] for k in
                                                                        ("success", "spl", "softspl")}

@@ -77,3 +77,22 @@ def test_track_mirrors_tensorboard_to_wandb_with_one_id_per_run(tiny, tmp_path, 
     calls.clear()
     train(load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=16"]), tmp_path / "r2", "train")
     assert calls == []  # off by default
+
+
+def test_tensorboard_groups_the_tags_and_holds_the_config(tiny, tmp_path):
+    """issue 25 §1: charts/ (progress, schedules, training episodes), losses/, time/, as CleanRL groups them; the
+    resolved config as text; the x axis is frames."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from replicate.train.trainer import train
+
+    root, sets = tiny
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=32"])
+    train(cfg, tmp_path / "r", "train")
+    acc = EventAccumulator(str(tmp_path / "r" / "tb"), size_guidance={"tensors": 0}).Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"charts/window_success", "charts/lr", "charts/fps", "losses/value_loss", "losses/information",
+            "time/time_sim"} <= tags and not any("/" not in t for t in tags)
+    assert [e.step for e in acc.Scalars("losses/value_loss")] == [16, 32]
+    text = [t for t in acc.Tags()["tensors"] if t.startswith("config")]
+    assert text and "total_frames: 32" in acc.Tensors(text[0])[0].tensor_proto.string_val[0].decode()

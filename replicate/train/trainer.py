@@ -20,7 +20,7 @@ import torch
 
 from replicate.agent.losses import beta_at
 from replicate.agent.policy import build_policy
-from replicate.config import Config, config_to_dict
+from replicate.config import Config, config_to_dict, dump_config
 from replicate.errors import KitError
 from replicate.io import load_checkpoint, load_error
 from replicate.sim.world import World
@@ -193,14 +193,25 @@ def _schedules(cfg: Config, optimizer, p: Progress) -> tuple[float, float, float
     return beta, lr, elapsed
 
 
+TB_CHARTS = ("fps", "lr", "beta", "episodes", "elapsed_s")  # charts/ with the training episodes' metrics
+
+
+def tb_tag(key: str) -> str:
+    """A log key's TensorBoard tag, grouped as CleanRL does: charts/ (progress, schedules, the training episodes'
+    metrics), time/ (the split of an update's seconds), losses/ (every loss term and PPO statistic)."""
+    if key in TB_CHARTS or key.startswith(("train_", "window_")):
+        return f"charts/{key}"
+    return f"time/{key}" if key.startswith("time_") else f"losses/{key}"
+
+
 def _log(run, writer, record: dict) -> None:
-    """Rank 0: one log.jsonl line and the TensorBoard scalars of the update."""
+    """Rank 0: one log.jsonl line and the TensorBoard scalars of the update (x axis: frames)."""
     if run is None:
         return
     run.log(record)
     for k, v in record.items():
-        if isinstance(v, (int, float)) and k != "update":
-            writer.add_scalar(k, v, record["frames"])
+        if isinstance(v, (int, float)) and k not in ("update", "frames"):
+            writer.add_scalar(tb_tag(k), v, record["frames"])
 
 
 def _snapshot(run, cfg: Config, policy, p: Progress, frames_all: int, command: str) -> None:
@@ -292,7 +303,10 @@ def _tensorboard(path, cfg=None):
         path = Path(path)
         wandb.init(project=cfg.train.wandb_project, name=f"{path.parent.name}/{path.name}", dir=str(path),
                    id=_wandb_id(path), resume="allow", config=config_to_dict(cfg), sync_tensorboard=True)
-    return SummaryWriter(str(Path(path) / "tb"))
+    writer = SummaryWriter(str(Path(path) / "tb"))
+    if cfg is not None:  # the resolved config, as text beside the curves
+        writer.add_text("config", "```\n" + dump_config(cfg) + "```")
+    return writer
 
 
 def _wandb_id(path: Path) -> str:
