@@ -441,6 +441,11 @@ def _cell_note(grid: Grid, name: str, seed: int) -> str:
     if done.is_file():
         d = json.loads(done.read_text())
         return f"{d['frames']:,} frames, Success {d['success']:.3f}, SPL {d['spl']:.3f}"
+    clock = grid.run_dir(name, seed) / "clock.json"  # an odometry cell's steps done so far
+    if grid.experiments[name].kind == "odometry":
+        steps = json.loads(clock.read_text()) if clock.is_file() else {}
+        return ("VO trained, evaluating" if "vo_train_s" in steps else
+                "pairs collected, training the VO model" if steps else "collecting depth pairs")
     log = grid.run_dir(name, seed) / "log.jsonl"
     if log.is_file():
         lines = log.read_bytes().splitlines()
