@@ -166,28 +166,6 @@ def test_progress_on_a_pipe_is_a_plain_line_at_most_every_interval(monkeypatch):
                      "train: update 8/8, 1,024/1,024 frames, 12 fps, success 0.50, spl 0.25, ETA 0.0 min"]
 
 
-def test_two_workers_on_a_pipe_print_one_header_progress_and_one_summary(tmp_path):
-    """issue 25 §1: with 2 DD-PPO workers the run used to print its header and summary twice and nothing in
-    between; now rank 0 prints the header with its first update and the progress lines (REPLICATE_PROGRESS_S=0:
-    every update), the launcher the summary; a rejected input is its one error line (it was 3)."""
-    from kits import tiny_data
-
-    sets = tiny_data(tmp_path, ["agent.encoder=scratch", "train.workers=2", "train.total_frames=64",
-                               "train.sync_frac=1.0"])  # no preemption: 2 updates of 32 frames
-    r = run("train", *[a for x in sets for a in ("--set", x)], "--run-dir", str(tmp_path / "r"), tmp_path=tmp_path,
-            env_extra={"REPLICATE_PROGRESS_S": "0"})
-    assert r.returncode == 0, r.stderr[-2000:]
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert sum(ln.startswith("train: 2 DD-PPO worker(s)") for ln in lines) == 1, lines
-    assert sum(" frames, window success " in ln for ln in lines) == 1, lines
-    progress = [ln for ln in lines if ln.startswith("train: update ")]
-    assert progress and progress[-1].startswith("train: update 2/2, 64/64 frames"), lines
-    r = run("train", *[a for x in sets for a in ("--set", x)], "--set", "data.episodes_dir=nowhere", "--run-dir",
-            str(tmp_path / "r2"), tmp_path=tmp_path)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), r.stderr
-
-
 # ---------------------------------------------------------------------------------------------- bad input per command
 @pytest.fixture(scope="module")
 def kit(tmp_path_factory):

@@ -324,6 +324,7 @@ def _cli(*args, tmpdir=None):
     import subprocess
     import sys
     env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
+    env["REPLICATE_PROGRESS_S"] = "0"  # a progress line for every update
     if tmpdir is not None:
         env["TMPDIR"] = str(tmpdir)  # where the launcher puts the worker logs
     return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
@@ -344,6 +345,13 @@ def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(dat
     r = _cli("train", *args, "--run-dir", str(tmp_path / "w"), tmpdir=tmp_path / "tmp")
     assert r.returncode == 0, r.stderr[-3000:]
     assert not list((tmp_path / "tmp").glob("replicate-workers-*"))  # removed after success, the stale one too
+    # issue 25 §1: on a pipe one header (rank 0, with its first update), a progress line per update, one summary
+    # (the launcher); the run used to print the header and summary twice and nothing in between
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert sum(ln.startswith("train: 2 DD-PPO worker(s) x 2 envs") for ln in lines) == 1, lines
+    assert sum(" frames, window success " in ln for ln in lines) == 1, lines
+    assert [ln.split(",")[0] for ln in lines if ln.startswith("train: update ")] == \
+        ["train: update 1/2", "train: update 2/2"], lines
     log = read_log(tmp_path / "w")
     assert [rec["frames"] for rec in log] == [32, 64]  # 2 workers x 2 envs x 8 steps per update, rank 0 logs
     assert (tmp_path / "w" / "checkpoint.pt").is_file()
@@ -352,6 +360,7 @@ def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(dat
              tmpdir=tmp_path / "tmp")
     assert r.returncode == 2, r.stderr[-3000:]
     assert len(list((tmp_path / "tmp").glob("replicate-workers-*/rank1.log"))) == 1  # kept for the failed run
+    assert len([x for x in r.stderr.splitlines() if x.strip()]) == 1, r.stderr  # the error line alone (it was 3)
     assert len([x for x in r.stderr.splitlines() if x.startswith("error:")]) == 1, r.stderr
     assert "Traceback" not in r.stderr
     r = _cli("train", *args, "--set", "train.workers=0", "--run-dir", str(tmp_path / "zero"))
