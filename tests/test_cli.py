@@ -143,7 +143,7 @@ def test_progress_bar_counts_the_budget_that_ends_the_run():
 
 
 def test_progress_on_a_pipe_is_a_plain_line_at_most_every_interval(monkeypatch):
-    """issue 25 §1: off a terminal, one plain line per PROGRESS_S seconds (and at the end): update / total, frames,
+    """Off a terminal, one plain line per PROGRESS_S seconds (and at the end): update / total, frames,
     fps, Success, SPL, the time left from the budget's used share."""
     import io
 
@@ -354,7 +354,7 @@ def test_every_command_rejects_bad_input_in_one_line_and_leaves_no_file(kit, lin
                                   ["eval", "{d}", "--out", "{f}"], ["report", "--out", "{f}"],
                                   ["vo", "train", "{d}/pairs.npz", "--run-dir", "{f}"]], ids=lambda a: a[0])
 def test_an_output_folder_that_is_a_file_is_one_line_and_exit_2(args, tmp_path):
-    """issue 25 §3: before, a 50-line FileExistsError and exit 1. Now one line naming the option and the file, and
+    """Before, a 50-line FileExistsError and exit 1. Now one line naming the option and the file, and
     nothing written: the file is as it was and no folder appears."""
     f = tmp_path / "taken"
     f.write_text("mine")
@@ -366,7 +366,7 @@ def test_an_output_folder_that_is_a_file_is_one_line_and_exit_2(args, tmp_path):
 
 
 def test_track_without_wandb_is_refused_before_anything_is_written(tmp_path):
-    """issue 25 §3: `--track` on a machine without wandb used to leave config.yaml and meta.json behind."""
+    """`--track` on a machine without wandb used to leave config.yaml and meta.json behind."""
     import importlib.util
 
     if importlib.util.find_spec("wandb") is not None:

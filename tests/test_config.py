@@ -447,7 +447,7 @@ def test_values_out_of_range_are_rejected_at_loading(override, needle):
 
 
 def test_polar_goals_are_refused_for_an_agent_that_subtracts_its_predicted_gps():
-    """issue 25 §3: task.goal_coords=polar used to train silently wrong (pointgoal - GPS_pred subtracts metres from
+    """task.goal_coords=polar used to train silently wrong (pointgoal - GPS_pred subtracts metres from
     [rho, -phi]); it is refused at loading, naming the key, for every agent that feeds pg; the GPS+Compass agent and
     a No AUX agent with the raw goal take polar."""
     for sets in ([], ["agent.use_aux=false"], ["agent.use_ib=false"]):
@@ -485,7 +485,7 @@ def _uncommented_config_fields(source: str) -> list[str]:
 
 
 def test_every_config_field_carries_a_comment():
-    """issue 25 §6: every field of replicate/config.py says what it is, its unit and where the number comes from."""
+    """Every field of replicate/config.py says what it is, its unit and where the number comes from."""
     source = (REPO / "replicate" / "config.py").read_text()
     missing = _uncommented_config_fields(source)
     assert not missing, f"config fields without a comment: {', '.join(missing)}"

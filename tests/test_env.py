@@ -604,7 +604,7 @@ def test_the_goal_field_memory_cache_is_bounded_in_bytes_and_changes_nothing(wor
 
 
 def test_gym_make_gives_the_registered_env_with_an_rgb_render(tmp_path, monkeypatch):
-    """issue 25 §5: `gym.make("replicate/PointNav-v0", sets=..., render_mode="rgb_array")` on the config's train
+    """`gym.make("replicate/PointNav-v0", sets=..., render_mode="rgb_array")` on the config's train
     split (gymnasium's passive checker wraps it); render() is the depth frame (white = far) beside the top-down map,
     the goal's cell red, one blue cell per position visited."""
     import gymnasium as gym

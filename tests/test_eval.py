@@ -197,7 +197,7 @@ def test_eval_command_episodes_option(kit, tmp_path):
 
 
 def test_eval_of_a_run_folder_uses_the_runs_own_config(kit, tmp_path):
-    """`replicate eval RUN` (issue 25 §2): a run folder, no --config, no --set: RUN/config.yaml gives the sizes and
+    """`replicate eval RUN`: a run folder, no --config, no --set: RUN/config.yaml gives the sizes and
     data, so a 32x32 tiny run evaluates as it was trained; a misspelt --split names the splits there are."""
     root, sets, ckpt = kit
     env = {**os.environ, "REPLICATE_CACHE": str(root / "cache")}

@@ -132,7 +132,7 @@ def test_a_grid_writes_every_cell_its_results(finished, data):
         done = json.loads((cell / "done.json").read_text())
         final = evals(cell)[64]
         from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-        tb = EventAccumulator(str(run / "tb")).Reload()  # the val evals beside the training curves (issue 25 §1)
+        tb = EventAccumulator(str(run / "tb")).Reload()  # the val evals beside the training curves
         assert [(e.step, round(e.value, 4)) for e in tb.Scalars("eval/success")] == \
             [(f, round(evals(cell)[f]["success"]["mean"], 4)) for f in (32, 64)]
         assert (done["experiment"], done["seed"], done["frames"]) == (name, 0, 64)
@@ -363,7 +363,7 @@ def test_an_odometry_experiment_must_name_its_gps_compass_agent(data, tmp_path):
 
 
 def test_a_grid_naming_a_missing_encoder_file_is_refused_at_load(data, tmp_path):
-    """issue 25 §3: before, the grid ran, printed a 'skipped' table, wrote an empty evals.csv and exited 1."""
+    """Before, the grid ran, printed a 'skipped' table, wrote an empty evals.csv and exited 1."""
     from replicate.errors import KitError
 
     exps = {"a": {"config": "aux_ib.yaml", "encoder": "gone/encoder.pt"}}
@@ -373,7 +373,7 @@ def test_a_grid_naming_a_missing_encoder_file_is_refused_at_load(data, tmp_path)
 
 
 def test_a_running_cell_shows_its_progress_as_train_prints_it(data, tmp_path):
-    """issue 25 §1: off a terminal, `ablate` prints each running cell's progress line (update / total, frames, fps,
+    """Off a terminal, `ablate` prints each running cell's progress line (update / total, frames, fps,
     Success, SPL, time left), as `replicate train` does, at most progress_s apart (0 here: every poll)."""
     from rich.console import Console
 

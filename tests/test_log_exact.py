@@ -1,4 +1,4 @@
-"""The training loop's exactness across its refactor (issue 25 §6): a tiny AUX+IB run, in one process and as two
+"""The training loop's exactness across its refactor: a tiny AUX+IB run, in one process and as two
 DD-PPO workers, logs, timing fields aside, byte for byte what the loop logged before the refactor
 (`tests/data/log_*.jsonl`, written by `python tests/test_log_exact.py` at the commit named in the files' README)."""
 

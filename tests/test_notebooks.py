@@ -129,7 +129,7 @@ def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tm
 
 
 def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root(tmp_path):
-    """issue 25 §4: Jupyter runs a notebook in notebooks/; the default RESULTS = "results/mini" then means the
+    """Jupyter runs a notebook in notebooks/; the default RESULTS = "results/mini" then means the
     clone's results/mini (every claim was "missing" before), and nothing lands in notebooks/."""
     from replicate.report import run_notebook
 

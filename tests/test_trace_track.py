@@ -80,7 +80,7 @@ def test_track_mirrors_tensorboard_to_wandb_with_one_id_per_run(tiny, tmp_path, 
 
 
 def test_tensorboard_groups_the_tags_and_holds_the_config(tiny, tmp_path):
-    """issue 25 §1: charts/ (progress, schedules, training episodes), losses/, time/, as CleanRL groups them; the
+    """charts/ (progress, schedules, training episodes), losses/, time/, as CleanRL groups them; the
     resolved config as text; the x axis is frames."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

@@ -124,7 +124,7 @@ def test_resume_after_a_real_kill_matches_an_uninterrupted_run(data, tmp_path):
 
 
 def test_the_final_checkpoint_is_written_once(data, tmp_path, monkeypatch):
-    """issue 25 §6: 4 updates with train.checkpoint_every=2 write checkpoint.pt after update 2 and once at the end
+    """4 updates with train.checkpoint_every=2 write checkpoint.pt after update 2 and once at the end
     (the loop used to write the end twice: as a due checkpoint, then again after the loop)."""
     from replicate.train.runs import RunDir
 
@@ -141,7 +141,7 @@ def test_the_final_checkpoint_is_written_once(data, tmp_path, monkeypatch):
 
 
 def test_resume_without_config_continues_the_run_as_it_was_configured(data, tmp_path):
-    """issue 25 §2: `--resume` with no --config reads RUN/config.yaml (here a 16x16 scratch-encoder agent that the
+    """`--resume` with no --config reads RUN/config.yaml (here a 16x16 scratch-encoder agent that the
     default config could not load); a --set on top still applies (a larger budget)."""
     from procs import run_cli, set_args
 
@@ -339,13 +339,13 @@ def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(dat
     import subprocess
     import sys
     gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    stale = tmp_path / "tmp" / f"replicate-workers-{int(gone.stdout)}-abc"  # a SIGKILLed launcher's (issue 25 §3)
+    stale = tmp_path / "tmp" / f"replicate-workers-{int(gone.stdout)}-abc"  # a SIGKILLed launcher's
     stale.mkdir()
     (stale / "rank1.log").write_text("old\n")
     r = _cli("train", *args, "--run-dir", str(tmp_path / "w"), tmpdir=tmp_path / "tmp")
     assert r.returncode == 0, r.stderr[-3000:]
     assert not list((tmp_path / "tmp").glob("replicate-workers-*"))  # removed after success, the stale one too
-    # issue 25 §1: on a pipe one header (rank 0, with its first update), a progress line per update, one summary
+    # on a pipe one header (rank 0, with its first update), a progress line per update, one summary
     # (the launcher); the run used to print the header and summary twice and nothing in between
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert sum(ln.startswith("train: 2 DD-PPO worker(s) x 2 envs") for ln in lines) == 1, lines
