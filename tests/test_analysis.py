@@ -231,3 +231,21 @@ def test_the_odometry_claim_pairs_aux_ib_with_the_odometry_cells_against_the_pap
     assert succ["diff"] == pytest.approx(5 / 8 - 1 / 8)  # seed 0: 2/4 - 1/4, seed 1: 3/4 - 0
     real = next(s for s in C.check(results, claim) if s["setting"] == "realistic")
     assert real["verdict"] == "missing"
+
+
+def test_odometry_drift_is_the_distance_between_estimate_and_true_path_by_step(tmp_path):
+    """trajectory.drift: per traced episode |estimate - agent| at each step (hand-computed 3-4-5 triangles), every
+    seed's episodes; episodes without an estimate (not an odometry cell) are left out; plots.drift draws them."""
+    from replicate.analysis import plots, trajectory
+
+    for seed, shift in ((0, 1.0), (1, 2.0)):
+        cell = tmp_path / "realistic" / "odometry" / f"seed{seed}"
+        cell.mkdir(parents=True)
+        eps = [{"agent": [[0, 0], [1, 0]], "estimate": [[0, 0], [1 + 3 * shift, 4 * shift]]}, {"agent": [[0, 0]]}]
+        (cell / "trajectories.json.gz").write_bytes(gzip.compress(json.dumps({"frames": 1, "episodes": eps}).encode()))
+    d = trajectory.drift(tmp_path, "realistic/odometry")
+    assert [x.tolist() for x in d] == [[0.0, 5.0], [0.0, 10.0]]
+    with pytest.raises(R.Missing, match="missing odometry trajectories"):
+        trajectory.drift(tmp_path, "semi_idealized/odometry")
+    png, pdf = plots.drift([("realistic", d)], tmp_path / "drift")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and pdf.is_file()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.analysis.intervals import interval
+from replicate.analysis.intervals import interval, scenes_of
 from replicate.errors import KitError
 from replicate.task.metrics import EPISODE_KEYS as METRICS
 
@@ -44,10 +44,6 @@ def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
     return out
 
 
-def _keys_scenes(keys) -> list[str]:
-    return [k[0] for k in keys]
-
-
 def paired(a: dict, b: dict, metric: str = "success") -> dict:
     """Mean of A_i - B_i over the shared episodes, its 95 % half-width (one seed: over the episodes clustered by
     scene), and the episodes where A_i > B_i or A_i < B_i (for success: the episodes only A or only B solves)."""
@@ -55,7 +51,7 @@ def paired(a: dict, b: dict, metric: str = "success") -> dict:
     if len(keys) < 2:
         raise KitError(f"the two evals share {len(keys)} episode(s); evaluate both on the same split")
     d = np.array([a[k][metric] - b[k][metric] for k in keys])
-    gap = interval(d[None, :], _keys_scenes(keys))
+    gap = interval(d[None, :], scenes_of(keys))
     return {"episodes": len(keys), "unshared": len(set(a) ^ set(b)),
             "a": float(np.mean([a[k][metric] for k in keys])), "b": float(np.mean([b[k][metric] for k in keys])),
             "diff": gap["mean"], "ci95": gap["hi"] - gap["mean"],
@@ -70,7 +66,7 @@ def across_seeds(diffs: list[float], metric: str = "success", matrix=None, keys=
            "sd": round(statistics.stdev(diffs), 4) if len(diffs) > 1 else None,
            "a_ahead": sum(sign * x > 0 for x in diffs)}
     if matrix is not None and len(diffs) > 1:
-        est = interval(matrix, _keys_scenes(keys))
+        est = interval(matrix, scenes_of(keys))
         out.update(diff=round(est["mean"], 4), lo=round(est["lo"], 4), hi=round(est["hi"], 4))
     return out
 

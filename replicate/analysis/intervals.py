@@ -30,6 +30,11 @@ LEVEL = 0.95
 POWER = 0.80  # the minimum detectable effect's power (two-sided test at 1 - LEVEL)
 
 
+def scenes_of(keys) -> list[str]:
+    """Each episode key's val scene (keys are (scene_id, episode_id)): the cluster level of `interval`."""
+    return [k[0] for k in keys]
+
+
 def components(scores, scenes=None) -> dict:
     """The two variance terms of the grand mean and their degrees of freedom (module docstring)."""
     y = np.asarray(scores, dtype=float)

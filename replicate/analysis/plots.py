@@ -25,6 +25,18 @@ def _frames_axis(ax):
     ax.set_xlabel("frames")
 
 
+def _panel(ax, title: str, xlabel: str | None, ylabel: str, logy: bool = False) -> None:
+    """A panel's title, axis labels (xlabel None: already set), grid and legend."""
+    ax.set_title(title, fontsize=10)
+    if xlabel is not None:
+        ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if logy:
+        ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def save(fig, out) -> list[Path]:
     """out.png and out.pdf (out without a suffix); returns both paths."""
     out = Path(out)
@@ -69,13 +81,8 @@ def log_curves(results, panels: list[tuple[str, list[str]]], key: str, out, titl
                 d = d[d["frames"] <= xmax]
             line, = ax.plot(d["frames"], d["mean"], label=R.label(exp))
             ax.fill_between(d["frames"], d["min"], d["max"], color=line.get_color(), alpha=0.15)
-        ax.set_title(name, fontsize=10)
         _frames_axis(ax)
-        ax.set_ylabel(YLABEL.get(key, key))
-        if logy:
-            ax.set_yscale("log")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _panel(ax, name, None, YLABEL.get(key, key), logy)
     if title:
         fig.suptitle(title)
     return save(fig, out)
@@ -113,11 +120,7 @@ def drift(panels: list[tuple[str, list]], out, title: str = "") -> list[Path]:
         n = max(len(c) for c in curves)
         mean = [np.mean([c[t] for c in curves if len(c) > t]) for t in range(n)]
         ax.plot(np.arange(n), mean, color="tab:red", lw=2, label=f"mean over {len(curves)} episodes")
-        ax.set_title(name, fontsize=10)
-        ax.set_xlabel("step")
-        ax.set_ylabel("|VO estimate - true position| (m)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _panel(ax, name, "step", "|VO estimate - true position| (m)")
     if title:
         fig.suptitle(title)
     return save(fig, out)

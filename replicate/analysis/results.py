@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replicate.analysis.intervals import interval
+from replicate.analysis.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 from replicate.analysis.paper_numbers import NAMES, load as paper
 
 METRICS = ("success", "spl", "softspl")
@@ -127,11 +127,6 @@ def cells(results) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------------------- statistics
-def scenes_of(keys) -> list[str]:
-    """Each episode key's val scene (keys are (scene_id, episode_id)): the cluster level of `interval`."""
-    return [k[0] for k in keys]
-
-
 def interval_table(results, experiments, metrics=METRICS) -> pd.DataFrame:
     """A row per experiment and metric: the mean over seeds x episodes and its 95 % interval (in [0, 1])."""
     evals = load_evals(results)
