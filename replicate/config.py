@@ -301,6 +301,7 @@ class TrainConfig:
     """`replicate pretrain` / `replicate train` budgets and bookkeeping."""
     total_frames: int = 120_000_000  # paper: 120M (ablation), 300M, 350M (realistic)
     max_minutes: float = 0.0  # wall-clock budget; 0 = none
+    stop_frames: int = 0  # end the run here (0 = at total_frames); lr and beta still span total_frames (a prefix)
     split: str = "train"  # episode split the rollouts draw from
     goal_sensor: str = "pointgoal"  # pretrain: pointgoal_with_gps_compass (the GPS+Compass agent)
     encoder_path: str = ""  # backbone for agent.encoder=pretrained (a pretrain run's encoder.pt)
@@ -316,6 +317,10 @@ class TrainConfig:
     def __post_init__(self):
         _positive_ints("train", self, ("total_frames", "checkpoint_every", "threads", "workers"))
         _one_of("train", self, {"goal_sensor": ("pointgoal", "pointgoal_with_gps_compass")})
+        if isinstance(self.stop_frames, bool) or not isinstance(self.stop_frames, int) or \
+                not 0 <= self.stop_frames <= self.total_frames:
+            raise KitError(f"train.stop_frames must be an integer from 0 (= total_frames) to train.total_frames "
+                           f"({self.total_frames}), got {self.stop_frames!r}")
         if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
             raise KitError(f"train.snapshot_every must be an integer >= 0 (frames; 0 = none), got {self.snapshot_every!r}")
         if not (math.isfinite(self.max_minutes) and self.max_minutes >= 0):
@@ -323,6 +328,10 @@ class TrainConfig:
         if not 0.0 < self.sync_frac <= 1.0 or not 0.0 <= self.min_rollout_frac <= 1.0:
             raise KitError("train.sync_frac must be in (0, 1] and train.min_rollout_frac in [0, 1], got "
                            f"{self.sync_frac!r} and {self.min_rollout_frac!r}")
+
+    def end_frames(self) -> int:
+        """Where the run ends: train.stop_frames, or the budget (total_frames) when it is 0."""
+        return self.stop_frames or self.total_frames
 
 
 @dataclass

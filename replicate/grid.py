@@ -258,7 +258,7 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     run_dir = grid.run_dir(name, seed)
     ckpt = run_dir / "checkpoint.pt"
     t0 = time.time()
-    if not (ckpt.is_file() and _frames_of(ckpt) >= cfg.train.total_frames):  # the checkpoint, not the log: the
+    if not (ckpt.is_file() and _frames_of(ckpt) >= cfg.train.end_frames()):  # the checkpoint, not the log: the
         # log's last line is written before the checkpoint of the same update
         log(f"{name} seed {seed}: {'resuming' if ckpt.is_file() else 'training'} in {run_dir}")
         if launcher == "torchrun" and cfg.train.workers > 1:

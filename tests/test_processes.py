@@ -111,6 +111,48 @@ def test_workers_of_real_torchrun_are_not_guarded(monkeypatch):
         launch.guard_launcher()
 
 
+# a stand-in worker module for run_workers: writes what its launcher gave it; rank 1 fails on request
+ENV_WORKER = textwrap.dedent("""
+    import json, os, sys
+    keys = ("RANK", "LOCAL_RANK", "WORLD_SIZE", "MASTER_ADDR", "MASTER_PORT", "TORCHELASTIC_RUN_ID",
+            "REPLICATE_LAUNCHER_PID", "OMP_NUM_THREADS")
+    seen = {k: os.environ.get(k) for k in keys}
+    seen["ppid"] = os.getppid()
+    open(os.path.join(sys.argv[1], f"rank{seen['RANK']}.json"), "w").write(json.dumps(seen))
+    if sys.argv[2:] == ["fail"] and seen["RANK"] == "1":
+        print("error: rank 1 could not read its input", file=sys.stderr)
+        sys.exit(2)
+""")
+
+
+def test_workers_are_started_as_torchrun_standalone_starts_them(tmp_path, monkeypatch, capfd):
+    """run_workers starts its ranks with torchrun's own launcher (each has TORCHELASTIC_RUN_ID, the rank variables
+    and this process as its parent, which guard_launcher needs); a rank > 0 that fails stops the run with its exit
+    code and its one error line, and its log stays."""
+    (tmp_path / "envworker.py").write_text(ENV_WORKER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import json
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    assert launch.run_workers([str(tmp_path)], 2, threads=3, module="envworker") == 0
+    seen = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in (0, 1)]
+    assert [(s["RANK"], s["LOCAL_RANK"], s["WORLD_SIZE"]) for s in seen] == [("0", "0", "2"), ("1", "1", "2")]
+    assert all(s["TORCHELASTIC_RUN_ID"] and s["MASTER_PORT"] for s in seen)  # the elastic launcher's rendezvous
+    assert seen[0]["TORCHELASTIC_RUN_ID"] == seen[1]["TORCHELASTIC_RUN_ID"]
+    assert all(s["ppid"] == os.getpid() and s["REPLICATE_LAUNCHER_PID"] == str(os.getpid()) for s in seen)
+    assert all(s["OMP_NUM_THREADS"] == os.environ.get("OMP_NUM_THREADS", "3") for s in seen)
+    assert "REPLICATE_LAUNCHER_PID" not in os.environ  # the launcher's own environment is as it was
+    assert not list(tmp_path.glob("replicate-workers-*"))  # removed after a run without errors
+    capfd.readouterr()
+    assert launch.run_workers([str(tmp_path), "fail"], 2, module="envworker") == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("worker 1: error: rank 1 could not read its input (log: "), err
+    assert len(list(tmp_path.glob("replicate-workers-*/FAILED"))) == 1
+
+
 def test_a_second_live_writer_is_refused_and_a_killed_run_resumes(data, tmp_path):  # noqa: F811
     import torch
 

@@ -359,7 +359,7 @@ def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(dat
     r = _cli("train", *args, "--set", f"data.episodes_dir={tmp_path / 'none'}", "--run-dir", str(tmp_path / "bad"),
              tmpdir=tmp_path / "tmp")
     assert r.returncode == 2, r.stderr[-3000:]
-    assert len(list((tmp_path / "tmp").glob("replicate-workers-*/rank1.log"))) == 1  # kept for the failed run
+    assert len(list((tmp_path / "tmp").glob("replicate-workers-*/**/1/stderr.log"))) == 1  # kept: the failed run
     assert len([x for x in r.stderr.splitlines() if x.strip()]) == 1, r.stderr  # the error line alone (it was 3)
     assert len([x for x in r.stderr.splitlines() if x.startswith("error:")]) == 1, r.stderr
     assert "Traceback" not in r.stderr
@@ -376,6 +376,23 @@ def test_linear_lr_decay_follows_the_budget_and_is_off_by_default(data, tmp_path
     assert [r["lr"] for r in read_log(tmp_path / "c")] == pytest.approx([1e-3] * 4)
     with pytest.raises(KitError, match="lr_decay"):
         cfg_for(sets, "ppo.lr_decay=cosine")
+
+
+def test_stop_frames_ends_the_run_early_as_a_prefix_of_the_full_run(data, tmp_path):
+    """train.stop_frames ends at its frames while lr keeps decaying over total_frames: the stopped run's log is the
+    full run's first updates (the demo compares such a prefix with the reference runs' snapshots)."""
+    _, sets = data
+    full = cfg_for(sets, "agent.encoder=scratch", "ppo.lr=0.001", "ppo.lr_decay=linear")
+    train(full, tmp_path / "full", "train")
+    train(cfg_for(sets, "agent.encoder=scratch", "ppo.lr=0.001", "ppo.lr_decay=linear", "train.stop_frames=32"),
+          tmp_path / "stop", "train")
+    log = read_log(tmp_path / "stop")
+    assert [r["lr"] for r in log] == pytest.approx([7.5e-4, 5e-4])  # 16 frames an update, budget 64
+    assert without_timing(log) == without_timing(read_log(tmp_path / "full"))[:2]
+    assert torch.load(tmp_path / "stop" / "checkpoint.pt", weights_only=True)["frames"] == 32
+    for bad in ("65", "-1", "true"):
+        with pytest.raises(KitError, match="train.stop_frames"):
+            cfg_for(sets, f"train.stop_frames={bad}")
 
 
 def test_bench_train_runs_the_configured_workers(data):

@@ -1,19 +1,20 @@
 """`train.workers = N > 1`: run a `replicate pretrain | train` command as N DD-PPO worker processes on this machine.
 
-What `torchrun --standalone --nproc_per_node N` does for one machine, without its elastic agent: each worker is
-the same `python -m replicate.cli ...` command with RANK, LOCAL_RANK, WORLD_SIZE, MASTER_ADDR=127.0.0.1 and a free
-MASTER_PORT in its environment, which `ddppo.init_distributed` reads (env://, gloo on CPU, NCCL on GPU). Rank 0
-keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a temporary log file that is
-shown only when such a worker fails alone, and removed after a run without errors (and, for a launcher that was
-killed before it could remove it, by the next launch). When one worker exits with an
-error the others are stopped, so a failed run never hangs in a collective. Several machines: torchrun
-(docs/ddppo.md).
+The workers are started the way `torchrun --standalone --nproc-per-node N` starts them, by the code torchrun runs
+(torch's elastic launcher, `torch.distributed.launcher.api.elastic_launch`): a c10d rendezvous on localhost, no
+restarts, each worker the same `python -m replicate.cli ...` command with RANK, LOCAL_RANK, WORLD_SIZE, MASTER_ADDR
+and MASTER_PORT in its environment, which `ddppo.init_distributed` reads (env://, gloo on CPU, NCCL on GPU).
+Rank 0 keeps the terminal (progress bar, its one-line error); the other ranks' output goes to a temporary log
+folder that is shown only when such a worker fails alone, and removed after a run without errors (and, for a
+launcher that was killed before it could remove it, by the next launch). When one worker exits with an error the
+launcher stops the others, so a failed run never hangs in a collective, and its own failure report is replaced by
+the worker's one error line. Several machines: torchrun itself (docs/ddppo.md).
 
 The workers end with their launcher, however it ends (SIGKILL included, which runs no cleanup): each worker gets
 the launcher's pid in REPLICATE_LAUNCHER_PID and, at its start (`guard_launcher`), asks the kernel to kill it when
 its parent dies (Linux prctl PR_SET_PDEATHSIG), then checks that its parent is still that launcher (it may have
-died before the request). Where prctl is not available a thread polls the parent instead. Workers that real
-torchrun started have no REPLICATE_LAUNCHER_PID: torchrun's agent looks after them, nothing is checked.
+died before the request). Where prctl is not available a thread polls the parent instead. Workers that the torchrun
+command started have no REPLICATE_LAUNCHER_PID: torchrun's agent looks after them, nothing is checked.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ import os
 import shutil
 import signal
 import socket
-import subprocess
 import sys
 import tempfile
 import threading
@@ -119,51 +119,48 @@ def _sweep_worker_logs() -> None:
 def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2,
                 module: str = "replicate.cli") -> int:
     """Run `python -m <module> *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1;
-    `replicate bench train` runs replicate.bench); returns the first non-zero exit code, or 0. Under `python -P`
-    the workers get -P too, so that they import the same tree (scripts/bench_compare.sh)."""
-    port = free_port()
+    `replicate bench train` runs replicate.bench); returns the first failed worker's exit code, or 0. Under
+    `python -P` the workers get -P too, so that they import the same tree (scripts/bench_compare.sh)."""
+    import logging
+    import uuid
+
+    from torch.distributed.elastic.multiprocessing.api import DefaultLogsSpecs, SignalException, Std
+    from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
+    from torch.distributed.launcher.api import LaunchConfig, elastic_launch
+
     _sweep_worker_logs()
     logs = Path(tempfile.mkdtemp(prefix=f"{LOGS_PREFIX}{os.getpid()}-"))
-    procs, files = [], []
-    for rank in range(workers):
-        env = {**os.environ, "RANK": str(rank), "LOCAL_RANK": str(rank), "WORLD_SIZE": str(workers),
-               "LOCAL_WORLD_SIZE": str(workers), "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port),
-               LAUNCHER_PID: str(os.getpid()),  # guard_launcher: the worker ends with this process
-               "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", str(threads))}
-        env.setdefault("GLOO_SOCKET_IFNAME", "lo")  # one machine: gloo over loopback
-        out = None
-        if rank:
-            out = open(logs / f"rank{rank}.log", "w")
-            files.append(out)
-        safe = ["-P"] if sys.flags.safe_path else []
-        procs.append(subprocess.Popen([sys.executable, *safe, "-m", module, *args], env=env,
-                                      stdout=out if rank else None, stderr=subprocess.STDOUT if rank else None))
-    rc = 0
+    config = LaunchConfig(min_nodes=1, max_nodes=1, nproc_per_node=workers, run_id=str(uuid.uuid4()),
+                          rdzv_backend="c10d", rdzv_endpoint="localhost:0", max_restarts=0,  # --standalone
+                          monitor_interval=poll_s,
+                          logs_specs=DefaultLogsSpecs(str(logs), redirects={r: Std.ALL for r in range(1, workers)}))
+    env = {LAUNCHER_PID: str(os.getpid()),  # guard_launcher: the worker ends with this process
+           "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", str(threads)),
+           "GLOO_SOCKET_IFNAME": os.environ.get("GLOO_SOCKET_IFNAME", "lo")}  # one machine: gloo over loopback
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)  # the workers' environment is the launcher's
+    quiet = logging.getLogger("torch.distributed.elastic")
+    level, quiet.level = quiet.level, logging.CRITICAL  # its failure report: replaced by the worker's error line
+    rc, rank, rank0 = 0, 0, None
     try:
-        while True:
-            codes = [p.poll() for p in procs]
-            failed = [(r, c) for r, c in enumerate(codes) if c not in (None, 0)]
-            if failed:
-                rank, rc = failed[0]
-                break
-            if all(c == 0 for c in codes):
-                break
-            time.sleep(poll_s)
+        elastic_launch(config, sys.executable)(*(["-P"] if sys.flags.safe_path else []), "-m", module, *args)
+    except ChildFailedError as e:
+        rank, first = min(e.failures.items(), key=lambda kv: kv[1].timestamp)
+        rc, rank0 = first.exitcode, e.failures.get(0)
+    except SignalException as e:
+        rc = 128 + int(e.sigval)
     except KeyboardInterrupt:
-        rc, rank = 130, 0
+        rc = 130
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        for f in files:
-            f.close()
-    if rc and rank and procs[0].returncode in (None, 0, -15):  # rank 0 said nothing: show the worker's error line
-        text = (logs / f"rank{rank}.log").read_text(errors="replace").strip().splitlines()
+        quiet.level = level
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    if rc and rank and (rank0 is None or rank0.exitcode in (0, -signal.SIGTERM)):  # rank 0 said nothing:
+        text = [ln for f in sorted(logs.glob(f"**/attempt_*/{rank}/*.log")) for ln in  # show the worker's error
+                f.read_text(errors="replace").strip().splitlines()]
         errors = [line for line in text if line.startswith("error:")] or text[-1:]
         print(f"worker {rank}: {errors[-1] if errors else f'exited with code {rc}'} (log: {logs})",
               file=sys.stderr)

@@ -27,10 +27,10 @@ PROGRESS_S = float(os.environ.get("REPLICATE_PROGRESS_S", 15))  # the plain prog
 
 def progress_text(cfg, rec: dict) -> str:
     """A run's progress from its log record: update / total, frames, fps, training Success and SPL, the time left."""
-    done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
-    updates = -(-cfg.train.total_frames // (cfg.ppo.num_envs * cfg.ppo.num_steps * cfg.train.workers))
+    done = _done(cfg, rec)
+    updates = -(-cfg.train.end_frames() // (cfg.ppo.num_envs * cfg.ppo.num_steps * cfg.train.workers))
     eta = rec.get("elapsed_s", 0.0) * (1 - done) / done if done > 0 else float("nan")
-    out = (f"update {rec['update']}/{updates}, {rec['frames']:,}/{cfg.train.total_frames:,} frames, "
+    out = (f"update {rec['update']}/{updates}, {rec['frames']:,}/{cfg.train.end_frames():,} frames, "
            f"{rec['fps']:.0f} fps")
     for k in ("window_success", "window_spl"):
         if rec.get(k) is not None:
@@ -38,12 +38,19 @@ def progress_text(cfg, rec: dict) -> str:
     return out + (f", ETA {eta / 60:.1f} min" if eta == eta else "")
 
 
+def _done(cfg, rec: dict) -> float:
+    """The share of the run done: of its frames to train.stop_frames (or the budget), or of train.max_minutes."""
+    share = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))  # the share beta and lr use
+    return max(share, min(1.0, rec["frames"] / cfg.train.end_frames()))
+
+
 def progress_bar(cfg, label: str, console):
     """(context, callback per log record) for the process that trains (or DD-PPO rank 0): a rich bar over the run's
     budget on a terminal; elsewhere (a pipe, a log file) a plain line at most PROGRESS_S seconds apart: update /
     total, frames, fps, the training episodes' Success and SPL, the time left."""
     header = [f"{label}: {cfg.train.workers} DD-PPO worker(s) x {cfg.ppo.num_envs} envs, {cfg.train.threads} "
-              f"thread(s) each, {cfg.train.total_frames:,} frames"]  # printed with the first update: an input
+              f"thread(s) each, {cfg.train.end_frames():,} frames"
+              + (f" of a {cfg.train.total_frames:,}-frame budget" if cfg.train.stop_frames else "")]  # printed with the first update: an input
     # rejected before it leaves its one error line alone
 
     def say_header():
@@ -56,14 +63,14 @@ def progress_bar(cfg, label: str, console):
 
         def update(rec, *_):  # (record, buffer, steps, policy): the bar reads the record
             say_header()
-            done = budget_progress(cfg, rec["frames"], rec.get("elapsed_s", 0.0))
+            done = _done(cfg, rec)
             bar.update(task, completed=1000 * done, stats=progress_text(cfg, rec).split(", ", 1)[1], visible=True)
         return bar, update
     last = [0.0]
 
     def line(rec, *_):
         say_header()
-        if time.time() - last[0] >= PROGRESS_S or rec["frames"] >= cfg.train.total_frames:
+        if time.time() - last[0] >= PROGRESS_S or rec["frames"] >= cfg.train.end_frames():
             last[0] = time.time()
             console.print(f"{label}: {progress_text(cfg, rec)}", markup=False, highlight=False, soft_wrap=True)
     return contextlib.nullcontext(), line

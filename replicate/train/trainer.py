@@ -97,7 +97,7 @@ class Progress:
 
 
 def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, progress=None) -> dict:
-    """Run PPO until train.total_frames (or train.max_minutes); returns the last log record.
+    """Run PPO until train.total_frames (or train.stop_frames, or train.max_minutes); returns the last log record.
 
     progress(record, buffer, steps, policy) is called after every update, before the buffer moves on to the next
     rollout: the CLI's progress bar reads the record, `replicate bench train` the rollout it replays."""
@@ -106,7 +106,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
     grad_hook = (lambda: _timed(p, ddppo.allreduce_grads, params)) if dist.world_size > 1 else None
     preempt = ddppo.Preemption(cfg.ppo.num_steps, cfg.train.sync_frac, cfg.train.min_rollout_frac)
     writer, record = _tensorboard(run.path, cfg) if run else None, {}
-    while p.frames < cfg.train.total_frames and not _timed(p, _out_of_time, cfg, p.t_start):
+    while p.frames < cfg.train.end_frames() and not _timed(p, _out_of_time, cfg, p.t_start):
         t0 = time.perf_counter()
         steps, finished, times = collect_rollout(env, policy, buf, p, gen, preempt, dist.device)  # rollout
         bootstrap_returns(policy, buf, p.state, steps, cfg.ppo, gen)  # GAE (docs/agent.md §5)
@@ -126,7 +126,7 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
             progress(record, buf, steps, policy)
         buf.after_update(p.state, steps)
         _log(run, writer, record)
-        due = p.update % cfg.train.checkpoint_every == 0 and p.frames < cfg.train.total_frames  # the end: below
+        due = p.update % cfg.train.checkpoint_every == 0 and p.frames < cfg.train.end_frames()  # the end: below
         rollouts = gather_rollouts(env, buf, p.window, gen) if due else None  # every rank's, to rank 0
         if run and due:
             _checkpoint(run, cfg, policy, optimizer, p, gen, command, rollouts)

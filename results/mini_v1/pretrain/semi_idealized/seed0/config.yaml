@@ -22,11 +22,11 @@ sim:
   redwood: 'off'
   redwood_multiplier: 1.0
   redwood_table: ''
-  up_axis: auto
+  up_axis: y
   floor_y: null
 task:
   success_distance: 0.36
-  max_episode_steps: 100
+  max_episode_steps: 50
   goal_coords: cartesian
   success_cmp: lt
   softspl_clamp: true
@@ -37,17 +37,17 @@ task:
     stop_step: full_reward
 scenes:
   preset: mini
-  count: 16
+  count: 12
   seed: 0
   splits:
-  - 0.5
-  - 0.375
-  - 0.125
+  - 0.7
+  - 0.15
+  - 0.15
   format: glb
 episodes:
   per_scene:
     train: 200
-    val: 84
+    val: 250
     test: 25
   seed: 0
   generator:
@@ -60,8 +60,8 @@ episodes:
     legacy_retry_bug: false
     max_targets: 100000
 data:
-  scenes_dir: data/scenes/mini_v2
-  episodes_dir: data/episodes/mini_v2
+  scenes_dir: data/scenes/mini
+  episodes_dir: data/episodes/mini
 agent:
   backbone_planes: 8
   backbone_groups: 4
@@ -119,15 +119,13 @@ ppo:
   normalize_advantages: false
   lr_decay: linear
 train:
-  total_frames: 1228800
+  total_frames: 409600
   max_minutes: 0.0
   split: train
   goal_sensor: pointgoal_with_gps_compass
   encoder_path: ''
   checkpoint_every: 10
-  track: false
-  wandb_project: pointnav-ib
-  snapshot_every: 204800
+  snapshot_every: 102400
   threads: 1
   workers: 2
   sync_frac: 0.6
@@ -137,12 +135,4 @@ eval:
   num_episodes: 0
   num_envs: 8
   deterministic: false
-  odometry: ''
-vo:
-  channels: 32
-  hidden: 256
-  epochs: 20
-  batch: 128
-  lr: 0.001
-  val_fraction: 0.1
 seed: 0
