@@ -52,8 +52,9 @@ DEMO_GRID = SHIPPED_CONFIGS / "grids" / "demo.yaml"
 
 def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("runs/demo/report")) -> dict:
     """[1/4] the report from the committed reference runs -> [2/4] the mini scenes and episodes -> [3/4] AUX+IB and
-    No Both (seed 0, the reference's encoder, the same frame budget) -> [4/4] their val numbers beside the
-    reference's at the same frame counts. Every stage is skipped or resumed when rerun."""
+    No Both (seed 0, the reference's encoder and budget, stopped at the grid file's train.stop_frames) -> [4/4] their
+    val numbers beside the reference's at the same frame counts, and the reference's headline verdict. Every stage
+    is skipped or resumed when rerun."""
     import pandas as pd
 
     from replicate.analysis import results as R
@@ -80,7 +81,8 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         console.print(f"[2/4] episodes {counts} ({time.time() - t0:.0f} s)")
     else:
         console.print(f"[2/4] scenes and episodes already in {cfg.data.scenes_dir}, {cfg.data.episodes_dir}")
-    console.print(f"[3/4] AUX+IB and No Both, {cfg.train.total_frames:,} frames each, on the reference encoder ...")
+    console.print(f"[3/4] AUX+IB and No Both, {cfg.train.end_frames():,} frames each (of the reference's "
+                  f"{cfg.train.total_frames:,}-frame budget), on the reference encoder ...")
     states = run_grid(grid, 1, "local", console, progress_s=60.0)
     if any(st != "done" for st in states.values()):
         raise KitError(f"demo: cells did not finish: {states} (their output is under {grid.run_root})")
@@ -111,6 +113,22 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         console.print(table.title, highlight=False)
         console.print(text, soft_wrap=True, markup=False, highlight=False)
     atomic_write_text(grid.run_root / "table.md", text)
+    verdict = headline(report_out / "claims.md")
+    if verdict:
+        console.print("the reference's headline verdict, at its whole budget and all its seeds:\n" + verdict,
+                      markup=False, highlight=False, soft_wrap=True)
     console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; the report is {path}, your runs are in "
                   f"{grid.run_root} (table.md); the reference's claims: {report_out / 'claims.md'}")
-    return {"rows": rows, "report": str(path)}
+    return {"rows": rows, "report": str(path), "headline": verdict}
+
+
+def headline(claims_md: Path) -> str:
+    """The first claim of claims.md (AUX+IB vs No Both) in the semi-idealized setting: its title, the verdict and
+    its Success line; "" when the report has none."""
+    lines = claims_md.read_text().splitlines() if claims_md.is_file() else []
+    title = next((ln[4:] for ln in lines if ln.startswith("### ")), None)
+    at = next((i for i, ln in enumerate(lines) if ln.startswith("- **semi-idealized")), None)
+    if title is None or at is None:
+        return ""
+    detail = lines[at + 1].strip()[2:] if at + 1 < len(lines) and lines[at + 1].startswith("  - ") else ""
+    return f"  {title}: {lines[at][2:].replace('**', '')}" + (f"\n    {detail}" if detail else "")

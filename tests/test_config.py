@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import re
+
 import pytest
 
 from replicate.config import RENAMED, Config, load_config
@@ -314,6 +316,20 @@ def test_mini_twin_differs_from_its_paper_file_only_in_sizes_and_budgets(path):
         {k: v for k, v in paper.items() if k.startswith("task.reward.")}
 
 
+def test_every_key_a_mini_twin_changes_is_a_line_of_docs_agent_13():
+    """docs/agent.md §13 names, with its screen, every key in which some mini twin differs from its paper-scale
+    file; a key it names that no twin changes is stale."""
+    text = (REPO / "docs" / "agent.md").read_text().split("### The mini scale")[1].split("\n### ")[0]
+    rows = [ln for ln in text.splitlines() if ln.startswith("| `")]
+    named = {k for ln in rows for k in re.findall(r"`([a-z_]+\.[a-z_.]+)`", ln.split(" | ")[0])}
+    changed = set()
+    for path in MINI:
+        mini, paper = _resolved(path), _resolved(_paper_twin(path))
+        changed |= {k for k in mini if mini[k] != paper[k]}
+    assert changed - named == set(), "changed by a mini twin but not in docs/agent.md §13"
+    assert named - changed == set(), "named in docs/agent.md §13 but no mini twin changes it"
+
+
 def test_mini_beta_decay_covers_the_paper_share_of_its_budget():
     """docs/agent.md §7: beta decays over frames 25M-50M of 350M at paper scale; the mini twin over the same share
     of its own budget."""
@@ -382,10 +398,15 @@ def test_ablation_variants_differ_only_in_the_method_switches(folder):
         assert differ == keys, f"{folder}/{name}.yaml differs from aux_ib.yaml in {sorted(differ)}"
 
 
+AGENT_FRAMES = {"semi_idealized": 716_800, "realistic": 614_400}  # v2 (docs/agent.md §13: screen 4, the 14 h)
+
+
 def test_mini_sizes_are_the_measured_mini_setting():
-    """mini/base/sizes.yaml holds the mini scale of docs/history/README.md's runs: 64x64 depth, the narrow agent, 1-3 m
-    episodes of at most 50 steps, 500 val episodes, 409,600 frames of 2 workers x 8 envs x 32 steps (512 frames
-    per update), a snapshot every quarter."""
+    """mini/base/sizes.yaml holds the v2 mini scale of docs/agent.md §13: 64x64 depth, the narrow agent, 1-3 m
+    episodes of at most 100 steps, 16 scenes with 6 val scenes x 84 = 504 val episodes, 2 workers x 8 envs x 32
+    steps (512 frames per update), the agents' budgets (semi-idealized 716,800 frames, realistic 614,400) and a
+    snapshot every 102,400 frames; the two pretrainings at 1,228,800 frames (3x the v1 budget), a snapshot every
+    204,800."""
     c = load_config(CONFIGS / "mini" / "base" / "sizes.yaml")
     a = c.agent
     assert (c.sim.width, c.sim.height, c.sim.goal_field_cache) == (64, 64, True)
@@ -393,17 +414,24 @@ def test_mini_sizes_are_the_measured_mini_setting():
     assert (a.visual_dim, a.flow_hidden, a.flow_dim, a.hidden, a.lstm_layers, a.aux_hidden, a.trunk_dim) == \
         (96, 64, 32, 128, 2, 64, 64)
     assert (c.episodes.generator.closest_dist_limit, c.episodes.generator.furthest_dist_limit) == (1.0, 3.0)
-    assert c.task.max_episode_steps == 50
-    assert (c.scenes.preset, c.scenes.count) == ("mini", 12)
-    assert c.data.scenes_dir == "data/scenes/mini" and c.data.episodes_dir == "data/episodes/mini"
+    assert c.task.max_episode_steps == 100
+    assert (c.scenes.preset, c.scenes.count) == ("mini", 16)
+    assert c.data.scenes_dir == "data/scenes/mini_v2" and c.data.episodes_dir == "data/episodes/mini_v2"
     from replicate.sim.scenes import split_counts
 
-    val_scenes = split_counts(c.scenes.count, c.scenes.splits)[1]
-    assert val_scenes * c.episodes.per_scene["val"] == 500
-    assert c.train.total_frames == 409_600 and c.train.max_minutes == 0
+    assert tuple(split_counts(c.scenes.count, c.scenes.splits)) == (8, 6, 2)
+    assert 6 * c.episodes.per_scene["val"] == 504
+    assert c.train.total_frames == AGENT_FRAMES["semi_idealized"] and c.train.max_minutes == 0 and c.train.stop_frames == 0
     assert (c.train.workers, c.train.threads, c.ppo.num_envs, c.ppo.num_steps) == (2, 1, 8, 32)
-    assert c.train.total_frames % (2 * 8 * 32) == 0 and c.train.total_frames // 512 == 800
-    assert c.train.snapshot_every == 102_400 == c.train.total_frames // 4
+    assert c.train.total_frames % (2 * 8 * 32) == 0 and c.train.snapshot_every == 102_400
+    assert c.train.total_frames % c.train.snapshot_every == 0
+    for name in ("pretrain.yaml", "pretrain_realistic.yaml"):
+        p = load_config(CONFIGS / "mini" / name).train
+        assert (p.total_frames, p.snapshot_every) == (1_228_800, 204_800) == (3 * 409_600, 1_228_800 // 6), name
+    for path in MINI:  # every agent twin, in both settings, at the one agent budget; the odometry baseline's
+        frames = load_config(path).train.total_frames  # agent is its setting's pretrained GPS+Compass agent
+        want = 1_228_800 if "pretrain" in path.name or path.stem == "odometry" else AGENT_FRAMES[path.parent.name]
+        assert frames == want, _rel(path)
 
 
 @pytest.mark.parametrize("key,old", [(k, o) for k, names in RENAMED.items() for o in names])

@@ -5,4 +5,4 @@ results: results/probes/realistic_long
 seeds: [0]
 eval: {episodes: 0, curve_episodes: 100}
 experiments:
-  realistic/aux_ib: {config: paper_configs/mini/realistic/aux_ib.yaml, encoder: results/mini/pretrain/realistic/seed0/encoder.pt, sets: [train.total_frames=1024000, train.snapshot_every=204800]}
+  realistic/aux_ib: {config: paper_configs/mini/realistic/aux_ib.yaml, encoder: results/mini_v1/pretrain/realistic/seed0/encoder.pt, sets: [train.total_frames=1024000, train.snapshot_every=204800]}

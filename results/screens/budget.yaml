@@ -18,7 +18,7 @@ sets:
 experiments:
   semi_idealized/aux_ib:
     config: paper_configs/mini/semi_idealized/aux_ib.yaml
-    encoder: results/screens/ceiling/pretrain/semi_idealized_3x/seed0/encoder.pt
+    encoder: results/mini/pretrain/semi_idealized/seed0/encoder.pt
   semi_idealized/no_both:
     config: paper_configs/mini/semi_idealized/no_both.yaml
-    encoder: results/screens/ceiling/pretrain/semi_idealized_3x/seed0/encoder.pt
+    encoder: results/mini/pretrain/semi_idealized/seed0/encoder.pt

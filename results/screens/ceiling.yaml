@@ -4,6 +4,8 @@
 # mini budget (1,228,800 frames); semi-idealized: 2x (819,200 frames, to fit the session it ran in; its v1-data
 # screen reached 88.8 % at 1x); semi_idealized_3x: the semi-idealized cell again at the realistic cell's 3x
 # (1,228,800 frames), since 2x fell short of 95 %.
+# Its realistic and semi_idealized_3x cells are the v2 grid's pretrainings: they moved to results/mini/pretrain/
+# (realistic, semi_idealized), so a rerun of this file would train them again here.
 # Made from a clean worktree: `replicate ablate results/screens/ceiling.yaml` (after `replicate scenes` and
 # `replicate episodes` with the same --set lines).
 run_root: runs/grid/screen_ceiling

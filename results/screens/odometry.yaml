@@ -2,6 +2,7 @@
 # of screen 1 (realistic; semi-idealized at 3x: their policy.pt, from each cell's final checkpoint), on the v2 data with the
 # 100-step limit: 20,000 depth pairs collected on the train split, the VO model trained on them, then the agent
 # evaluated on all 504 val episodes with the integrated VO estimate for its sensor, 20 of them traced for the drift.
+# Its two cells moved to results/mini/*/odometry/seed0 (the grid v2's seed-0 odometry cells).
 # `replicate ablate results/screens/odometry.yaml` from a clean worktree (with the v2 data made as in the README).
 run_root: runs/grid/screen_odometry
 results: results/screens/odometry
@@ -18,8 +19,8 @@ experiments:
   realistic/odometry:
     config: paper_configs/mini/realistic/odometry.yaml
     kind: odometry
-    encoder: results/screens/ceiling/pretrain/realistic/seed0/policy.pt
+    encoder: results/mini/pretrain/realistic/seed0/policy.pt
   semi_idealized/odometry:
     config: paper_configs/mini/semi_idealized/odometry.yaml
     kind: odometry
-    encoder: results/screens/ceiling/pretrain/semi_idealized_3x/seed0/policy.pt
+    encoder: results/mini/pretrain/semi_idealized/seed0/policy.pt

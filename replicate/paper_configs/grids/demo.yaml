@@ -1,10 +1,13 @@
 # The demo's live half (`replicate demo`, `make demo`): AUX+IB and No Both, seed 0, on the mini encoder the reference
 # runs used (results/mini, committed), in the semi-idealized mini setting. Same configs, seed and encoder as the
-# reference cells, so the numbers land beside theirs at the same frame counts.
+# reference cells, stopped at the first quarter of their budget (train.stop_frames: the learning rate still decays
+# over the whole budget, so the run is a prefix of the reference's), so its numbers land beside the reference's
+# snapshots at the same frame counts and on the same 168 val episodes (28 from each val scene).
 run_root: runs/demo
 results: runs/demo/results
 seeds: [0]
-eval: {episodes: 0, curve_episodes: 100}
+sets: [train.stop_frames=204800]
+eval: {episodes: 168, curve_episodes: 168, trajectories: 0}
 experiments:
   semi_idealized/aux_ib: {config: paper_configs/mini/semi_idealized/aux_ib.yaml,
                           encoder: results/mini/pretrain/semi_idealized/seed0/encoder.pt}

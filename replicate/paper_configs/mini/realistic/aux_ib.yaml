@@ -1,2 +1,2 @@
-# Mini twin of ../../realistic/aux_ib.yaml (sizes and budget of ../base/sizes.yaml).
-inherit: [../../realistic/aux_ib.yaml, ../base/sizes.yaml]
+# Mini twin of ../../realistic/aux_ib.yaml (sizes of ../base/sizes.yaml, budget of ../base/sizes_realistic.yaml).
+inherit: [../../realistic/aux_ib.yaml, ../base/sizes_realistic.yaml]

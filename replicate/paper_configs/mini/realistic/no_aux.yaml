@@ -1,2 +1,2 @@
-# Mini twin of ../../realistic/no_aux.yaml (sizes and budget of ../base/sizes.yaml).
-inherit: [../../realistic/no_aux.yaml, ../base/sizes.yaml]
+# Mini twin of ../../realistic/no_aux.yaml (sizes of ../base/sizes.yaml, budget of ../base/sizes_realistic.yaml).
+inherit: [../../realistic/no_aux.yaml, ../base/sizes_realistic.yaml]

@@ -1,2 +1,2 @@
-# Mini twin of ../../realistic/odometry.yaml (sizes and budget of ../base/sizes.yaml).
-inherit: [../../realistic/odometry.yaml, ../base/sizes.yaml]
+# Mini twin of ../../realistic/odometry.yaml (sizes of ../base/sizes.yaml; the budget of its agent, ../pretrain_realistic.yaml).
+inherit: [../../realistic/odometry.yaml, ../pretrain_realistic.yaml]

@@ -1,2 +1,2 @@
-# Mini twin of ../../semi_idealized/odometry.yaml (sizes and budget of ../base/sizes.yaml).
-inherit: [../../semi_idealized/odometry.yaml, ../base/sizes.yaml]
+# Mini twin of ../../semi_idealized/odometry.yaml (sizes of ../base/sizes.yaml; the budget of its agent, ../pretrain.yaml).
+inherit: [../../semi_idealized/odometry.yaml, ../pretrain.yaml]
