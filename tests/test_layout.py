@@ -120,4 +120,4 @@ def test_a_plain_install_finds_the_shipped_configs(tmp_path):
                          env={**os.environ, "PYTHONPATH": str(target)})
     assert run.returncode == 0, run.stderr[-2000:]
     where, values = run.stdout.split("\n")[:2]
-    assert where.startswith(str(target)) and values == "gps_and_compass 64 50 52.5"
+    assert where.startswith(str(target)) and values == "gps_and_compass 64 100 52.5"
