@@ -249,3 +249,29 @@ def test_odometry_drift_is_the_distance_between_estimate_and_true_path_by_step(t
         trajectory.drift(tmp_path, "semi_idealized/odometry")
     png, pdf = plots.drift([("realistic", d)], tmp_path / "drift")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and pdf.is_file()
+
+
+def test_an_open_comparison_gets_its_slope_along_the_curve_and_the_budget_it_heads_for(tmp_path):
+    """A - B on 4 shared episodes at 100k, 200k, 300k frames (B never succeeds). Per seed A's Success is
+    (0, .25, .5), (0, 0, .5), (0, .25, .25): slopes .25, .25, .125 per 100k frames, mean .2083, t interval
+    .2083 ± 4.303 x .0722 / sqrt(3) = [.029, .388]. The seed-mean points (0, .1667, .4167) give the line
+    -.2222 + .2083 x (frames / 100k), which reaches .6 at 3.947 (394,667 frames, 1.32x the 300k budget)."""
+    wins = {0: [0, 1, 2], 1: [0, 0, 2], 2: [0, 1, 1]}  # episodes A solves at each frame count, per seed
+    for s, n in wins.items():
+        for f, k in zip((100_000, 200_000, 300_000), n):
+            write_cell(tmp_path, "realistic/aux_ib", s, f, scores([1] * k + [0] * (4 - k)), final=f == 300_000)
+            write_cell(tmp_path, "realistic/no_both", s, f, scores([0] * 4), final=f == 300_000)
+    write_table(tmp_path)
+    t = C.trend(tmp_path, "realistic/aux_ib", "realistic/no_both", "success", 0.6)
+    assert t["slope"] == pytest.approx(0.25 * 5 / 6) and t["seeds"] == 3 and t["frames"] == 300_000
+    assert (t["lo"], t["hi"]) == (pytest.approx(0.02901, abs=1e-4), pytest.approx(0.38766, abs=1e-4))
+    assert t["reach"] == pytest.approx(394_667, abs=1)
+    assert C.trend(tmp_path, "realistic/aux_ib", "realistic/no_both", "success", -0.6)["reach"] is None  # away
+    text = C.trend_text(t)
+    assert "+20.8 [+2.9, +38.8] per 100k frames over 3 seeds" in text and "0.39M frames (1.3x this budget)" in text
+    # the claim: open at the end (one val scene, 3 seeds), so each end comparison carries its trend
+    real = C.check(tmp_path, C.CLAIMS[0])[1]
+    assert real["verdict"] == "inconclusive"
+    for k in real["comparisons"]:  # heading for its own MDE: (mde + .2222) / .2083 x 100k frames
+        assert k["trend"]["reach"] == pytest.approx((k["mde"] + 2 / 9) / (5 / 24) * 1e5, rel=1e-6)
+    assert "along the curve: +20.8" in C.markdown([{"claim": "c", "paper": "p", "note": "", "settings": [real]}])

@@ -7,6 +7,8 @@ comparisons A - B on the same val episodes, and its verdict follows from their 9
   untestable at this scale
                  inconclusive, and some comparison's minimum detectable effect is larger than the paper's
                  difference scaled to the kit's GPS+Compass ceiling (`scaled`): the grid could not have seen it;
+                 (an end-of-budget comparison left open carries its trend along the val curve: the slope per 100k
+                 frames and the budget at which a straight line reaches its minimum detectable effect)
   missing        the runs are not in the results folder (the message says which and how to make them).
 """
 
@@ -20,10 +22,9 @@ from replicate.analysis.paper_numbers import TABLE1, TABLE2, TABLE3
 SETTINGS = ("semi_idealized", "realistic")
 
 
-def _curve_diff(results, a, b, metric) -> tuple[np.ndarray, list]:
-    """A - B averaged over every frame count both were evaluated at, on the seeds and episodes common to all of them
-    (the snapshots' episodes), so each point of the curve weighs the same: ([seeds x episodes], episode keys). An
-    episode's differences at all frame counts stay one column, so the interval resamples them jointly."""
+def _curve(results, a, b, metric) -> tuple[list, list, list]:
+    """(frame counts both were evaluated at, [seeds x episodes] of A - B at each, episode keys): the seeds evaluated
+    at every one of them and the episodes common to all (the snapshots' episodes)."""
     ev = R.load_evals(results)
     frames = sorted(set(ev[ev["experiment"] == a]["frames"]) & set(ev[ev["experiment"] == b]["frames"]))
     if not frames:
@@ -39,8 +40,39 @@ def _curve_diff(results, a, b, metric) -> tuple[np.ndarray, list]:
     if not seeds or not keys:
         raise R.Missing(f"missing runs: {a}, {b} share no seed evaluated at every frame count ({R.GRID_HINT})")
     keys = sorted(keys)
-    per_frames = [R.paired_matrix(results, a, b, metric, f, ev, seeds, keys)[0] for f in frames]
+    return frames, [R.paired_matrix(results, a, b, metric, f, ev, seeds, keys)[0] for f in frames], keys
+
+
+def _curve_diff(results, a, b, metric) -> tuple[np.ndarray, list]:
+    """A - B averaged over every frame count both were evaluated at, on the seeds and episodes common to all of them
+    (the snapshots' episodes), so each point of the curve weighs the same: ([seeds x episodes], episode keys). An
+    episode's differences at all frame counts stay one column, so the interval resamples them jointly."""
+    _, per_frames, keys = _curve(results, a, b, metric)
     return np.mean(per_frames, axis=0), keys
+
+
+PER = 100_000  # a trend's unit: percentage points of the metric per 100k frames
+
+
+def trend(results, a, b, metric, target: float) -> dict | None:
+    """How A - B moves along the val curve, for a comparison the end of the budget left open: the least-squares
+    slope over the frame counts (on the curve's shared seeds and episodes) per 100k frames, with a t interval over
+    the seeds' own slopes, and where the straight line through the seed-mean points reaches `target` (the
+    comparison's minimum detectable effect, in the paper's direction): None below 3 frame counts or 2 seeds."""
+    from scipy import stats
+
+    frames, per_frames, _ = _curve(results, a, b, metric)
+    if len(frames) < 3 or per_frames[0].shape[0] < 2:
+        return None
+    x = np.asarray(frames, float) / PER
+    y = np.stack([d.mean(axis=1) for d in per_frames], axis=1)  # seeds x frame counts
+    slopes = np.array([np.polyfit(x, row, 1)[0] for row in y])
+    half = stats.t.ppf(0.975, len(slopes) - 1) * slopes.std(ddof=1) / np.sqrt(len(slopes))
+    slope, icept = np.polyfit(x, y.mean(axis=0), 1)
+    reach = (target - icept) / slope * PER if slope * target > 0 else None  # the line heads for the target
+    return {"slope": float(slope), "lo": float(slopes.mean() - half), "hi": float(slopes.mean() + half),
+            "frames": frames[-1], "reach": None if reach is None else float(max(reach, frames[-1])),
+            "seeds": len(slopes)}
 
 
 def ceiling(results, setting: str, metric: str) -> float | None:
@@ -156,6 +188,13 @@ def check(results, claim: dict) -> list[dict]:
         if v == "inconclusive" and any(k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
                                        and k["lo"] <= 0 <= k["hi"] for k in comps):
             v = "untestable at this scale"  # a comparison that could not have seen the paper's effect, and did not
+        if v in ("inconclusive", "untestable at this scale") and claim["sign"]:
+            for k in comps:  # the end left it open: how the difference moves along the curve, and where it heads
+                if not k.get("curve", True):
+                    try:
+                        k["trend"] = trend(results, k["a"], k["b"], k["metric"], claim["sign"] * k["mde"])
+                    except R.Missing:
+                        k["trend"] = None
         row = {"setting": s, "verdict": v, "comparisons": comps}
         if claim["kl"]:
             try:
@@ -194,9 +233,21 @@ def markdown(checked: list[dict]) -> str:
                              f"{100 * k['diff']:+.1f} [{100 * k['lo']:+.1f}, {100 * k['hi']:+.1f}] "
                              f"over {k['seeds']} seed(s) x {k['scenes']} val scene(s); "
                              f"minimum detectable effect {100 * k['mde']:.1f}{paper}")
+                if k.get("trend"):
+                    lines.append("    - " + trend_text(k["trend"]))
             if "kl" in s:
                 setting = s["setting"]
                 lines.append("  - KL over the last half of training: " + ", ".join(
                     f"{R.label(setting + '/' + e)} {v:.3g}" for e, v in s["kl"].items()))
         lines.append("")
     return "\n".join(lines)
+
+
+def trend_text(t: dict) -> str:
+    """A trend's line under its comparison: slope per 100k frames with its interval, and the budget it heads for."""
+    out = (f"along the curve: {100 * t['slope']:+.1f} [{100 * t['lo']:+.1f}, {100 * t['hi']:+.1f}] per 100k frames "
+           f"over {t['seeds']} seeds")
+    if t["reach"] is None:
+        return out + "; at that slope it does not head for the minimum detectable effect"
+    return out + (f"; a straight line reaches the minimum detectable effect at {t['reach'] / 1e6:.2f}M frames "
+                  f"({t['reach'] / t['frames']:.1f}x this budget)")
