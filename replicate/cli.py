@@ -320,8 +320,9 @@ def report(results: Path = typer.Option(Path("results/mini"), help="a grid's res
 
 @app.command()
 def demo():
-    """The main job (~15 min on 2 cores: 12.4 min from a fresh clone, setup included): the report from the committed reference runs, then AUX+IB and No Both
-    trained live on the reference's encoder, their val numbers beside the reference's at the same frame counts.
+    """The main job (~15 min on 2 cores: 12.4 min from a fresh clone, setup included): the report from the committed
+    reference runs, then AUX+IB and No Both trained live on the reference's encoder for the first 204,800 frames of
+    its budget, their val numbers beside the reference's at the same frame counts.
     Resumable: rerun the same command to continue."""
     from replicate.experiments import demo as run_demo
 
