@@ -1,8 +1,7 @@
 """Typed config: paper/habitat defaults, YAML files with `inherit`, `--set` overrides, and one-line KitErrors."""
 
-from pathlib import Path
-
 import re
+from pathlib import Path
 
 import pytest
 
@@ -421,7 +420,8 @@ def test_mini_sizes_are_the_measured_mini_setting():
 
     assert tuple(split_counts(c.scenes.count, c.scenes.splits)) == (8, 6, 2)
     assert 6 * c.episodes.per_scene["val"] == 504
-    assert c.train.total_frames == AGENT_FRAMES["semi_idealized"] and c.train.max_minutes == 0 and c.train.stop_frames == 0
+    assert c.train.total_frames == AGENT_FRAMES["semi_idealized"]
+    assert c.train.max_minutes == 0 and c.train.stop_frames == 0
     assert (c.train.workers, c.train.threads, c.ppo.num_envs, c.ppo.num_steps) == (2, 1, 8, 32)
     assert c.train.total_frames % (2 * 8 * 32) == 0 and c.train.snapshot_every == 102_400
     assert c.train.total_frames % c.train.snapshot_every == 0

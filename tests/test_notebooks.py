@@ -116,7 +116,8 @@ def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tm
     root = tiny_results.parent
     sets = (root / "grid.yaml").read_text().split("experiments:")[0].split("sets:")[1]
     (root / "demo.yaml").write_text(
-        "run_root: demo_runs\nresults: demo_runs/results\nseeds: [0]\neval: {episodes: 2, curve_episodes: 2, trajectories: 0}\n"
+        "run_root: demo_runs\nresults: demo_runs/results\nseeds: [0]\n"
+        "eval: {episodes: 2, curve_episodes: 2, trajectories: 0}\n"
         f"sets:{sets}  - train.stop_frames=32\nexperiments:\n"
         "  semi_idealized/aux_ib: {config: base.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n"
         "  semi_idealized/no_both: {config: no_both.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n")

@@ -48,10 +48,10 @@ def progress_bar(cfg, label: str, console):
     """(context, callback per log record) for the process that trains (or DD-PPO rank 0): a rich bar over the run's
     budget on a terminal; elsewhere (a pipe, a log file) a plain line at most PROGRESS_S seconds apart: update /
     total, frames, fps, the training episodes' Success and SPL, the time left."""
+    # printed with the first update: an input rejected before it leaves its one error line alone
     header = [f"{label}: {cfg.train.workers} DD-PPO worker(s) x {cfg.ppo.num_envs} envs, {cfg.train.threads} "
               f"thread(s) each, {cfg.train.end_frames():,} frames"
-              + (f" of a {cfg.train.total_frames:,}-frame budget" if cfg.train.stop_frames else "")]  # printed with the first update: an input
-    # rejected before it leaves its one error line alone
+              + (f" of a {cfg.train.total_frames:,}-frame budget" if cfg.train.stop_frames else "")]
 
     def say_header():
         if header:
