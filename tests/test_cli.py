@@ -7,12 +7,13 @@ import sys
 
 import pytest
 
+from cli_proc import cli
+
 
 def run(*args, env_extra=None, tmp_path=None):
     import os
     env = dict(os.environ, REPLICATE_CACHE=str(tmp_path / "cache"), **(env_extra or {}))
-    return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
-                          timeout=300)
+    return cli(*args, env=env, timeout=300)
 
 
 @pytest.fixture(scope="module")
@@ -337,8 +338,7 @@ def test_every_command_rejects_bad_input_in_one_line_and_leaves_no_file(kit, lin
     args = [b for a in shlex.split(line) for b in (tiny if a == "{sets}" else [a.format(r=root, o=out)])]
     before = snapshot(root)
     env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
-    r = subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, timeout=240,
-                       env={**env, "REPLICATE_CACHE": str(cache)})
+    r = cli(*args, env={**env, "REPLICATE_CACHE": str(cache)}, timeout=240)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2, r.stderr[-3000:]
     assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr[-3000:]

@@ -7,8 +7,6 @@ import gzip
 import json
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ import torch
 
 from replicate.agent.policy import Policy
 from replicate.config import load_config
+from cli_proc import cli
 from kits import tiny_data
 from replicate.train.evaluate import evaluate
 from replicate.train.trainer import train
@@ -181,15 +180,13 @@ def test_eval_episode_cap_gives_the_first_n_episodes_in_split_order(kit, tmp_pat
 def test_eval_command_episodes_option(kit, tmp_path):
     root, sets, ckpt = kit
     args = [a for s in sets for a in ("--set", s)]
-    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt), *args, "--episodes", "3",
-                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=240,
-                       env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    r = cli("eval", str(ckpt), *args, "--episodes", "3", "--out", str(tmp_path), "--json", timeout=240,
+            env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 3
     assert [(x["scene_id"], x["episode_id"]) for x in records(tmp_path)] == split_ids(root)[:3]
-    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt), *args, "--episodes", "-1",
-                        "--out", str(tmp_path / "neg")], capture_output=True, text=True, timeout=240,
-                       env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    r = cli("eval", str(ckpt), *args, "--episodes", "-1", "--out", str(tmp_path / "neg"), timeout=240,
+            env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:") and "--episodes" in lines[0], \
         r.stderr
@@ -201,13 +198,11 @@ def test_eval_of_a_run_folder_uses_the_runs_own_config(kit, tmp_path):
     data, so a 32x32 tiny run evaluates as it was trained; a misspelt --split names the splits there are."""
     root, sets, ckpt = kit
     env = {**os.environ, "REPLICATE_CACHE": str(root / "cache")}
-    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt.parent), "--episodes", "2",
-                        "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=240, env=env)
+    r = cli("eval", str(ckpt.parent), "--episodes", "2", "--out", str(tmp_path), "--json", timeout=240, env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 2
     assert [(x["scene_id"], x["episode_id"]) for x in records(tmp_path)] == split_ids(root)[:2]
-    r = subprocess.run([sys.executable, "-m", "replicate.cli", "eval", str(ckpt.parent), "--split", "vall",
-                        "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=240, env=env)
+    r = cli("eval", str(ckpt.parent), "--split", "vall", "--out", str(tmp_path / "bad"), timeout=240, env=env)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "no 'vall' split" in lines[0] and \
         "it has test, train, val" in lines[0], r.stderr
@@ -240,9 +235,8 @@ def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
     root, sets, ckpt = kit
     args = [a for s in sets for a in ("--set", s)]
     out = tmp_path / "ep1.mp4"
-    r = subprocess.run([sys.executable, "-m", "replicate.cli", "video", str(ckpt.parent), "--episode", "1", *args,
-                        "--out", str(out), "--gif"], capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    r = cli("video", str(ckpt.parent), "--episode", "1", *args, "--out", str(out), "--gif", timeout=300,
+            env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert r.returncode == 0, r.stderr[-2000:]
     cfg, _ = resolve_run(ckpt.parent, None, sets)
     rec = record(cfg, ckpt, 1)
@@ -251,7 +245,6 @@ def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
     assert mp4.shape[0] == rec["steps"] + 1 + FPS
     assert gif.shape[0] == rec["steps"] + 1  # the GIF writer merges the repeated last frames into one longer frame
     assert mp4.shape[1:] == (320, 640, 3) and gif.shape[1:3] == (320, 640)
-    bad = subprocess.run([sys.executable, "-m", "replicate.cli", "video", str(ckpt.parent), "--episode", "99",
-                          *args], capture_output=True, text=True, timeout=300,
-                         env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    bad = cli("video", str(ckpt.parent), "--episode", "99", *args, timeout=300,
+              env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert bad.returncode == 2 and "--episode 99" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

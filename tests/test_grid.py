@@ -9,12 +9,11 @@ import io
 import json
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from cli_proc import cli
 from replicate.config import load_config
 from replicate.grid import load_grid, run_cell, run_grid
 from test_train import TINY
@@ -73,8 +72,7 @@ def run_here(path: Path, jobs: int = 1):
 def ablate(folder: Path, *args):
     """`replicate ablate grid.yaml ARGS --json` run in the grid's folder, as a user runs it."""
     env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
-    return subprocess.run([sys.executable, "-m", "replicate.cli", "ablate", "grid.yaml", *args, "--json"], cwd=folder,
-                          env={**env, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=300)
+    return cli("ablate", "grid.yaml", *args, "--json", cwd=folder, env={**env, "PYTHONPATH": str(REPO)}, timeout=300)
 
 
 def mtimes(folder: Path) -> dict:

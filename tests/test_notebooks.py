@@ -31,7 +31,7 @@ def test_notebooks_are_stored_without_outputs_and_take_parameters(name):
 def tiny_results(tmp_path_factory):
     """A tiny grid: the semi-idealized pretraining, No Both and AUX+IB (2 seeds); every other experiment missing."""
     from replicate.config import load_config
-    from replicate.grid import load_grid, run_grid
+    from replicate.grid import load_grid, run_cell, write_table
     from replicate.sim.scenes import write_scene_set
     from replicate.task.episodes import make_episodes
 
@@ -53,8 +53,10 @@ def tiny_results(tmp_path_factory):
         "  pretrain/semi_idealized: {config: pre.yaml, kind: pretrain, seeds: [0]}\n"
         "  semi_idealized/no_both: {config: no_both.yaml, encoder: pretrain/semi_idealized}\n"
         "  semi_idealized/aux_ib: {config: base.yaml, encoder: pretrain/semi_idealized}\n")
-    states = run_grid(load_grid("grid.yaml"), poll_s=0.2)
-    assert set(states.values()) == {"done"}, states
+    grid = load_grid("grid.yaml")
+    for name, seed in grid.cells():  # in this process: what a cell writes, without a process per cell (test_grid.py
+        run_cell(grid, name, seed, log=lambda m: None)  # runs them as `replicate ablate` does)
+    write_table(grid.results)
     yield root / "results"
     mp.undo()
 

@@ -321,14 +321,14 @@ def test_beta_progress_is_the_larger_share_of_the_frame_and_minute_budgets():
 
 def _cli(*args, tmpdir=None):
     import os
-    import subprocess
-    import sys
+
+    from cli_proc import cli
+
     env = {k: v for k, v in os.environ.items() if k not in ("RANK", "WORLD_SIZE", "LOCAL_RANK")}
     env["REPLICATE_PROGRESS_S"] = "0"  # a progress line for every update
     if tmpdir is not None:
         env["TMPDIR"] = str(tmpdir)  # where the launcher puts the worker logs
-    return subprocess.run([sys.executable, "-m", "replicate.cli", *args], capture_output=True, text=True, env=env,
-                          timeout=240)
+    return cli(*args, env=env, timeout=240)
 
 
 def test_train_workers_starts_ddppo_processes_and_a_worker_error_is_one_line(data, tmp_path):
