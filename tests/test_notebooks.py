@@ -20,6 +20,11 @@ REFERENCE = REPO / "results" / "mini"
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebooks_are_stored_without_outputs_and_take_parameters(name):
+    import json
+
+    raw = json.loads((NOTEBOOK_DIR / f"{name}.ipynb").read_text())  # as stored: nbformat.read fills missing ids
+    ids = [c.get("id") for c in raw["cells"]]
+    assert all(ids) and len(set(ids)) == len(ids), f"{name}.ipynb: cells without a unique id (nbformat 4.5)"
     nb = nbformat.read(NOTEBOOK_DIR / f"{name}.ipynb", as_version=4)
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert all(not c.outputs and c.execution_count is None for c in code), f"{name}.ipynb holds outputs"
