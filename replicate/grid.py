@@ -347,11 +347,13 @@ def _run_odometry_cell(grid: Grid, name: str, seed: int, cfg, policy: Path, log)
     """The odometry baseline (docs/odometry.md §6): the pretrain cell's GPS+Compass agent walks the train split to
     collect depth pairs, the cell's VO model trains on them, and the agent is evaluated on the val split with the
     integrated VO estimate for its sensor. Each step's output in the run folder is kept, so a rerun resumes."""
-    from replicate.train.runs import run_meta
+    from replicate.train.runs import RunLock, run_meta
     from replicate.train.vo import collect, train_vo
 
     res, run_dir = grid.result_dir(name, seed), grid.run_dir(name, seed)
     run_dir.mkdir(parents=True, exist_ok=True)
+    lock = RunLock.acquire(run_dir)  # noqa: F841 (held to the return) a second writer of the cell is refused, as
+    # a second training of a run folder is
     clock = run_dir / "clock.json"  # each step's seconds, kept across resumed pieces
     spent = json.loads(clock.read_text()) if clock.is_file() else {}
     if not (run_dir / "meta.json").is_file():

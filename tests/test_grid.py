@@ -350,6 +350,26 @@ def test_an_odometry_cell_collects_trains_its_vo_and_evaluates_the_pretrain_cell
     assert traced and all(len(t["estimate"]) == len(t["agent"]) == t["steps"] + 1 for t in traced)
     rows = list(csv.DictReader(open(res / "evals.csv")))
     assert [(r["experiment"], r["frames"]) for r in rows if r["experiment"] == "odo"] == [("odo", "64")]
+    # a second writer of the same cell (another grid on the same folder) is refused, as a second training is
+    import subprocess
+    import sys
+
+    from replicate.errors import KitError
+
+    (cell / "done.json").unlink()
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'w'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); f.write('4242\\n'); f.flush(); print('held', flush=True); "
+                               "time.sleep(60)", str(runs / "odo" / "seed0" / ".lock")], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        grid = load_grid(folder / "grid.yaml", folder)
+        with pytest.raises(KitError, match=r"odo/seed0 is being written by another live process \(pid 4242\)"):
+            run_cell(grid, "odo", 0, log=lambda m: None)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert not (cell / "done.json").exists()
 
 
 def test_an_odometry_experiment_must_name_its_gps_compass_agent(data, tmp_path):
