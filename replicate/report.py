@@ -104,9 +104,9 @@ def scale(results: Path) -> str:
     cfg = yaml.safe_load((results / row["experiment"] / f"seed{int(row['seed'])}" / "config.yaml").read_text())
     keys = R.episode_matrix(results, row["experiment"], "success", ev)[2]
     frames = sorted({int(f) for f in agents["frames"]})
-    return (f"Scale of the kit's runs: {', '.join(f'{f:,}' for f in frames)} frames per agent, "
+    return (f"Scale of the kit's runs: {' / '.join(f'{f:,}' for f in frames)} frames per agent, "
             f"{cfg['sim']['width']}x{cfg['sim']['height']} depth, {cfg['task']['max_episode_steps']}-step episodes, "
-            f"{len(set(R.scenes_of(keys)))} val scenes x {len(keys)} val episodes; the paper: 120M-350M frames, "
+            f"{len(keys)} val episodes from {len(set(R.scenes_of(keys)))} val scenes; the paper: 120M-350M frames, "
             "640x360 depth, 500-step episodes on Gibson's val scenes (994 val episodes). The paper columns are its "
             "numbers.")
 

@@ -102,6 +102,19 @@ def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
     text, claims = check_report(out)
     assert "Results: `mini` (" in text  # relative to where it ran: a committed REPORT.md names no machine's path
     assert "| GPS+Compass agent (true sensor) | 1 |" in (out / "tables" / "table2.md").read_text()  # the top row
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mini", "report"]  # no data/scenes/... where it ran
+    # the reader's aids: the runs' scale beside the paper's, the bands' meaning, each figure inline with its caption
+    scale = re.search(r"Scale of the kit's runs: (.*) frames per agent, 64x64 depth, 100-step episodes, "
+                      r"504 val episodes from 6 val scenes; the paper: 120M-350M frames", text)
+    assert scale and scale[1] == " / ".join(f"{f:,}" for f in sorted(
+        {int(r["frames"]) for r in pd.read_csv(results / "evals.csv").to_dict("records")
+         if r["final"] and not r["experiment"].startswith("pretrain/") and not r["experiment"].endswith("odometry")}))
+    assert "the band between the seeds' min and max" in text
+    lines = text.splitlines()
+    figures = [i for i, ln in enumerate(lines) if ln.startswith("![")]
+    assert figures and all(lines[i + 2].startswith("*") and lines[i + 2].endswith("*") for i in figures)
+    runs = text.split("## The runs")[1]
+    assert "in %" in runs.split("\n\n")[1] and "| pretrain/semi_idealized | 0 | 1228800 | 63.2 | 3.1 | 95.4 |" in runs
     ev = pd.read_csv(results / "evals.csv")
     have = set(ev[ev["final"]]["experiment"])
     missing = [ln for ln in claims.splitlines() if ln.startswith("- **") and ": missing**" in ln]
