@@ -121,3 +121,27 @@ def test_a_plain_install_finds_the_shipped_configs(tmp_path):
     assert run.returncode == 0, run.stderr[-2000:]
     where, values = run.stdout.split("\n")[:2]
     assert where.startswith(str(target)) and values == "gps_and_compass 64 100 52.5"
+
+
+def test_make_setup_installs_jupyterlab_and_the_readme_says_how_to_open_the_notebooks():
+    """Issue 25 §4: the notebooks extra holds JupyterLab, `make setup` installs that extra, and the README's command
+    opens the notebooks with the venv's Jupyter."""
+    import re
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert any(re.match(r"jupyterlab\b", req) for req in extras["notebooks"])
+    install = [ln for ln in (ROOT / "Makefile").read_text().splitlines() if "pip install" in ln and "-e" in ln]
+    assert install and "notebooks" in re.search(r"\[([a-z,]+)\]", install[0])[1].split(",")
+    assert "`.venv/bin/jupyter lab notebooks/`" in (ROOT / "README.md").read_text()
+
+
+def test_figures_holds_the_reports_and_the_lab_notes_live_in_docs_history():
+    """figures/ is what `replicate report` writes (one folder per results folder, and its README); the earlier
+    sessions' loose figures are lab history, under docs/history/ with the README that says what each shows."""
+    top = sorted(p.name for p in (ROOT / "figures").iterdir())
+    assert all(p == "README.md" or (ROOT / "figures" / p / "REPORT.md").is_file() for p in top), top
+    history = ROOT / "docs" / "history"
+    pngs = sorted(p.name for p in history.glob("*.png"))
+    notes = (history / "README.md").read_text()
+    assert pngs and all(name in notes for name in pngs), [n for n in pngs if n not in notes]
