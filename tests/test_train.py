@@ -491,3 +491,23 @@ def test_git_dirty_counts_the_package_not_the_results(tmp_path):
     assert git_dirty(tmp_path / "pkg") is False
     (tmp_path / "pkg" / "a.py").write_text("x = 2\n")
     assert git_dirty(tmp_path / "pkg") is True
+
+
+def test_the_loop_reads_rollout_gae_ppo_log_checkpoint_top_to_bottom():
+    """Issue 25 §6: `trainer.train` is one loop of about 30 lines whose calls come in the paper's order (rollout,
+    returns / GAE, the PPO epochs, the log, the checkpoint), and GAE is the loop's step, not collect_rollout's."""
+    import ast
+    import inspect
+
+    from replicate.train import trainer
+
+    fn = ast.parse(inspect.getsource(trainer.train)).body[0]
+    (loop,) = [n for n in ast.walk(fn) if isinstance(n, ast.While)]
+    assert loop.end_lineno - loop.lineno <= 30, loop.end_lineno - loop.lineno
+    called = [n.func.id for n in ast.walk(loop) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+    order = ["collect_rollout", "bootstrap_returns", "ppo_update", "_log", "_checkpoint"]
+    assert all(name in called for name in order), called
+    assert [name for name in called if name in order] == order
+    inner = {getattr(n.func, "id", getattr(n.func, "attr", None)) for n in
+             ast.walk(ast.parse(inspect.getsource(trainer.collect_rollout))) if isinstance(n, ast.Call)}
+    assert not inner & {"bootstrap_returns", "compute_returns"}, inner
