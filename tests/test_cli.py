@@ -378,3 +378,34 @@ def test_track_without_wandb_is_refused_before_anything_is_written(tmp_path):
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and "needs wandb" in lines[0], r.stderr[-2000:]
         assert not run_dir.exists()
+
+
+def test_the_readme_says_which_commands_take_config_and_set():
+    """README "Commands": every command it says takes --config and --set has both (a group: each of its
+    subcommands), ablate has --set, and the commands it says take neither have neither."""
+    import re
+    from pathlib import Path
+
+    import typer
+
+    from replicate.cli import app
+
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    both, neither = re.search(r"evaluate \((.*?)\) take `--config .*?`(report`.*?) read finished runs and take "
+                              r"neither", text).groups()
+    both, neither = re.findall(r"`([a-z]+)`", both), re.findall(r"`?([a-z]+)`", neither)
+
+    def leaves(cmd):
+        return [c for sub in cmd.commands.values() for c in leaves(sub)] if hasattr(cmd, "commands") else [cmd]
+
+    def options(cmd):
+        return {o for p in cmd.params for o in getattr(p, "opts", [])}
+
+    root = typer.main.get_command(app)
+    assert len(both) == 9 and neither == ["report", "compare", "figures", "demo"], (both, neither)
+    for name in both:
+        for cmd in leaves(root.commands[name]):
+            assert {"--config", "--set"} <= options(cmd), (name, cmd.name)
+    assert "--set" in options(root.commands["ablate"]) and "--config" not in options(root.commands["ablate"])
+    for name in neither:
+        assert not {"--config", "--set"} & options(root.commands[name]), name
