@@ -15,7 +15,7 @@ from rich.console import Console
 
 from replicate.config import SHIPPED_CONFIGS, Config, load_config
 from replicate.errors import KitError
-from replicate.train.launch import WorkersFailed
+from replicate.train.launch import WorkersFailed, mark_error_said
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
                   help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck")
@@ -354,6 +354,7 @@ def main():
     try:
         app()
     except KitError as e:
+        mark_error_said()  # DD-PPO rank 0: its launcher adds no second line
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     except WorkersFailed as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already

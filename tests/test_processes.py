@@ -153,6 +153,36 @@ def test_workers_are_started_as_torchrun_standalone_starts_them(tmp_path, monkey
     assert len(list(tmp_path.glob("replicate-workers-*/FAILED"))) == 1
 
 
+# both ranks fail on the same input: rank 0 prints its line (as replicate.cli does) and is slow to exit, rank 1
+# exits first, so the launcher stops rank 0 after its line was printed
+BOTH_FAIL = textwrap.dedent("""
+    import os, sys, time
+    from replicate.train.launch import mark_error_said
+    if os.environ["RANK"] == "0":
+        mark_error_said()
+        print("error: no train episodes", file=sys.stderr, flush=True)
+        time.sleep(30)
+    print("error: no train episodes", file=sys.stderr)
+    sys.exit(2)
+""")
+
+
+def test_when_rank_0_printed_the_error_the_launcher_adds_no_line(tmp_path, monkeypatch, capfd):
+    """The one-line rule when every rank fails on the same input and rank 1 is first: rank 0's own line, once;
+    under load the launcher used to add rank 1's copy, since rank 0 (stopped by then) exited by SIGTERM."""
+    (tmp_path / "bothfail.py").write_text(BOTH_FAIL)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    capfd.readouterr()
+    assert launch.run_workers([], 2, module="bothfail") == 2
+    err = [ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]
+    assert err == ["error: no train episodes"], err
+
+
 def test_a_second_live_writer_is_refused_and_a_killed_run_resumes(data, tmp_path):  # noqa: F811
     import torch
 

@@ -273,20 +273,32 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
     from replicate.task.env import VectorPointNavEnv
     from replicate.task.episodes import split_episodes
 
-    n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
-    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, 100, World(cfg.sim, cfg.data.scenes_dir))
-    env.reset(seed=100)
-    rng = np.random.default_rng(0)
-    for _ in range(steps):
-        env.step(rng.integers(0, 4, n))
-    spent = 0.0
-    for _ in range(4 * steps):
-        a = rng.integers(0, 4, n)
-        t0 = time.perf_counter()
-        env.step(a)
-        spent += time.perf_counter() - t0
-    own = spent / (4 * steps * n)
-    assert 0.3 * own <= alone["sim"] <= 3.0 * own, (alone["sim"], own)
+    def own_sim_s_per_frame():
+        n, steps = cfg.ppo.num_envs, cfg.ppo.num_steps
+        env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, cfg.train.split), n, 100,
+                                World(cfg.sim, cfg.data.scenes_dir))
+        env.reset(seed=100)
+        rng = np.random.default_rng(0)
+        for _ in range(steps):
+            env.step(rng.integers(0, 4, n))
+        spent = 0.0
+        for _ in range(4 * steps):
+            a = rng.integers(0, 4, n)
+            t0 = time.perf_counter()
+            env.step(a)
+            spent += time.perf_counter() - t0
+        return spent / (4 * steps * n)
+
+    # the two timings are made at different moments, and in a parallel suite the other worker's load can come
+    # and go between them (3.5x apart once in a fresh-clone run): a pair out of the band is timed again, up to 3
+    # times; a real mis-scaling (4x) is out of it every time
+    tried = []
+    for _ in range(3):
+        tried.append((alone["sim"], own_sim_s_per_frame()))
+        if 0.3 * tried[-1][1] <= tried[-1][0] <= 3.0 * tried[-1][1]:
+            break
+        alone = bench_train(cfg, updates=2, warmup=1)["alone_s_per_frame"]
+    assert 0.3 * tried[-1][1] <= tried[-1][0] <= 3.0 * tried[-1][1], tried
 
 
 def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):

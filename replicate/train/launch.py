@@ -19,6 +19,7 @@ command started have no REPLICATE_LAUNCHER_PID: torchrun's agent looks after the
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import shutil
@@ -33,6 +34,7 @@ from pathlib import Path
 from replicate.errors import KitError
 
 LAUNCHER_PID = "REPLICATE_LAUNCHER_PID"  # set by run_workers in each worker's environment
+SAID = "REPLICATE_RANK0_SAID"  # set by run_workers: the file rank 0 touches before it prints its one error line
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 POLL_PARENT_S = 1.0  # the fallback's poll interval where prctl is not available
 
@@ -116,6 +118,14 @@ def _sweep_worker_logs() -> None:
             shutil.rmtree(d, ignore_errors=True)
 
 
+def mark_error_said() -> None:
+    """In DD-PPO rank 0 started by run_workers: note that this process prints the run's one error line itself."""
+    path = os.environ.get(SAID)
+    if path and os.environ.get("RANK") == "0":
+        with contextlib.suppress(OSError):
+            Path(path).touch()
+
+
 def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float = 0.2,
                 module: str = "replicate.cli") -> int:
     """Run `python -m <module> *args` as `workers` DD-PPO ranks (train_here_or_in_workers checks workers >= 1;
@@ -134,7 +144,9 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
                           rdzv_backend="c10d", rdzv_endpoint="localhost:0", max_restarts=0,  # --standalone
                           monitor_interval=poll_s,
                           logs_specs=DefaultLogsSpecs(str(logs), redirects={r: Std.ALL for r in range(1, workers)}))
+    said = logs / "rank0.said"  # rank 0 printed its error itself (mark_error_said): no second line from here
     env = {LAUNCHER_PID: str(os.getpid()),  # guard_launcher: the worker ends with this process
+           SAID: str(said),
            "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", str(threads)),
            "GLOO_SOCKET_IFNAME": os.environ.get("GLOO_SOCKET_IFNAME", "lo")}  # one machine: gloo over loopback
     saved = {k: os.environ.get(k) for k in env}
@@ -158,7 +170,9 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    if rc and rank and (rank0 is None or rank0.exitcode in (0, -signal.SIGTERM)):  # rank 0 said nothing:
+    if rc and rank and not said.is_file() and (rank0 is None or rank0.exitcode in (0, -signal.SIGTERM)):
+        # rank 0 said nothing (both can fail on the same input, and rank 0 be stopped after its line, by then
+        # printed: the file, not its exit code, says so):
         text = [ln for f in sorted(logs.glob(f"**/attempt_*/{rank}/*.log")) for ln in  # show the worker's error
                 f.read_text(errors="replace").strip().splitlines()]
         errors = [line for line in text if line.startswith("error:")] or text[-1:]
