@@ -6,10 +6,12 @@ came last, so one worker still had minutes of work when the other was done. Hand
 workers finish close together. The order only moves whole files; the tests inside each file keep theirs.
 """
 
-# longest first, by the seconds each file took in `pytest --durations=0` (a fresh clone, 2 workers); the files
-# not named here are short and follow in their usual order
-SLOWEST_FIRST = ["test_grid.py", "test_train.py", "test_scripts.py", "test_processes.py", "test_notebooks.py",
-                 "test_log_exact.py", "test_ddppo.py", "test_eval.py", "test_cli.py", "test_episodes.py"]
+# longest first, by each file's seconds of worker time in `pytest --durations=0` on a fresh clone (2 workers, a grid
+# cell training beside them): grid 437, notebooks 265, scripts 258, train 241, processes 191, cli 99, log_exact 84,
+# ddppo 63, intervals 35, episodes 33, eval 28; the files not named here are short and follow in their usual order
+SLOWEST_FIRST = ["test_grid.py", "test_notebooks.py", "test_scripts.py", "test_train.py", "test_processes.py",
+                 "test_cli.py", "test_log_exact.py", "test_ddppo.py", "test_intervals.py", "test_episodes.py",
+                 "test_eval.py"]
 
 
 def pytest_collection_modifyitems(session, config, items):

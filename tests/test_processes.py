@@ -111,6 +111,17 @@ def test_workers_of_real_torchrun_are_not_guarded(monkeypatch):
         launch.guard_launcher()
 
 
+def stand_in_worker(tmp_path, monkeypatch, module: str, source: str) -> None:
+    """`module` (its `source` in tmp_path) importable by run_workers' ranks, and their logs under tmp_path."""
+    import tempfile
+
+    (tmp_path / f"{module}.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+
+
 # a stand-in worker module for run_workers: writes what its launcher gave it; rank 1 fails on request
 ENV_WORKER = textwrap.dedent("""
     import json, os, sys
@@ -129,14 +140,9 @@ def test_workers_are_started_as_torchrun_standalone_starts_them(tmp_path, monkey
     """run_workers starts its ranks with torchrun's own launcher (each has TORCHELASTIC_RUN_ID, the rank variables
     and this process as its parent, which guard_launcher needs); a rank > 0 that fails stops the run with its exit
     code and its one error line, and its log stays."""
-    (tmp_path / "envworker.py").write_text(ENV_WORKER)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
-    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    stand_in_worker(tmp_path, monkeypatch, "envworker", ENV_WORKER)
     import json
-    import tempfile
 
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     assert launch.run_workers([str(tmp_path)], 2, threads=3, module="envworker") == 0
     seen = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in (0, 1)]
     assert [(s["RANK"], s["LOCAL_RANK"], s["WORLD_SIZE"]) for s in seen] == [("0", "0", "2"), ("1", "1", "2")]
@@ -170,13 +176,7 @@ BOTH_FAIL = textwrap.dedent("""
 def test_when_rank_0_printed_the_error_the_launcher_adds_no_line(tmp_path, monkeypatch, capfd):
     """The one-line rule when every rank fails on the same input and rank 1 is first: rank 0's own line, once;
     under load the launcher used to add rank 1's copy, since rank 0 (stopped by then) exited by SIGTERM."""
-    (tmp_path / "bothfail.py").write_text(BOTH_FAIL)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
-    monkeypatch.setenv("TMPDIR", str(tmp_path))
-    import tempfile
-
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    stand_in_worker(tmp_path, monkeypatch, "bothfail", BOTH_FAIL)
     capfd.readouterr()
     assert launch.run_workers([], 2, module="bothfail") == 2
     err = [ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]

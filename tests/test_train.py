@@ -516,7 +516,9 @@ def test_the_loop_reads_rollout_gae_ppo_log_checkpoint_top_to_bottom():
     fn = ast.parse(inspect.getsource(trainer.train)).body[0]
     (loop,) = [n for n in ast.walk(fn) if isinstance(n, ast.While)]
     assert loop.end_lineno - loop.lineno <= 30, loop.end_lineno - loop.lineno
-    called = [n.func.id for n in ast.walk(loop) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+    calls = sorted((n for n in ast.walk(loop) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)),
+                   key=lambda n: (n.lineno, n.col_offset))  # source order (ast.walk goes breadth first)
+    called = [n.func.id for n in calls]
     order = ["collect_rollout", "bootstrap_returns", "ppo_update", "_log", "_checkpoint"]
     assert all(name in called for name in order), called
     assert [name for name in called if name in order] == order
