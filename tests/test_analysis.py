@@ -211,9 +211,21 @@ def test_paper_effect_is_scaled_to_the_kits_gps_compass_ceiling(results):
 def test_a_single_seed_never_supports_a_claim():
     comps = [{"lo": 0.1, "hi": 0.3, "diff": 0.2, "mde": 0.05, "scaled": None, "seeds": 1}]
     claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
-    assert C.check(None, claim)[0]["verdict"] == "inconclusive"
+    row = C.check(None, claim)[0]
+    assert row["verdict"] == "inconclusive" and row["why"].startswith("one seed so far")
+    assert row["why"].endswith("it would read supported")
     comps[0]["seeds"] = 3
-    assert C.check(None, claim)[0]["verdict"] == "supported"
+    row = C.check(None, claim)[0]
+    assert row["verdict"] == "supported" and "why" not in row
+
+
+def test_a_tables_interval_is_cut_at_the_metrics_range(tmp_path):
+    """One seed, 4 episodes of which 3 succeed: mean 0.75, t interval 0.75 +- 3.182 * 0.25 = [-0.05, 1.55], shown
+    as [0.0, 100.0]; SPL 0.9 in every episode has no spread and stays [90.0, 90.0]."""
+    write_cell(tmp_path, "semi_idealized/aux_ib", 0, 200, scores([1, 1, 1, 0], [0.9] * 4))
+    write_table(tmp_path)
+    row = R.paper_table("table1", tmp_path).set_index("agent").loc["AUX+IB"]
+    assert row["success (kit)"] == "75.0 [0.0, 100.0]" and row["spl (kit)"] == "90.0 [90.0, 90.0]"
 
 
 def test_the_odometry_claim_pairs_aux_ib_with_the_odometry_cells_against_the_papers_table_rows(results):

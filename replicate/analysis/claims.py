@@ -183,8 +183,10 @@ def check(results, claim: dict) -> list[dict]:
                 v = "inconclusive"
         else:
             v = verdict(comps, claim["sign"])
+        why = ""
         if v in ("supported", "contradicted") and min(k.get("seeds", 2) for k in comps) < 2:
-            v = "inconclusive"  # one seed: its interval leaves the seed-to-seed spread out (docs/grid.md §4)
+            why = f"one seed so far, and one seed's interval leaves the seed-to-seed spread out; it would read {v}"
+            v = "inconclusive"  # docs/grid.md §4
         if v == "inconclusive" and any(k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
                                        and k["lo"] <= 0 <= k["hi"] for k in comps):
             v = "untestable at this scale"  # a comparison that could not have seen the paper's effect, and did not
@@ -195,7 +197,7 @@ def check(results, claim: dict) -> list[dict]:
                         k["trend"] = trend(results, k["a"], k["b"], k["metric"], claim["sign"] * k["mde"])
                     except R.Missing:
                         k["trend"] = None
-        row = {"setting": s, "verdict": v, "comparisons": comps}
+        row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
         if claim["kl"]:
             try:
                 row["kl"] = {e: R.window_mean(results, f"{s}/{e}", "information", 0.5, 1.01) for e in claim["kl"]}
@@ -219,7 +221,7 @@ def markdown(checked: list[dict]) -> str:
         lines += [f"### {c['claim']}", "", f"Paper: {c['paper']}." + (f" Rule: {c['note']}." if c["note"] else ""),
                   ""]
         for s in c["settings"]:
-            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**"
+            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**" + (f" ({s['why']})" if "why" in s else "")
             if s["verdict"] == "missing":
                 lines.append(f"{head} — {s['missing']}")
                 continue

@@ -269,9 +269,10 @@ def paper_table(name: str, results=None) -> pd.DataFrame:
         for m in metrics:
             scale = 1.0 if m == "distance_to_goal" else 100.0
             if exp in have:
-                e = est[m]
-                row[f"{m} (kit)"] = f"{scale * e['mean']:.1f} [{scale * e['lo']:.1f}, {scale * e['hi']:.1f}]" \
-                    if scale == 100 else f"{e['mean']:.2f} [{e['lo']:.2f}, {e['hi']:.2f}]"
+                e = est[m]  # the t interval cut at the metric's own range: a rate in [0, 1], a distance >= 0
+                lo, hi = max(e["lo"], 0.0), (min(e["hi"], 1.0) if scale == 100 else e["hi"])
+                row[f"{m} (kit)"] = f"{scale * e['mean']:.1f} [{scale * lo:.1f}, {scale * hi:.1f}]" \
+                    if scale == 100 else f"{e['mean']:.2f} [{lo:.2f}, {hi:.2f}]"
             elif kit:
                 row[f"{m} (kit)"] = "no run" if exp is None else "missing"
             row[f"{m} (paper)"] = values.get(m)
