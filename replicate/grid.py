@@ -33,7 +33,7 @@ from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from replicate.train import launch
 from replicate.train.progress import PROGRESS_S, progress_text
-from replicate.train.runs import SNAPSHOTS, read_log
+from replicate.train.runs import SNAPSHOTS, check_no_live_writer, read_log
 
 KINDS = ("pretrain", "train", "odometry")
 POLICY = "policy.pt"  # a pretrain cell's GPS+Compass agent (weights and config only): what its odometry cells drive
@@ -234,11 +234,15 @@ def _checkpoints(run_dir: Path) -> list[tuple[int, Path, bool]]:
     return out + [(frames, final, True)]
 
 
+CELL_REMEDY = "let it finish, or stop it first (a stopped grid's cells resume when the grid starts again)"
+
+
 def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=print) -> dict:
     """Train (or resume) one cell, evaluate its snapshots and its end on the val split, write its results."""
     res = grid.result_dir(name, seed)
     if (res / DONE).is_file():
         return json.loads((res / DONE).read_text())
+    check_no_live_writer(grid.run_dir(name, seed), CELL_REMEDY)  # before anything is written for the cell
     exp = grid.experiments[name]
     config, sets, cfg = grid.load(name, seed)
     enc = grid.encoder_of(name)
@@ -352,7 +356,7 @@ def _run_odometry_cell(grid: Grid, name: str, seed: int, cfg, policy: Path, log)
 
     res, run_dir = grid.result_dir(name, seed), grid.run_dir(name, seed)
     run_dir.mkdir(parents=True, exist_ok=True)
-    lock = RunLock.acquire(run_dir)  # noqa: F841 (held to the return) a second writer of the cell is refused, as
+    lock = RunLock.acquire(run_dir, CELL_REMEDY)  # noqa: F841 (held to the return) a second writer of the cell is refused, as
     # a second training of a run folder is
     clock = run_dir / "clock.json"  # each step's seconds, kept across resumed pieces
     spent = json.loads(clock.read_text()) if clock.is_file() else {}

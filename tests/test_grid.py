@@ -356,20 +356,23 @@ def test_an_odometry_cell_collects_trains_its_vo_and_evaluates_the_pretrain_cell
 
     from replicate.errors import KitError
 
-    (cell / "done.json").unlink()
-    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'w'); "
-                               "fcntl.flock(f, fcntl.LOCK_EX); f.write('4242\\n'); f.flush(); print('held', flush=True); "
-                               "time.sleep(60)", str(runs / "odo" / "seed0" / ".lock")], stdout=subprocess.PIPE,
-                              text=True)
-    try:
-        assert holder.stdout.readline() == "held\n"
-        grid = load_grid(folder / "grid.yaml", folder)
-        with pytest.raises(KitError, match=r"odo/seed0 is being written by another live process \(pid 4242\)"):
-            run_cell(grid, "odo", 0, log=lambda m: None)
-    finally:
-        holder.kill()
-        holder.wait()
-    assert not (cell / "done.json").exists()
+    grid = load_grid(folder / "grid.yaml", folder)
+    for name in ("odo", "pre"):  # an odometry cell and a training cell
+        (res / name / "seed0" / "done.json").unlink()
+        holder = subprocess.Popen([sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'w'); "
+                                   "fcntl.flock(f, fcntl.LOCK_EX); f.write('4242\\n'); f.flush(); "
+                                   "print('held', flush=True); time.sleep(60)", str(runs / name / "seed0" / ".lock")],
+                                  stdout=subprocess.PIPE, text=True)
+        try:
+            assert holder.stdout.readline() == "held\n"
+            with pytest.raises(KitError, match=rf"{name}/seed0 is being written by another live process \(pid 4242\): "
+                               r"let it finish, or stop it first \(a stopped grid's cells resume when the grid starts "
+                               r"again\)$"):
+                run_cell(grid, name, 0, log=lambda m: None)
+        finally:
+            holder.kill()
+            holder.wait()
+        assert not (res / name / "seed0" / "done.json").exists()
 
 
 def test_an_odometry_experiment_must_name_its_gps_compass_agent(data, tmp_path):

@@ -66,6 +66,9 @@ def git_dirty(package: Path | None = None) -> bool | None:
         return None
 
 
+TRAIN_REMEDY = "wait for it or pass another --run-dir"  # a refused second writer's way out (the grid has its own)
+
+
 class RunLock:
     """This process's exclusive flock on RUN/.lock, released when the object is collected or the process ends.
 
@@ -80,8 +83,9 @@ class RunLock:
         self._finalizer = weakref.finalize(self, os.close, fd)  # closing the fd releases the flock
 
     @classmethod
-    def acquire(cls, run_dir) -> "RunLock | None":
-        """The lock of `run_dir` (an existing folder) for this process; KitError if another live process holds it."""
+    def acquire(cls, run_dir, remedy: str = TRAIN_REMEDY) -> "RunLock | None":
+        """The lock of `run_dir` (an existing folder) for this process; KitError (ending in `remedy`) if another live
+        process holds it."""
         if fcntl is None:
             return None
         key = Path(run_dir).resolve()
@@ -97,7 +101,7 @@ class RunLock:
         except BlockingIOError:
             holder = _pid_in(fd)
             os.close(fd)
-            raise _busy(run_dir, holder) from None
+            raise _busy(run_dir, holder, remedy) from None
         except OSError as e:  # a file system without flock: train unlocked, as before
             os.close(fd)
             warnings.warn(f"{run_dir}: cannot lock {LOCK} ({e.strerror}); a second writer would not be refused")
@@ -113,13 +117,13 @@ def _pid_in(fd: int) -> str:
     return os.pread(fd, 32, 0).decode(errors="replace").split("\n")[0].strip() or "unknown"
 
 
-def _busy(run_dir, pid: str) -> KitError:
-    return KitError(f"{run_dir} is being written by another live process (pid {pid}): wait for it or pass another "
-                    f"--run-dir")
+def _busy(run_dir, pid: str, remedy: str = TRAIN_REMEDY) -> KitError:
+    return KitError(f"{run_dir} is being written by another live process (pid {pid}): {remedy}")
 
 
-def check_no_live_writer(run_dir):
-    """KitError (the one line RunDir would raise) if another live process holds `run_dir`'s lock; creates nothing.
+def check_no_live_writer(run_dir, remedy: str = TRAIN_REMEDY):
+    """KitError (the one line RunDir would raise, ending in `remedy`) if another live process holds `run_dir`'s lock;
+    creates nothing.
 
     The CLI asks before it starts a progress bar or DD-PPO workers; RunDir's own lock is what actually refuses."""
     path = Path(run_dir) / LOCK
@@ -132,7 +136,7 @@ def check_no_live_writer(run_dir):
     try:
         fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # granted (and released by the close) iff nobody writes
     except BlockingIOError:
-        raise _busy(run_dir, _pid_in(fd)) from None
+        raise _busy(run_dir, _pid_in(fd), remedy) from None
     except OSError:
         pass
     finally:
