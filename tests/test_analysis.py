@@ -287,3 +287,20 @@ def test_an_open_comparison_gets_its_slope_along_the_curve_and_the_budget_it_hea
     for k in real["comparisons"]:  # heading for its own MDE: (mde + .2222) / .2083 x 100k frames
         assert k["trend"]["reach"] == pytest.approx((k["mde"] + 2 / 9) / (5 / 24) * 1e5, rel=1e-6)
     assert "along the curve: +20.8" in C.markdown([{"claim": "c", "paper": "p", "note": "", "settings": [real]}])
+
+
+def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
+    """KL per element logged as k (seed 0) and 2k (seed 1) at update k = 1..20 of 10 frames each: 5-15 % of the
+    budget is frames (10, 30], updates 2-3, mean 2.5 and 5.0; the last half (100, 200] updates 11-20, 15.5 and 31.0;
+    the report gives the mean over the seeds."""
+    for seed, scale in ((0, 1.0), (1, 2.0)):
+        log = [{"frames": 10 * k, "information": scale * k} for k in range(1, 21)]
+        write_cell(tmp_path, "semi_idealized/aux_ib", seed, 200, scores([1, 1, 0, 0]), log=log)
+        write_cell(tmp_path, "semi_idealized/no_info_bot", seed, 200, scores([1, 0, 0, 0]), log=log)
+    write_table(tmp_path)
+    claim = next(c for c in C.CLAIMS if c["claim"].startswith("The information bottleneck"))
+    semi = C.check(tmp_path, claim)[0]
+    assert semi["kl"] == {"aux_ib": {"5-15 %": pytest.approx(3.75), "the last half": pytest.approx(23.25)}}
+    text = C.markdown([{**claim, "settings": [semi]}])
+    assert "  - KL per element at 5-15 % of training: AUX+IB (semi-idealized) 3.75; at the last half of training: " \
+           "AUX+IB (semi-idealized) 23.2\n" in text

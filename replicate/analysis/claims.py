@@ -110,8 +110,12 @@ def _p(table, a, b, m):
     return round(table[a][m] - table[b][m], 2)
 
 
+KL_WINDOWS = {"5-15 %": (0.05, 0.15), "the last half": (0.5, 1.01)}  # shares of the training budget (frames)
+
+
 def _claim(title, paper, build, sign=+1, note="", kl=()):
-    """kl: experiments whose mean KL over the last half of training is shown beside the verdict."""
+    """kl: experiments whose mean KL per element (the bottleneck's, Eq. 3) in each of KL_WINDOWS of training is
+    shown beside the verdict: whether the channel is open at all."""
     return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note, "kl": kl}
 
 
@@ -137,7 +141,8 @@ CLAIMS = [
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve") for m in ("spl", "success")],
            note="the paired difference averaged over every frame count both were evaluated at, on the same seeds "
                 "and episodes at each (the area between the curves; each episode's differences are resampled "
-                "together)"),
+                "together); AUX+IB's KL is reported beside (a shut channel leaves no bottleneck to measure)",
+           kl=("aux_ib",)),
     _claim("DSR improves SPL",
            "AUX+IB+DSR - AUX+IB +3.28 SPL (semi-idealized, Table 2), +3.27 SPL (realistic, Table 3)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27,
@@ -145,7 +150,7 @@ CLAIMS = [
     _claim("beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
            "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
            lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
-           sign=-1, note="realistic only; the KL over the last half of training is reported beside",
+           sign=-1, note="realistic only; the KL is reported beside",
            kl=("beta1", "aux_ib_dsr")),
     _claim("AUX+IB beats the odometry baseline (Datta et al.: the GPS+Compass agent on a visual-odometry estimate)",
            "Success 74.95 vs 53.50, SPL 65.59 vs 50.80 (semi-idealized, Table 2); Success 23.14 vs 6.00, SPL 16.59 "
@@ -200,7 +205,8 @@ def check(results, claim: dict) -> list[dict]:
         row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
         if claim["kl"]:
             try:
-                row["kl"] = {e: R.window_mean(results, f"{s}/{e}", "information", 0.5, 1.01) for e in claim["kl"]}
+                row["kl"] = {e: {w: R.window_mean(results, f"{s}/{e}", "information", *span)
+                                 for w, span in KL_WINDOWS.items()} for e in claim["kl"]}
             except R.Missing:
                 pass
         out.append(row)
@@ -239,8 +245,9 @@ def markdown(checked: list[dict]) -> str:
                     lines.append("    - " + trend_text(k["trend"]))
             if "kl" in s:
                 setting = s["setting"]
-                lines.append("  - KL over the last half of training: " + ", ".join(
-                    f"{R.label(setting + '/' + e)} {v:.3g}" for e, v in s["kl"].items()))
+                lines.append("  - KL per element at " + "; at ".join(
+                    f"{w} of training: " + ", ".join(f"{R.label(setting + '/' + e)} {v[w]:.3g}"
+                                                    for e, v in s["kl"].items()) for w in KL_WINDOWS))
         lines.append("")
     return "\n".join(lines)
 
