@@ -304,3 +304,11 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     text = C.markdown([{**claim, "settings": [semi]}])
     assert "  - KL per element at 5-15 % of training: AUX+IB (semi-idealized) 3.75; at the last half of training: " \
            "AUX+IB (semi-idealized) 23.2\n" in text
+    assert semi["verdict"] == "inconclusive" and "why" not in semi  # +25 [-55, +105]: open, and left open
+    for seed in (0, 1):  # the same runs with the channel shut: KL 1e-5 k, 2.5e-5 at 5-15 % (below KL_SHUT = 1e-3)
+        log = [{"frames": 10 * k, "information": 1e-5 * k} for k in range(1, 21)]
+        write_cell(tmp_path, "semi_idealized/aux_ib", seed, 200, scores([1, 1, 0, 0]), log=log)
+    semi = C.check(tmp_path, claim)[0]
+    assert semi["verdict"] == "untestable at this scale"
+    assert semi["why"].startswith("the bottleneck's channel is shut: AUX+IB (semi-idealized)'s KL per element is "
+                                  "2.5e-05 at 5-15 % of training, below 0.001")

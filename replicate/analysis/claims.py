@@ -8,7 +8,8 @@ comparisons A - B on the same val episodes, and its verdict follows from their 9
                  inconclusive, and some comparison's minimum detectable effect is larger than the paper's
                  difference scaled to the kit's GPS+Compass ceiling (`scaled`): the grid could not have seen it;
                  (an end-of-budget comparison left open carries its trend along the val curve: the slope per 100k
-                 frames and the budget at which a straight line reaches its minimum detectable effect)
+                 frames and the budget at which a straight line reaches its minimum detectable effect);
+                 or inconclusive, for a claim about the bottleneck, whose channel is shut (KL_SHUT)
   missing        the runs are not in the results folder (the message says which and how to make them).
 """
 
@@ -111,12 +112,15 @@ def _p(table, a, b, m):
 
 
 KL_WINDOWS = {"5-15 %": (0.05, 0.15), "the last half": (0.5, 1.01)}  # shares of the training budget (frames)
+KL_SHUT = 1e-3  # KL per element (nats) below which the bottleneck's channel counts as shut (docs/grid.md §6)
 
 
-def _claim(title, paper, build, sign=+1, note="", kl=()):
+def _claim(title, paper, build, sign=+1, note="", kl=(), needs_open=None):
     """kl: experiments whose mean KL per element (the bottleneck's, Eq. 3) in each of KL_WINDOWS of training is
-    shown beside the verdict: whether the channel is open at all."""
-    return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note, "kl": kl}
+    shown beside the verdict; needs_open: the one of them whose channel the claim needs open early in training
+    (its KL at 5-15 % >= KL_SHUT), else an inconclusive verdict is untestable at this scale."""
+    return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note, "kl": kl,
+            "needs_open": needs_open}
 
 
 CLAIMS = [
@@ -142,7 +146,7 @@ CLAIMS = [
            note="the paired difference averaged over every frame count both were evaluated at, on the same seeds "
                 "and episodes at each (the area between the curves; each episode's differences are resampled "
                 "together); AUX+IB's KL is reported beside (a shut channel leaves no bottleneck to measure)",
-           kl=("aux_ib",)),
+           kl=("aux_ib",), needs_open="aux_ib"),
     _claim("DSR improves SPL",
            "AUX+IB+DSR - AUX+IB +3.28 SPL (semi-idealized, Table 2), +3.27 SPL (realistic, Table 3)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27,
@@ -151,7 +155,7 @@ CLAIMS = [
            "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
            lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
            sign=-1, note="realistic only; the KL is reported beside",
-           kl=("beta1", "aux_ib_dsr")),
+           kl=("beta1", "aux_ib_dsr"), needs_open="beta1"),
     _claim("AUX+IB beats the odometry baseline (Datta et al.: the GPS+Compass agent on a visual-odometry estimate)",
            "Success 74.95 vs 53.50, SPL 65.59 vs 50.80 (semi-idealized, Table 2); Success 23.14 vs 6.00, SPL 16.59 "
            "vs 4.70 (realistic, Table 3)",
@@ -202,13 +206,23 @@ def check(results, claim: dict) -> list[dict]:
                         k["trend"] = trend(results, k["a"], k["b"], k["metric"], claim["sign"] * k["mde"])
                     except R.Missing:
                         k["trend"] = None
-        row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
+        kl = None
         if claim["kl"]:
             try:
-                row["kl"] = {e: {w: R.window_mean(results, f"{s}/{e}", "information", *span)
-                                 for w, span in KL_WINDOWS.items()} for e in claim["kl"]}
+                kl = {e: {w: R.window_mean(results, f"{s}/{e}", "information", *span)
+                          for w, span in KL_WINDOWS.items()} for e in claim["kl"]}
             except R.Missing:
                 pass
+        early = kl[claim["needs_open"]]["5-15 %"] if kl and claim["needs_open"] else None
+        if v in ("inconclusive", "untestable at this scale") and early is not None and early < KL_SHUT:
+            v = "untestable at this scale"
+            why = (f"the bottleneck's channel is shut: {R.label(s + '/' + claim['needs_open'])}'s KL per element is "
+                   f"{early:.2g} at 5-15 % of training, below {KL_SHUT:g}, so there is no privileged information "
+                   f"for it to use; results/screens/README.md §2 measures the settings tried to keep it open"
+                   + (f"; also {why}" if why else ""))
+        row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
+        if kl:
+            row["kl"] = kl
         out.append(row)
     return out
 
