@@ -78,6 +78,7 @@ CAPTIONS = {  # a figure's file name (its start) -> what it shows, as the paper 
     "figA8_": "Fig. A8: one val episode from above, AUX+IB and No Both (agent blue, oracle path green, metres)",
     "figA9_": "Fig. A9: beta = 1 against beta = 10 (realistic, DSR)",
     "figA10_": "Fig. A10: beta decay against beta = 10 (realistic, DSR)",
+    "fig_kl_core": "The bottleneck's KL per element during training: AUX+IB (beta = 10, no DSR) in both settings",
     "fig_odometry_drift": "The odometry baseline: distance between the VO estimate and the true position, by step",
 }
 
