@@ -124,6 +124,7 @@ def write_report(results: Path, out: Path) -> Path:
     titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",
+              "ratio": "The GPS+Compass ceiling and AUX+IB / No Both val Success",
               "vo_errors": "The odometry baseline's visual odometry: per-step errors"}
     lines += ["## Tables", "", scale(results), ""]
     for name, title in titles.items():

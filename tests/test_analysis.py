@@ -312,3 +312,13 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     assert semi["verdict"] == "untestable at this scale"
     assert semi["why"].startswith("the bottleneck's channel is shut: AUX+IB (semi-idealized)'s KL per element is "
                                   "2.5e-05 at 5-15 % of training, below 0.001")
+
+
+def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(results):
+    """The fixture: AUX+IB succeeds in 5 of 8 seed-episodes, No Both in 1 of 8: 5.00; the paper 67.20 / 11.47."""
+    write_cell(results, "pretrain/semi_idealized", 0, 200, scores([1, 1, 1, 0]))
+    write_cell(results, "semi_idealized/aux_ib", 2, 200, scores([0, 0, 0, 0]))  # No Both has no seed 2: left out
+    write_table(results)
+    (row,) = C.success_ratio(results).to_dict("records")
+    assert row == {"setting": "semi_idealized", "seeds": 2, "GPS+Compass success": "75.0", "AUX+IB success": "62.5",
+                   "No Both success": "12.5", "AUX+IB / No Both (kit)": "5.00", "AUX+IB / No Both (paper)": 5.86}

@@ -83,6 +83,36 @@ def ceiling(results, setting: str, metric: str) -> float | None:
     return float(row[metric].iloc[0]) if len(row) and metric in row else None
 
 
+def success_ratio(results) -> "pd.DataFrame":
+    """Per setting: the kit's GPS+Compass ceiling (val Success), AUX+IB's and No Both's final val Success on the
+    seeds both finished, and AUX+IB / No Both beside the paper's (Table 1 semi-idealized, Table 3 realistic): how
+    near the mini comes to the paper's separation. A ratio of two means, without an interval; the difference with
+    its interval is the headline claim's."""
+    import pandas as pd
+
+    rows = []
+    for s, table, base in (("semi_idealized", TABLE1, "no_both"), ("realistic", TABLE3, "baseline")):
+        try:
+            a, seeds_a, _ = R.episode_matrix(results, f"{s}/aux_ib", "success")
+            b, seeds_b, _ = R.episode_matrix(results, f"{s}/no_both", "success")
+        except R.Missing:
+            continue
+        seeds = sorted(set(seeds_a) & set(seeds_b))
+        if not seeds:
+            continue
+        ma = float(np.mean([a[seeds_a.index(k)] for k in seeds]))
+        mb = float(np.mean([b[seeds_b.index(k)] for k in seeds]))
+        top = ceiling(results, s, "success")
+        rows.append({"setting": s, "seeds": len(seeds),
+                     "GPS+Compass success": "" if top is None else f"{100 * top:.1f}",
+                     "AUX+IB success": f"{100 * ma:.1f}", "No Both success": f"{100 * mb:.1f}",
+                     "AUX+IB / No Both (kit)": f"{ma / mb:.2f}" if mb else "inf",
+                     "AUX+IB / No Both (paper)": round(table["aux_ib"]["success"] / table[base]["success"], 2)})
+    if not rows:
+        raise R.Missing(f"missing runs: */aux_ib, */no_both ({R.GRID_HINT})")
+    return pd.DataFrame(rows)
+
+
 PAPER_CEILING = 1.0  # the paper gives no number for its GPS+Compass agent ("nearly perfectly", Sec. 1): docs/grid.md §6
 
 
