@@ -33,7 +33,7 @@ from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from replicate.train import launch
 from replicate.train.progress import PROGRESS_S, progress_text
-from replicate.train.runs import SNAPSHOTS, check_no_live_writer, read_log
+from replicate.train.runs import SNAPSHOTS, RunLock, check_no_live_writer, read_log
 
 KINDS = ("pretrain", "train", "odometry")
 POLICY = "policy.pt"  # a pretrain cell's GPS+Compass agent (weights and config only): what its odometry cells drive
@@ -234,7 +234,8 @@ def _checkpoints(run_dir: Path) -> list[tuple[int, Path, bool]]:
     return out + [(frames, final, True)]
 
 
-CELL_REMEDY = "let it finish, or stop it first (a stopped grid's cells resume when the grid starts again)"
+CELL_REMEDY = ("let the grid that runs it finish, or stop that grid (its cells resume from their checkpoints when it "
+               "starts again)")
 
 
 def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=print) -> dict:
@@ -270,6 +271,8 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
         else:
             launch.train_here_or_in_workers(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), None, seed)
     train_s = time.time() - t0
+    lock = RunLock.acquire(run_dir, CELL_REMEDY)  # noqa: F841 (held to the return) the evals and results have one
+    # writer too; not taken before training, whose own processes take it
     t1 = time.time()
     _evaluate(grid, name, seed, cfg, run_dir, _checkpoints(run_dir), log)
     eval_s = time.time() - t1
@@ -351,13 +354,13 @@ def _run_odometry_cell(grid: Grid, name: str, seed: int, cfg, policy: Path, log)
     """The odometry baseline (docs/odometry.md §6): the pretrain cell's GPS+Compass agent walks the train split to
     collect depth pairs, the cell's VO model trains on them, and the agent is evaluated on the val split with the
     integrated VO estimate for its sensor. Each step's output in the run folder is kept, so a rerun resumes."""
-    from replicate.train.runs import RunLock, run_meta
+    from replicate.train.runs import run_meta
     from replicate.train.vo import collect, train_vo
 
     res, run_dir = grid.result_dir(name, seed), grid.run_dir(name, seed)
     run_dir.mkdir(parents=True, exist_ok=True)
-    lock = RunLock.acquire(run_dir, CELL_REMEDY)  # noqa: F841 (held to the return) a second writer of the cell is refused, as
-    # a second training of a run folder is
+    lock = RunLock.acquire(run_dir, CELL_REMEDY)  # noqa: F841 (held to the return) a second writer of the cell is
+    # refused, as a second training of a run folder is
     clock = run_dir / "clock.json"  # each step's seconds, kept across resumed pieces
     spent = json.loads(clock.read_text()) if clock.is_file() else {}
     if not (run_dir / "meta.json").is_file():

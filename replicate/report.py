@@ -120,7 +120,7 @@ def write_report(results: Path, out: Path) -> Path:
              f"Results: `{shown}` ({len(list(results.glob('**/done.json')))} finished cells; code "
              f"{', '.join(commits) or '?'}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
              "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (a t interval over seeds, val "
-             "scenes and episodes, cut at the metric's range in the tables; docs/grid.md §4).", ""]
+             "scenes and episodes, cut at the metric's range in Tables 1-3; docs/grid.md §4).", ""]
     titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",

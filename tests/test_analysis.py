@@ -193,7 +193,7 @@ def test_a_figure_saved_twice_has_the_same_bytes(tmp_path):
 @pytest.mark.parametrize("scaled,mde,expected", [(0.10, 0.30, "untestable at this scale"),
                                                  (0.40, 0.30, "inconclusive"), (None, 0.30, "inconclusive")])
 def test_an_inconclusive_claim_whose_scaled_paper_effect_is_below_the_mde_is_untestable(scaled, mde, expected):
-    comps = [{"lo": -0.1, "hi": 0.2, "diff": 0.05, "mde": mde, "scaled": scaled}]
+    comps = [{"metric": "spl", "lo": -0.1, "hi": 0.2, "diff": 0.05, "mde": mde, "scaled": scaled}]
     claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
     assert C.check(None, claim)[0]["verdict"] == expected
 
@@ -219,13 +219,30 @@ def test_a_single_seed_never_supports_a_claim():
     assert row["verdict"] == "supported" and "why" not in row
 
 
+def test_an_untestable_verdict_gives_the_mde_reason_before_the_one_seed_one():
+    """One seed: [-30, -10] would contradict the claim; the second comparison (+20 scaled, MDE 50, interval
+    across 0) could not have seen the paper's effect, so the verdict is untestable and says that first."""
+    comps = [{"metric": "success", "lo": -0.3, "hi": -0.1, "diff": -0.2, "mde": 0.05, "scaled": None, "seeds": 1},
+             {"metric": "spl", "lo": -0.1, "hi": 0.1, "diff": 0.0, "mde": 0.5, "scaled": 0.2, "seeds": 1}]
+    claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
+    row = C.check(None, claim)[0]
+    assert row["verdict"] == "untestable at this scale"
+    assert row["why"] == ("spl: the paper's effect scaled to the kit, +20.0, is below the minimum detectable effect "
+                          "50.0; also one seed so far, and one seed's interval leaves the seed-to-seed spread out; it "
+                          "would read contradicted")
+
+
 def test_a_tables_interval_is_cut_at_the_metrics_range(tmp_path):
     """One seed, 4 episodes of which 3 succeed: mean 0.75, t interval 0.75 +- 3.182 * 0.25 = [-0.05, 1.55], shown
     as [0.0, 100.0]; SPL 0.9 in every episode has no spread and stays [90.0, 90.0]."""
-    write_cell(tmp_path, "semi_idealized/aux_ib", 0, 200, scores([1, 1, 1, 0], [0.9] * 4))
+    write_cell(tmp_path, "semi_idealized/aux_ib", 0, 200,
+               {**scores([1, 1, 1, 0], [0.9] * 4), "distance_to_goal": [0.0, 0.0, 0.0, 0.4]})
+    write_cell(tmp_path, "semi_idealized/no_both", 0, 200, scores([1, 1, 1, 0], [0.9] * 4))
     write_table(tmp_path)
-    row = R.paper_table("table1", tmp_path).set_index("agent").loc["AUX+IB"]
+    row = R.paper_table("table2", tmp_path).set_index("agent").loc["AUX+IB"]
     assert row["success (kit)"] == "75.0 [0.0, 100.0]" and row["spl (kit)"] == "90.0 [90.0, 90.0]"
+    # distance 0.1 +- 3.182 * 0.2 / 2 = [-0.22, 0.42], cut at 0 below only
+    assert row["distance_to_goal (kit)"] == "0.10 [0.00, 0.42]"
 
 
 def test_the_odometry_claim_pairs_aux_ib_with_the_odometry_cells_against_the_papers_table_rows(results):
@@ -300,9 +317,10 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     write_table(tmp_path)
     claim = next(c for c in C.CLAIMS if c["claim"].startswith("The information bottleneck"))
     semi = C.check(tmp_path, claim)[0]
-    assert semi["kl"] == {"aux_ib": {"5-15 %": pytest.approx(3.75), "the last half": pytest.approx(23.25)}}
+    assert semi["kl"] == {"aux_ib": {"at 5-15 % of training": pytest.approx(3.75),
+                                     "over the last half of training": pytest.approx(23.25)}}
     text = C.markdown([{**claim, "settings": [semi]}])
-    assert "  - KL per element at 5-15 % of training: AUX+IB (semi-idealized) 3.75; at the last half of training: " \
+    assert "  - KL per element at 5-15 % of training: AUX+IB (semi-idealized) 3.75; over the last half of training: " \
            "AUX+IB (semi-idealized) 23.2\n" in text
     assert semi["verdict"] == "inconclusive" and "why" not in semi  # +25 [-55, +105]: open, and left open
     for seed in (0, 1):  # the same runs with the channel shut: KL 1e-5 k, 2.5e-5 at 5-15 % (below KL_SHUT = 1e-3)
@@ -311,7 +329,7 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     semi = C.check(tmp_path, claim)[0]
     assert semi["verdict"] == "untestable at this scale"
     assert semi["why"].startswith("the bottleneck's channel is shut: AUX+IB (semi-idealized)'s KL per element is "
-                                  "2.5e-05 at 5-15 % of training, below 0.001")
+                                  "2.5e-05 at 5-15 % of training, below 0.001, so there is no privileged information")
 
 
 def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(results):
@@ -321,4 +339,4 @@ def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(
     write_table(results)
     (row,) = C.success_ratio(results).to_dict("records")
     assert row == {"setting": "semi_idealized", "seeds": 2, "GPS+Compass success": "75.0", "AUX+IB success": "62.5",
-                   "No Both success": "12.5", "AUX+IB / No Both (kit)": "5.00", "AUX+IB / No Both (paper)": 5.86}
+                   "No Both success": "12.5", "AUX+IB / No Both (kit)": "5.00", "AUX+IB / No Both (paper)": "5.86"}

@@ -365,14 +365,15 @@ def test_an_odometry_cell_collects_trains_its_vo_and_evaluates_the_pretrain_cell
                                   stdout=subprocess.PIPE, text=True)
         try:
             assert holder.stdout.readline() == "held\n"
+            before = mtimes(folder)
             with pytest.raises(KitError, match=rf"{name}/seed0 is being written by another live process \(pid 4242\): "
-                               r"let it finish, or stop it first \(a stopped grid's cells resume when the grid starts "
-                               r"again\)$"):
+                               r"let the grid that runs it finish, or stop that grid \(its cells resume from their "
+                               r"checkpoints when it starts again\)$"):
                 run_cell(grid, name, 0, log=lambda m: None)
+            assert mtimes(folder) == before  # refused before anything was written
         finally:
             holder.kill()
             holder.wait()
-        assert not (res / name / "seed0" / "done.json").exists()
 
 
 def test_an_odometry_experiment_must_name_its_gps_compass_agent(data, tmp_path):

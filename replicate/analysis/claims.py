@@ -83,6 +83,10 @@ def ceiling(results, setting: str, metric: str) -> float | None:
     return float(row[metric].iloc[0]) if len(row) and metric in row else None
 
 
+HEADLINE = {"semi_idealized": (TABLE1, "no_both"), "realistic": (TABLE3, "baseline")}  # the paper's AUX+IB vs No
+# Both: its table and No Both's row name there, per setting
+
+
 def success_ratio(results) -> "pd.DataFrame":
     """Per setting: the kit's GPS+Compass ceiling (val Success), AUX+IB's and No Both's final val Success on the
     seeds both finished, and AUX+IB / No Both beside the paper's (Table 1 semi-idealized, Table 3 realistic): how
@@ -91,7 +95,7 @@ def success_ratio(results) -> "pd.DataFrame":
     import pandas as pd
 
     rows = []
-    for s, table, base in (("semi_idealized", TABLE1, "no_both"), ("realistic", TABLE3, "baseline")):
+    for s, (table, base) in HEADLINE.items():
         try:
             a, seeds_a, _ = R.episode_matrix(results, f"{s}/aux_ib", "success")
             b, seeds_b, _ = R.episode_matrix(results, f"{s}/no_both", "success")
@@ -106,8 +110,8 @@ def success_ratio(results) -> "pd.DataFrame":
         rows.append({"setting": s, "seeds": len(seeds),
                      "GPS+Compass success": "" if top is None else f"{100 * top:.1f}",
                      "AUX+IB success": f"{100 * ma:.1f}", "No Both success": f"{100 * mb:.1f}",
-                     "AUX+IB / No Both (kit)": f"{ma / mb:.2f}" if mb else "inf",
-                     "AUX+IB / No Both (paper)": round(table["aux_ib"]["success"] / table[base]["success"], 2)})
+                     "AUX+IB / No Both (kit)": f"{ma / mb:.2f}" if mb else "n/a",
+                     "AUX+IB / No Both (paper)": f"{table['aux_ib']['success'] / table[base]['success']:.2f}"})
     if not rows:
         raise R.Missing(f"missing runs: */aux_ib, */no_both ({R.GRID_HINT})")
     return pd.DataFrame(rows)
@@ -141,8 +145,10 @@ def _p(table, a, b, m):
     return round(table[a][m] - table[b][m], 2)
 
 
-KL_WINDOWS = {"5-15 %": (0.05, 0.15), "the last half": (0.5, 1.01)}  # shares of the training budget (frames)
-KL_SHUT = 1e-3  # KL per element (nats) below which the bottleneck's channel counts as shut (docs/grid.md §6)
+EARLY = "at 5-15 % of training"
+KL_WINDOWS = {EARLY: (0.05, 0.15), "over the last half of training": (0.5, 1.01)}  # shares of the budget (frames)
+KL_SHUT = 1e-3  # KL per element (nats) below which the bottleneck's channel counts as shut (docs/grid.md §6); the
+# logged KL is per element under the default agent.kl_reduction "mean" (32x that under "sum")
 
 
 def _claim(title, paper, build, sign=+1, note="", kl=(), needs_open=None):
@@ -156,9 +162,7 @@ def _claim(title, paper, build, sign=+1, note="", kl=(), needs_open=None):
 CLAIMS = [
     _claim("Without GPS+Compass at test time, AUX+IB beats the No Both baseline",
            "Success 67.20 vs 11.47 (semi-idealized, Table 1); 23.14 vs 3.92 (realistic, Table 3)",
-           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m,
-                              _p(TABLE1 if s == "semi_idealized" else TABLE3, "aux_ib",
-                                 "no_both" if s == "semi_idealized" else "baseline", m))
+           lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m, _p(HEADLINE[s][0], "aux_ib", HEADLINE[s][1], m))
                          for m in ("success", "spl")]),
     _claim("The auxiliary losses drive Success and SPL (with or without the IB)",
            "No Info Bot - No Both +51.61 Success, +47.34 SPL; AUX+IB - No AUX +52.01 Success, +45.51 SPL (Table 1)",
@@ -226,9 +230,12 @@ def check(results, claim: dict) -> list[dict]:
         if v in ("supported", "contradicted") and min(k.get("seeds", 2) for k in comps) < 2:
             why = f"one seed so far, and one seed's interval leaves the seed-to-seed spread out; it would read {v}"
             v = "inconclusive"  # docs/grid.md §4
-        if v == "inconclusive" and any(k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
-                                       and k["lo"] <= 0 <= k["hi"] for k in comps):
-            v = "untestable at this scale"  # a comparison that could not have seen the paper's effect, and did not
+        small = [k for k in comps if k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
+                 and k["lo"] <= 0 <= k["hi"]]
+        if v == "inconclusive" and small:  # a comparison that could not have seen the paper's effect, and did not
+            v, k = "untestable at this scale", small[0]
+            why = (f"{k['metric']}: the paper's effect scaled to the kit, {100 * k['scaled']:+.1f}, is below the "
+                   f"minimum detectable effect {100 * k['mde']:.1f}" + (f"; also {why}" if why else ""))
         if v in ("inconclusive", "untestable at this scale") and claim["sign"]:
             for k in comps:  # the end left it open: how the difference moves along the curve, and where it heads
                 if not k.get("curve", True):
@@ -243,12 +250,13 @@ def check(results, claim: dict) -> list[dict]:
                           for w, span in KL_WINDOWS.items()} for e in claim["kl"]}
             except R.Missing:
                 pass
-        early = kl[claim["needs_open"]]["5-15 %"] if kl and claim["needs_open"] else None
+        early = kl[claim["needs_open"]][EARLY] if kl and claim["needs_open"] else None
         if v in ("inconclusive", "untestable at this scale") and early is not None and early < KL_SHUT:
             v = "untestable at this scale"
             why = (f"the bottleneck's channel is shut: {R.label(s + '/' + claim['needs_open'])}'s KL per element is "
-                   f"{early:.2g} at 5-15 % of training, below {KL_SHUT:g}, so there is no privileged information "
-                   f"for it to use; results/screens/README.md §2 measures the settings tried to keep it open"
+                   f"{early:.3g} at 5-15 % of training, below {KL_SHUT:g}, so there is no privileged information "
+                   f"for it to use; results/screens/README.md §2 has the settings tried to keep it open and what "
+                   f"they measured"
                    + (f"; also {why}" if why else ""))
         row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
         if kl:
@@ -289,9 +297,9 @@ def markdown(checked: list[dict]) -> str:
                     lines.append("    - " + trend_text(k["trend"]))
             if "kl" in s:
                 setting = s["setting"]
-                lines.append("  - KL per element at " + "; at ".join(
-                    f"{w} of training: " + ", ".join(f"{R.label(setting + '/' + e)} {v[w]:.3g}"
-                                                    for e, v in s["kl"].items()) for w in KL_WINDOWS))
+                lines.append("  - KL per element " + "; ".join(
+                    f"{w}: " + ", ".join(f"{R.label(setting + '/' + e)} {v[w]:.3g}" for e, v in s["kl"].items())
+                    for w in KL_WINDOWS))
         lines.append("")
     return "\n".join(lines)
 

@@ -117,7 +117,7 @@ def _pid_in(fd: int) -> str:
     return os.pread(fd, 32, 0).decode(errors="replace").split("\n")[0].strip() or "unknown"
 
 
-def _busy(run_dir, pid: str, remedy: str = TRAIN_REMEDY) -> KitError:
+def _busy(run_dir, pid: str, remedy: str) -> KitError:
     return KitError(f"{run_dir} is being written by another live process (pid {pid}): {remedy}")
 
 
