@@ -296,6 +296,44 @@ def test_cuda_matches_kernel_loops():
     np.testing.assert_allclose(out, ref, rtol=1e-6)
 
 
+# sha256 of two calls' output bytes on _grid_case(), by the per-pixel code that made the grid v2's realistic cells
+# (commit 65f7596 and before): a faster path must give the same bytes, not only close values
+GRID_V2_BYTES = {"v017_cuda": "6785929bfcfeefb81b4bb60acbd6e511d17eba28e41c38d9643aa2d2b5a37772",
+                 "fixed": "c92a6e7a56a0b9bd16149e1bdcc37fb372f304d9c9181bbbf58e2442fe52df01",
+                 "v017_cpu": "0a13eb2d0a43527f1d7bc391a190ed9a8a65be7c6101184b239af01f5c58ce46"}
+
+
+def _grid_case():
+    """The grid's shape (8 envs of 64×64), a table with 20 % zero cells, depth with misses and > 10 m."""
+    rng = np.random.default_rng(11)
+    t = rng.uniform(0.85, 1.15, (80, 80, 5)).astype(np.float32)
+    t[rng.random((80, 80)) < 0.2] = 0.0
+    r = np.random.default_rng(3)
+    d = r.uniform(0.0, 12.0, (8, 64, 64)).astype(np.float32)
+    d[r.random(d.shape) < 0.05] = 0.0
+    return t.reshape(80, 400), d
+
+
+@pytest.mark.parametrize("mode", sorted(GRID_V2_BYTES))
+def test_every_mode_gives_the_bytes_the_grid_v2_cells_were_made_with(mode):
+    t, d = _grid_case()
+    nm = noise(mode, t, m=1.0, n=8, seed=5)
+    out = b"".join(nm(d, np.random.default_rng(9)).tobytes() for _ in range(2))
+    assert hashlib.sha256(out).hexdigest() == GRID_V2_BYTES[mode]
+
+
+def test_cuda_walk_with_and_without_its_landing_table_is_the_same(monkeypatch):
+    """Frames whose landing table would pass WALK_TABLE shuffle at each step instead: the same bytes."""
+    for t, d in (_odd_case(), _grid_case()):
+        fast = noise("v017_cuda", t, m=3.0, n=d.shape[0], seed=5)(d, RNG)
+        with monkeypatch.context() as mp:
+            mp.setattr(R, "WALK_TABLE", 0)
+            nm = noise("v017_cuda", t, m=3.0, n=d.shape[0], seed=5)
+            slow = nm(d, RNG)
+            assert all(st[-1] is None for st in nm._work_list(*d.shape[1:]))  # the table was not made
+        assert fast.tobytes() == slow.tobytes()
+
+
 @pytest.mark.parametrize("mode,stride", [("fixed", 5), ("v017_cpu", 4)])
 def test_iid_modes_match_scalar_reference(mode, stride):
     # fixed / v017_cpu draw rng.standard_normal((3, N, H, W), float32) (module docstring).

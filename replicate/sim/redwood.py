@@ -51,6 +51,8 @@ DISPARITY = 35.130  # docs/simulator.md §2.2 step 5: disparity = 35.130 / depth
 DISPARITY_STD = 0.027778  # docs/simulator.md §2.2 step 5: disparity noise std 0.027778·m
 QUANT = 8.0  # docs/simulator.md §2.2 step 5: disparity steps of 1/8
 F_MIN = 1e-5  # docs/simulator.md §2.2 step 4: f < 1e-5 -> 0
+WALK_TABLE = 2 ** 23  # most elements (8 bytes each) of v017_cuda's cached landing table, 64 MiB: 64×64 frames of 8
+# envs need 3.1M; larger frames compute the landing at each step instead
 
 _warned_no_table = False
 
@@ -129,11 +131,12 @@ class RedwoodNoise:
         self.stride = N_BINS if mode == "fixed" else 4  # docs/simulator.md §2.3: misindexed view steps 4 per cell
         self.lo, self.dlo = (None, None) if table is None else self._intervals(_check_table(table, "argument"))
         self._frozen = {}  # (H, W) -> (N, G, L) standard normals, v017_cuda only
-        self._luts = {}  # (H, W) -> per-row / per-column offsets into depth and into the interval table
+        self._luts = {}  # (H, W) -> per shuffled pixel: its 2×2 block's top-left, its table cell
+        self._walks = {}  # (H, W) -> the v017_cuda walk's fixed part (_work_list)
         if table is None and mode != "off":
             _warn_no_table()
 
-    # ---- one pixel's model, vectorised over any broadcastable index arrays ----
+    # ---- the model per shuffled pixel, over a whole frame ----
     def _intervals(self, table):
         """Per (cell, interval t = i2 in 0..5): T[i1] and T[i2] − T[i1] as read by this mode's view."""
         flat = table.ravel()
@@ -145,32 +148,26 @@ class RedwoodNoise:
         return lo.ravel(), (hi - lo).ravel()
 
     def _lookups(self, h: int, w: int):
-        """Offsets by shuffled row y / column x: depth of the 2×2 block's top-left, and table cell."""
+        """Per shuffled pixel (y, x) of an H×W frame: the offset of its 2×2 block's top-left pixel, and of its table
+        cell in the interval table."""
         if (h, w) not in self._luts:
             y, x = np.arange(h), np.arange(w)
             ys = (y / (h - 1.0) * GRID_YMAX + 0.5).astype(np.intp)  # §2.2 step 4: ys = int(y/ymax·479 + 0.5)
             xs = (x / (w - 1.0) * GRID_XMAX + 0.5).astype(np.intp)  # §2.2 step 4: xs = int(x/xmax·639 + 0.5)
             n_t = N_BINS + 1
-            luts = ((y - y % 2) * w, x - x % 2,  # docs/simulator.md §2.2 step 2: top-left pixel of the 2×2 block
-                    (ys // CELL_H) * 80 * n_t, (xs // CELL_W) * n_t)  # docs/simulator.md §2.2 step 4: cy = ys//6, cx = xs//8
-            self._luts[(h, w)] = tuple(a.astype(np.int32) for a in luts)
+            block = (y - y % 2)[:, None] * w + (x - x % 2)[None, :]  # §2.2 step 2: top-left pixel of the 2×2 block
+            cell = ((ys // CELL_H) * 80 * n_t)[:, None] + ((xs // CELL_W) * n_t)[None, :]  # §2.2 step 4: cy, cx
+            self._luts[(h, w)] = (block.ravel().astype(np.intp), cell.astype(np.int32))
         return self._luts[(h, w)]
 
-    def _pixels(self, depth, e, j, i, n0, n1, n2):
-        """Output (float32) and early-return flag of pixels (env e, row j, column i) given their normals.
-
-        Like the CUDA kernel, the depth and distortion maths are float32 and the disparity maths float64.
-        """
+    def _source(self, depth):
+        """(du, early), each (N, H, W), per shuffled pixel (y, x): the undistorted depth of its 2×2 block's top-left
+        pixel (float32; 1 where early) and the kernel's early return. Neither depends on the noise, only on where
+        the shuffle lands, so one pass over the frame serves every pixel sent there (docs/simulator.md §2.2 steps
+        2-4). Like the CUDA kernel, the depth and distortion maths are float32."""
         n, h, w = depth.shape
-        row_d, col_d, row_c, col_c = self._lookups(h, w)
-        s = np.float32(SHUFFLE_STD * self.multiplier)
-        y = _shuffle(j, n0, s, h - 1)  # docs/simulator.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
-        x = _shuffle(i, n1, s, w - 1)  # docs/simulator.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
-        idx = row_d.take(y).astype(np.intp)  # docs/simulator.md §2.2 step 2: d = gt[y − y mod 2, x − x mod 2]
-        idx += col_d.take(x)
-        if n > 1:
-            idx += e * (h * w)
-        d = depth.reshape(-1).take(idx).astype(np.float32, copy=False)
+        block, cell_of = self._lookups(h, w)
+        d = depth.reshape(n, h * w).take(block, axis=1).reshape(n, h, w).astype(np.float32, copy=False)  # step 2
         if self.lo is None:  # no table: f = 1
             f = np.ones_like(d)
         else:  # docs/simulator.md §2.2 step 4: f = (1 − a)·T[cy, cx, clamp(i1, 0, 4)] + a·T[cy, cx, min(i2, 4)]
@@ -179,9 +176,8 @@ class RedwoodNoise:
             half *= 0.5
             i2 = half.astype(np.int32)  # docs/simulator.md §2.2 step 4: i2 = int((d + 1)/2)
             a = np.subtract(half, i2, dtype=np.float32)  # §2.2 step 4: a = (d − (2·i1 + 1))/2, i1 = i2 − 1
-            cell = row_c.take(y)
-            cell += col_c.take(x)
-            cell += i2
+            cell = i2
+            cell += cell_of
             f = self.dlo.take(cell)
             f *= a
             f += self.lo.take(cell)
@@ -190,12 +186,16 @@ class RedwoodNoise:
         du = d / f  # docs/simulator.md §2.2 step 4: du = d / f
         early = (d >= MAX_RANGE) | bad_f | (du == 0.0)  # §2.2 step 3 range cut; kernel: undistorted_d == 0
         du[early] = 1.0
+        return du, early
+
+    def _disparity(self, du, early, n2):
+        """Output (float32) from undistorted depth and the disparity noise; the disparity maths in float64."""
         q = DISPARITY / du.astype(np.float64)  # docs/simulator.md §2.2 step 5: disparity 35.130 / du
         q += (DISPARITY_STD * self.multiplier) * n2  # docs/simulator.md §2.2 step 5: + 0.027778·m·n2
         q *= QUANT
         np.rint(q, out=q)  # docs/simulator.md §2.2 step 5: q = round(...·8)
         q[early | (q <= F_MIN)] = np.inf  # docs/simulator.md §2.2 step 5: 0 unless q > 1e-5
-        return (DISPARITY * QUANT / q).astype(np.float32), early
+        return (DISPARITY * QUANT / q).astype(np.float32)
 
     # ---- modes ----
     def _iid(self, depth, rng):
@@ -203,7 +203,12 @@ class RedwoodNoise:
         n, h, w = depth.shape
         z = rng.standard_normal((3, n, h, w), dtype=np.float32)
         e, j, i = np.arange(n)[:, None, None], np.arange(h)[None, :, None], np.arange(w)[None, None, :]
-        return self._pixels(depth, e, j, i, z[0], z[1], z[2])[0]
+        s = np.float32(SHUFFLE_STD * self.multiplier)
+        y = _shuffle(j, z[0], s, h - 1)  # docs/simulator.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
+        x = _shuffle(i, z[1], s, w - 1)  # docs/simulator.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
+        du, early = self._source(depth)
+        at = (e * h + y) * w + x
+        return self._disparity(du.reshape(-1).take(at), early.reshape(-1).take(at), z[2])
 
     def frozen_normals(self, h: int, w: int) -> np.ndarray:
         """The v017_cuda streams, (N, G, 3·R·C): one per (env, block), made once per frame size."""
@@ -216,33 +221,82 @@ class RedwoodNoise:
                 for k in range(self.num_envs)])
         return self._frozen[key]
 
+    def _land(self, e, jj, ii, n0, n1, h: int, w: int):
+        """The flat (env, y, x) index that the shuffle sends pixel (jj, ii) of env e to, given its n0 and n1
+        (docs/simulator.md §2.2 step 1); the arguments broadcast."""
+        s = np.float32(SHUFFLE_STD * self.multiplier)
+        y = _shuffle(jj, n0, s, h - 1)  # docs/simulator.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
+        x = _shuffle(ii, n1, s, w - 1)  # docs/simulator.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
+        return (e * h + y) * w + x
+
+    def _work_list(self, h: int, w: int) -> list:
+        """The fixed part of the v017_cuda walk over lanes (env, block, thread), one entry per step of the work list
+        (docs/simulator.md §2.3: row loop outer, j = block + r·G; column loop inner, i = thread + c·B): (j, i, live,
+        the flat pixel a live lane writes, and `lands`: where the lane's shuffle sends it from each stream
+        position p, as a flat (env, y, x), or None when the table would pass WALK_TABLE elements). The normals are
+        frozen, so all of it is made once per frame size."""
+        key = (int(h), int(w))
+        if key not in self._walks:
+            n, seq = self.num_envs, self.frozen_normals(h, w)
+            g, b = launch_geometry(h, w)
+            e, blk, thr = np.arange(n)[:, None, None], np.arange(g)[None, :, None], np.arange(b)[None, None, :]
+            rows, cols = -(-h // g), -(-w // b)
+            table = rows * cols * n * g * b * seq.shape[2] <= WALK_TABLE
+            steps = []
+            for r in range(rows):
+                j = blk + r * g
+                for c in range(cols):
+                    i = thr + c * b
+                    live = np.broadcast_to((j < h) & (i < w), (n, g, b))
+                    jj, ii = np.minimum(j, h - 1), np.minimum(i, w - 1)
+                    pixel = np.broadcast_to((e * h + jj) * w + ii, (n, g, b))
+                    lands = None
+                    if table:  # from position p the lane reads n0 = seq[p], n1 = seq[p + 1]
+                        n1 = np.broadcast_to(seq[:, :, None, 1:], (n, g, b, seq.shape[2] - 1))
+                        lands = self._land(e[..., None], jj[..., None], ii[..., None], seq[:, :, None, :-1], n1, h,
+                                           w).astype(np.intp).reshape(-1)
+                    steps.append((jj, ii, live, bool(live.all()), pixel, lands))
+            self._walks[key] = steps
+        return self._walks[key]
+
     def _striped(self, depth):
-        """v017_cuda: every thread of a block replays the block's frozen stream (docs/simulator.md §2.3)."""
+        """v017_cuda: every thread of a block replays the block's frozen stream (docs/simulator.md §2.3).
+
+        A lane (env, block, thread) walks its work list in order and takes 3 normals a pixel, 2 where the pixel
+        returns early, so where a pixel reads its normals depends on the pixels before it. The walk here is that
+        loop with only what the position needs (where the shuffle lands, from `_work_list`, and the early flag
+        there, from `_source`); the disparity of every pixel is then one batched step at the positions found."""
         n, h, w = depth.shape
-        g, b = launch_geometry(h, w)  # docs/simulator.md §2.3: grid max(H/8, 1), block min(max(W/4, 1), 256)
         seq = self.frozen_normals(h, w)
+        g, length = seq.shape[1], seq.shape[2]
+        flat = seq.reshape(-1)
+        du, early = self._source(depth)
+        early_at = early.reshape(-1)
         e = np.arange(n)[:, None, None]
-        blk = np.arange(g)[None, :, None]
-        thr = np.arange(b)[None, None, :]
-        pos = np.zeros((n, g, b), dtype=np.intp)  # each (env, block, thread) lane's place in its stream
-        out = np.zeros((n, h, w), dtype=np.float32)
-        for r in range(-(-h // g)):  # docs/simulator.md §2.3: row loop outer, j = block + r·G
-            j = blk + r * g
-            for c in range(-(-w // b)):  # docs/simulator.md §2.3: column loop inner, i = thread + c·B
-                i = thr + c * b
-                live = np.broadcast_to((j < h) & (i < w), (n, g, b))
-                jj, ii = np.minimum(j, h - 1), np.minimum(i, w - 1)
-                n0 = seq[e, blk, pos]  # docs/simulator.md §2.3: same stream position -> same numbers in a block
-                n1 = seq[e, blk, pos + 1]
-                n2 = seq[e, blk, pos + 2]
-                val, early = self._pixels(depth, e, jj, ii, n0, n1, n2)
-                if live.all():
-                    out[e, jj, ii] = val
-                else:
-                    ee, jb, ib = np.broadcast_arrays(e, jj, ii)
-                    out[ee[live], jb[live], ib[live]] = val[live]
-                pos += live * (3 - early)  # docs/simulator.md §2.3: an early return skips its third draw
-        return out
+        lane = np.arange(n * g).reshape(n, g, 1)  # each (env, block)'s stream
+        steps = self._work_list(h, w)
+        b = steps[0][2].shape[2]
+        start = lane * length  # each lane's stream in `flat`
+        row = (lane * b + np.arange(b)[None, None, :]) * (length - 1)  # each lane's row of a step's `lands`
+        pos = np.zeros((n, g, b), dtype=np.intp)  # each lane's place in its stream
+        sources, places = [], []
+        for jj, ii, live, all_live, _, lands in steps:
+            if lands is not None:
+                src = lands.take(row + pos)
+            else:
+                at = start + pos  # docs/simulator.md §2.3: same stream position -> same numbers in a block
+                src = self._land(e, jj, ii, flat.take(at), flat.take(at + 1), h, w)
+            sources.append(src)
+            places.append(pos.copy())
+            skip = early_at.take(src)  # docs/simulator.md §2.3: an early return skips its third draw
+            pos += 3 - skip if all_live else live * (3 - skip)
+        live = np.stack([st[2] for st in steps])
+        src = np.stack(sources)[live]
+        noise = (start + np.stack(places) + 2)[live]  # each pixel's n2
+        out = np.zeros(n * h * w, dtype=np.float32)
+        out[np.stack([st[4] for st in steps])[live]] = self._disparity(du.reshape(-1).take(src), early_at.take(src),
+                                                                      flat.take(noise))
+        return out.reshape(n, h, w)
 
     def __call__(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noisy copy (N, H, W) float32 of raw depth in metres (docs/simulator.md §2)."""
