@@ -197,17 +197,22 @@ class RedwoodNoise:
         q[early | (q <= F_MIN)] = np.inf  # docs/simulator.md §2.2 step 5: 0 unless q > 1e-5
         return (DISPARITY * QUANT / q).astype(np.float32)
 
+    def _land(self, e, jj, ii, n0, n1, h: int, w: int):
+        """The flat (env, y, x) index that the shuffle sends pixel (jj, ii) of env e to, given its n0 and n1
+        (docs/simulator.md §2.2 step 1); the arguments broadcast."""
+        s = np.float32(SHUFFLE_STD * self.multiplier)
+        y = _shuffle(jj, n0, s, h - 1)  # docs/simulator.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
+        x = _shuffle(ii, n1, s, w - 1)  # docs/simulator.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
+        return (e * h + y) * w + x
+
     # ---- modes ----
     def _iid(self, depth, rng):
         """fixed / v017_cpu: fresh i.i.d. normals for every pixel (docs/simulator.md §2.2, §2.3)."""
         n, h, w = depth.shape
         z = rng.standard_normal((3, n, h, w), dtype=np.float32)
         e, j, i = np.arange(n)[:, None, None], np.arange(h)[None, :, None], np.arange(w)[None, None, :]
-        s = np.float32(SHUFFLE_STD * self.multiplier)
-        y = _shuffle(j, z[0], s, h - 1)  # docs/simulator.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
-        x = _shuffle(i, z[1], s, w - 1)  # docs/simulator.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
         du, early = self._source(depth)
-        at = (e * h + y) * w + x
+        at = self._land(e, j, i, z[0], z[1], h, w)
         return self._disparity(du.reshape(-1).take(at), early.reshape(-1).take(at), z[2])
 
     def frozen_normals(self, h: int, w: int) -> np.ndarray:
@@ -221,20 +226,13 @@ class RedwoodNoise:
                 for k in range(self.num_envs)])
         return self._frozen[key]
 
-    def _land(self, e, jj, ii, n0, n1, h: int, w: int):
-        """The flat (env, y, x) index that the shuffle sends pixel (jj, ii) of env e to, given its n0 and n1
-        (docs/simulator.md §2.2 step 1); the arguments broadcast."""
-        s = np.float32(SHUFFLE_STD * self.multiplier)
-        y = _shuffle(jj, n0, s, h - 1)  # docs/simulator.md §2.2 step 1: y = int(clip(j + 0.25·m·n0, 0, ymax) + 0.5)
-        x = _shuffle(ii, n1, s, w - 1)  # docs/simulator.md §2.2 step 1: x = int(clip(i + 0.25·m·n1, 0, xmax) + 0.5)
-        return (e * h + y) * w + x
-
     def _work_list(self, h: int, w: int) -> list:
         """The fixed part of the v017_cuda walk over lanes (env, block, thread), one entry per step of the work list
-        (docs/simulator.md §2.3: row loop outer, j = block + r·G; column loop inner, i = thread + c·B): (j, i, live,
-        the flat pixel a live lane writes, and `lands`: where the lane's shuffle sends it from each stream
-        position p, as a flat (env, y, x), or None when the table would pass WALK_TABLE elements). The normals are
-        frozen, so all of it is made once per frame size."""
+        (docs/simulator.md §2.3: row loop outer, j = block + r·G; column loop inner, i = thread + c·B): (the row
+        and column clamped to the frame, live, whether every lane is live, the flat pixel a live lane writes, and
+        `lands`: where the lane's shuffle sends it from each stream position p, as a flat (env, y, x), or None when
+        the table would pass WALK_TABLE elements). The normals are frozen, so all of it is made once per frame
+        size."""
         key = (int(h), int(w))
         if key not in self._walks:
             n, seq = self.num_envs, self.frozen_normals(h, w)
