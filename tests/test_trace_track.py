@@ -96,3 +96,26 @@ def test_tensorboard_groups_the_tags_and_holds_the_config(tiny, tmp_path):
     assert [e.step for e in acc.Scalars("losses/value_loss")] == [16, 32]
     text = [t for t in acc.Tags()["tensors"] if t.startswith("config")]
     assert text and "total_frames: 32" in acc.Tensors(text[0])[0].tensor_proto.string_val[0].decode()
+
+
+def test_tensorboard_hparams_tab_holds_the_dotted_config_and_the_eval_metrics(tiny, tmp_path):
+    """The HParams plugin's session start holds every config key as a dotted name with its value (a number as a
+    number, a bool or list as its YAML text), and its experiment names the val evals' tags as the metrics."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    from replicate.train.trainer import train
+
+    root, sets = tiny
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=32", "agent.beta=2.5"])
+    train(cfg, tmp_path / "r", "train")
+    acc = EventAccumulator(str(tmp_path / "r" / "tb"), size_guidance={"tensors": 0}).Reload()
+    data = {t: plugin_data_pb2.HParamsPluginData.FromString(c) for t, c in
+            acc.PluginTagToContent("hparams").items()}
+    start = data["_hparams_/session_start_info"].session_start_info.hparams
+    assert start["agent.beta"].number_value == 2.5 and start["train.total_frames"].number_value == 32
+    assert start["agent.encoder"].string_value == "scratch"
+    assert start["train.track"].string_value == "false"  # a bool as YAML text, not 0.0
+    assert {k for k in start if "." not in k} == {"seed"}  # the one top-level key; the rest under their sections
+    metrics = [m.name.tag for m in data["_hparams_/experiment"].experiment.metric_infos]
+    assert metrics[:2] == ["eval/success", "eval/spl"] and "charts/window_success" in metrics

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 from replicate.agent.losses import beta_at
 from replicate.agent.policy import build_policy
@@ -294,6 +295,7 @@ def _plain(obj):
 def _tensorboard(path, cfg=None):
     """RUN/tb (TensorBoard, always); with train.track also a Weights & Biases run that mirrors it (docs/grid.md §7)."""
     from torch.utils.tensorboard import SummaryWriter
+    from torch.utils.tensorboard.summary import hparams
 
     if cfg is not None and cfg.train.track:
         try:
@@ -304,9 +306,28 @@ def _tensorboard(path, cfg=None):
         wandb.init(project=cfg.train.wandb_project, name=f"{path.parent.name}/{path.name}", dir=str(path),
                    id=_wandb_id(path), resume="allow", config=config_to_dict(cfg), sync_tensorboard=True)
     writer = SummaryWriter(str(Path(path) / "tb"))
-    if cfg is not None:  # the resolved config, as text beside the curves
+    if cfg is not None:  # the resolved config, as text beside the curves and as the HParams tab's columns
         writer.add_text("config", "```\n" + dump_config(cfg) + "```")
+        for summary in hparams(_hparams(config_to_dict(cfg)), dict.fromkeys(TB_METRICS, 0.0)):
+            writer.file_writer.add_summary(summary)
     return writer
+
+
+# the HParams tab's metric columns: a grid cell's val evals (grid.py) and the training episodes' windowed means
+TB_METRICS = ("eval/success", "eval/spl", "eval/softspl", "charts/window_success", "charts/window_spl")
+
+
+def _hparams(d: dict, prefix: str = "") -> dict:
+    """A config dict flattened to dotted keys (agent.beta, ...) of numbers and text, as the HParams tab takes them:
+    a bool or list is written as its YAML text, a None is left out."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_hparams(v, f"{prefix}{k}."))
+        elif v is not None:
+            out[prefix + k] = v if isinstance(v, (int, float, str)) and not isinstance(v, bool) else \
+                yaml.safe_dump(v, default_flow_style=True).strip().removesuffix("\n...")
+    return out
 
 
 def _wandb_id(path: Path) -> str:
