@@ -125,6 +125,7 @@ def write_report(results: Path, out: Path) -> Path:
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",
               "ratio": "The GPS+Compass ceiling and AUX+IB / No Both val Success",
+              "failures": "How the agents' val episodes end (%, over all seeds)",
               "vo_errors": "The odometry baseline's visual odometry: per-step errors"}
     lines += ["## Tables", "", scale(results), ""]
     for name, title in titles.items():

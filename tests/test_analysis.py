@@ -340,3 +340,25 @@ def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(
     (row,) = C.success_ratio(results).to_dict("records")
     assert row == {"setting": "semi_idealized", "seeds": 2, "GPS+Compass success": "75.0", "AUX+IB success": "62.5",
                    "No Both success": "12.5", "AUX+IB / No Both (kit)": "5.00", "AUX+IB / No Both (paper)": "5.86"}
+
+
+def test_failure_modes_split_the_failures_by_how_they_ended(tmp_path):
+    """4 episodes a seed at a step limit of 10: seed 0 succeeds once, runs to the limit once (10 steps) and stops
+    short twice; seed 1 succeeds twice and stops short twice. By hand over the 8 seed-episodes: Success 3/8, ran to
+    the limit 1/8, stopped short 4/8; the failures' distances 2, 1, 3, 0.5, 4 have median 2; collisions 12 of 44
+    steps; mean steps 44/8."""
+    for seed, succ, steps, coll, dist in ((0, [1, 0, 0, 0], [5, 10, 3, 4], [0, 6, 1, 1], [0.1, 2, 1, 3]),
+                                          (1, [1, 1, 0, 0], [6, 7, 5, 4], [0, 2, 2, 0], [0.1, 0.2, 0.5, 4])):
+        write_cell(tmp_path, "realistic/aux_ib", seed, 200,
+                   {**scores(succ), "steps": steps, "collisions": coll, "distance_to_goal": dist})
+        (tmp_path / "realistic/aux_ib" / f"seed{seed}" / "config.yaml").write_text("task: {max_episode_steps: 10}\n")
+    write_cell(tmp_path, "pretrain/realistic", 0, 200,
+               {**scores([1, 1, 1, 1]), "steps": [2] * 4, "collisions": [0] * 4, "distance_to_goal": [0.1] * 4})
+    (tmp_path / "pretrain/realistic/seed0/config.yaml").write_text("task: {max_episode_steps: 10}\n")
+    write_table(tmp_path)
+    top, row = R.failure_modes(tmp_path).to_dict("records")
+    assert top["agent"] == "GPS+Compass agent (true sensor)" and top["setting"] == "realistic"
+    assert np.isnan(top["failures' median distance left (m)"])  # it never failed
+    assert row == {"setting": "realistic", "agent": "AUX+IB", "seeds": 2, "episodes": 8, "success": 37.5,
+                   "ran to the step limit": 12.5, "stopped short": 50.0, "failures' median distance left (m)": 2.0,
+                   "steps that collided": round(100 * 12 / 44, 1), "mean steps": 5.5}

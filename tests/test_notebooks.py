@@ -69,8 +69,9 @@ def tiny_results(tmp_path_factory):
 def check_report(out: Path):
     text = (out / "REPORT.md").read_text()
     assert "## Tables" in text and "## Claims" in text
-    for name in ("table1", "table2", "table3", "table4"):
+    for name in ("table1", "table2", "table3", "table4", "failures"):
         assert (out / "tables" / f"{name}.md").is_file() and (out / "tables" / f"{name}.csv").is_file()
+    assert "### How the agents' val episodes end" in text
     claims = (out / "claims.md").read_text()
     assert all(c["claim"] in claims for c in CLAIMS)
     return text, claims

@@ -242,6 +242,58 @@ def vo_errors(results) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+FAILURE_ORDER = ("pretrain", "odometry", "no_both", "no_aux", "no_info_bot", "aux_ib")  # a setting's rows, then the rest
+
+
+def _setting_agent(experiment: str) -> tuple[str, str]:
+    """"realistic/no_both" -> ("realistic", "No Both"); a pretraining is its setting's GPS+Compass agent."""
+    first, _, second = experiment.partition("/")
+    if first == "pretrain":
+        return second, "GPS+Compass agent (true sensor)"
+    return first, label(experiment).removesuffix(f" ({first.replace('_', '-')})")
+
+
+def failure_modes(results) -> pd.DataFrame:
+    """How each agent's final val episodes end, over all its seeds (docs/grid.md §5): Success; the failures that ran
+    to the step limit (the cell's own `task.max_episode_steps`: the agent never called STOP in time) and those that
+    stopped short (STOP away from the goal); the median distance to the goal a failure ended at (m); the share of
+    steps that collided; the mean steps an episode took. In %, but for the metres and steps."""
+    import yaml
+
+    ev = load_evals(results)
+    final = ev[ev["final"]]
+    if final.empty:
+        raise Missing(f"missing runs: no final eval ({GRID_HINT})")
+
+    def order(exp):
+        first, _, second = exp.partition("/")
+        setting, kind = (second, "pretrain") if first == "pretrain" else (first, second)
+        return (setting != "semi_idealized", FAILURE_ORDER.index(kind) if kind in FAILURE_ORDER else 99, exp)
+    rows = []
+    for exp in sorted(set(final["experiment"]), key=order):
+        ends = []  # (success, steps, collisions, distance, the cell's step limit) per episode and seed
+        cells = final[final["experiment"] == exp]
+        for _, row in cells.iterrows():
+            cfg = Path(results) / exp / f"seed{int(row['seed'])}" / "config.yaml"
+            if not cfg.is_file():
+                raise Missing(f"missing runs: {cfg} not found (the cell's resolved config; {GRID_HINT})")
+            limit = yaml.safe_load(cfg.read_text())["task"]["max_episode_steps"]
+            ends += [(r["success"], r["steps"], r["collisions"], r["distance_to_goal"], limit)
+                     for r in records(results, row)]
+        success, steps, collisions, distance, limit = np.array(ends, dtype=float).T
+        failed = success == 0
+        setting, agent = _setting_agent(exp)
+        rows.append({"setting": setting, "agent": agent, "seeds": len(cells), "episodes": len(ends),
+                     "success": round(100 * success.mean(), 1),
+                     "ran to the step limit": round(100 * np.mean(failed & (steps >= limit)), 1),
+                     "stopped short": round(100 * np.mean(failed & (steps < limit)), 1),
+                     "failures' median distance left (m)": round(float(np.median(distance[failed])), 2)
+                     if failed.any() else float("nan"),
+                     "steps that collided": round(100 * collisions.sum() / steps.sum(), 1),
+                     "mean steps": round(float(steps.mean()), 1)})
+    return pd.DataFrame(rows)
+
+
 # ---------------------------------------------------------------------------------------------- the paper's tables
 def paper_table(name: str, results=None) -> pd.DataFrame:
     """One of the paper's Tables 1-4: a row per agent with the paper's value of each metric (%), and for Tables 1-3
