@@ -112,6 +112,30 @@ def scale(results: Path) -> str:
             "numbers.")
 
 
+def grid_hours(results: Path, done) -> list[str]:
+    """A line per grid file of the clone (paper_configs/grids/) that writes to RESULTS: how many of its cells are
+    finished and their hours, to hold against the grid's CPU budget (docs/grid.md §5, results/README.md)."""
+    import yaml
+
+    from replicate.analysis.results import ROOT
+    from replicate.grid import load_grid
+
+    lines = []
+    for f in sorted((ROOT / "paper_configs" / "grids").glob("*.yaml")):
+        spec = yaml.safe_load(f.read_text()) or {}
+        if not isinstance(spec.get("results"), str) or (ROOT / spec["results"]).resolve() != Path(results).resolve():
+            continue
+        try:
+            cells = set(load_grid(f, root=ROOT).cells())
+        except KitError:  # a grid file this clone cannot load (a config it lacks): no line for it
+            continue
+        mine = done[[(e, int(s)) in cells for e, s in zip(done["experiment"], done["seed"])]]
+        lines.append(f"- `{f.relative_to(ROOT)}`: {len(mine)} of {len(cells)} cells finished, "
+                     f"{mine['train_min'].sum() / 60:.2f} h of training + {mine['eval_min'].sum() / 60:.2f} h of "
+                     f"evaluation")
+    return lines
+
+
 def write_report(results: Path, out: Path) -> Path:
     """OUT/REPORT.md: where the runs come from, the tables, the claims, the figures."""
     commits = sorted({json.loads(p.read_text()).get("git_commit", "?")[:10] for p in results.glob("**/meta.json")})
@@ -142,7 +166,7 @@ def write_report(results: Path, out: Path) -> Path:
         lines += ["## The runs", "", f"{len(done)} finished cells, {done['train_min'].sum() / 60:.2f} h of training "
                   f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock; "
                   "training across all its pieces when it was resumed; final val Success, SPL and SoftSPL in %):",
-                  "", R.markdown(pct), ""]
+                  "", *grid_hours(results, done), "", R.markdown(pct), ""]
     except R.Missing:
         pass
     figs = sorted(out.glob("*.png"))

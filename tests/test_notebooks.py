@@ -172,3 +172,27 @@ def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root
     # the clone's pretrain cells feed Table 2's top row: "missing" there when the path resolved elsewhere
     assert "| GPS+Compass agent (true sensor) | 1 |" in (tmp_path / "tables" / "table2.md").read_text()
     assert sorted(p.name for p in NOTEBOOK_DIR.rglob("*")) == before
+
+
+def test_the_runs_section_counts_each_grid_files_cells_and_hours():
+    """On the committed runs: a line per grid file writing to results/mini, its finished cells out of the cells its
+    experiments' seeds make (counted here from the YAML) and their hours (summed here from the done.json files)."""
+    import json
+
+    import yaml
+
+    from replicate.analysis import results as R
+    from replicate.report import grid_hours
+
+    done = [json.loads(p.read_text()) for p in REFERENCE.glob("**/done.json")]
+    lines = grid_hours(REFERENCE, R.cells(REFERENCE))
+    assert len(lines) == 2, lines  # mini.yaml and mini_core.yaml; the demo and paper grids write elsewhere
+    for name, line in zip(("mini.yaml", "mini_core.yaml"), lines):
+        spec = yaml.safe_load((R.ROOT / "paper_configs" / "grids" / name).read_text())
+        cells = {(e, s) for e, x in spec["experiments"].items() for s in x.get("seeds", spec["seeds"])}
+        mine = [d for d in done if (d["experiment"], d["seed"]) in cells]
+        m = re.fullmatch(rf"- `paper_configs/grids/{name}`: (\d+) of (\d+) cells finished, ([\d.]+) h of training "
+                         r"\+ ([\d.]+) h of evaluation", line)
+        assert m and (int(m[1]), int(m[2])) == (len(mine), len(cells)), line
+        assert float(m[3]) == pytest.approx(sum(d["elapsed_train_s"] for d in mine) / 3600, abs=0.01)
+        assert float(m[4]) == pytest.approx(sum(d["eval_s"] for d in mine) / 3600, abs=0.01)
