@@ -232,6 +232,29 @@ def test_an_untestable_verdict_gives_the_mde_reason_before_the_one_seed_one():
                           "would read contradicted")
 
 
+
+@pytest.mark.parametrize("sign,lo,hi,seeds,says", [
+    (+1, -0.10, 0.05, 2, "success: the interval's upper end, +5.0, falls short of the paper's effect scaled to the "
+                         "kit, +20.0 (an effect of the paper's size would have shown)"),
+    (+1, -0.10, 0.25, 2, None),  # the interval reaches the paper's scaled effect: nothing ruled out
+    (+1, -0.10, 0.05, 1, "one seed"),  # one seed's interval leaves the seed spread out: it rules nothing out
+    (-1, -0.05, 0.10, 2, "success: the interval's lower end, -5.0, falls short of the paper's effect scaled to the "
+                         "kit, -20.0 (an effect of the paper's size would have shown)")])
+def test_an_inconclusive_verdict_says_when_its_interval_rules_out_the_papers_scaled_effect(sign, lo, hi, seeds, says):
+    """Open at 0 but closed on the paper's side (scaled +20, or -20 for a claim of a negative effect): the verdict
+    stays inconclusive and its reason says the paper's effect would have shown."""
+    comps = [{"metric": "success", "lo": lo, "hi": hi, "diff": (lo + hi) / 2, "mde": 0.05, "scaled": 0.2 * sign,
+              "seeds": seeds, "curve": True}]
+    claim = dict(C.CLAIMS[4], sign=sign, build=lambda r, s: comps if s == "semi_idealized" else [])
+    row = C.check(None, claim)[0]
+    assert row["verdict"] == "inconclusive"
+    if says is None:
+        assert "why" not in row
+    elif says == "one seed":
+        assert "falls short" not in row.get("why", "")
+    else:
+        assert row["why"] == says
+
 def test_a_tables_interval_is_cut_at_the_metrics_range(tmp_path):
     """One seed, 4 episodes of which 3 succeed: mean 0.75, t interval 0.75 +- 3.182 * 0.25 = [-0.05, 1.55], shown
     as [0.0, 100.0]; SPL 0.9 in every episode has no spread and stays [90.0, 90.0]."""

@@ -236,11 +236,19 @@ def check(results, claim: dict) -> list[dict]:
             v, k = "untestable at this scale", small[0]
             why = (f"{k['metric']}: the paper's effect scaled to the kit, {100 * k['scaled']:+.1f}, is below the "
                    f"minimum detectable effect {100 * k['mde']:.1f}" + (f"; also {why}" if why else ""))
-        if v in ("inconclusive", "untestable at this scale") and claim["sign"]:
+        sign = claim["sign"]
+        short = [k for k in comps if v == "inconclusive" and sign and k.get("seeds", 2) >= 2 and k.get("scaled")
+                 is not None and sign * (k["hi"] if sign > 0 else k["lo"]) < sign * k["scaled"]]
+        if short:  # open at 0, but closed on the paper's side: an effect of the paper's size would have shown
+            why = "; ".join(f"{k['metric']}: the interval's {'upper' if sign > 0 else 'lower'} end, "
+                            f"{100 * (k['hi'] if sign > 0 else k['lo']):+.1f}, falls short of the paper's effect "
+                            f"scaled to the kit, {100 * k['scaled']:+.1f}" for k in short) \
+                + " (an effect of the paper's size would have shown)" + (f"; also {why}" if why else "")
+        if v in ("inconclusive", "untestable at this scale") and sign:
             for k in comps:  # the end left it open: how the difference moves along the curve, and where it heads
                 if not k.get("curve", True):
                     try:
-                        k["trend"] = trend(results, k["a"], k["b"], k["metric"], claim["sign"] * k["mde"])
+                        k["trend"] = trend(results, k["a"], k["b"], k["metric"], sign * k["mde"])
                     except R.Missing:
                         k["trend"] = None
         kl = None
