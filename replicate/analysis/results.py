@@ -242,7 +242,7 @@ def vo_errors(results) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-FAILURE_ORDER = ("pretrain", "odometry", "no_both", "no_aux", "no_info_bot", "aux_ib")  # a setting's rows, then the rest
+FAILURE_ORDER = ("pretrain", "odometry", "no_both", "no_aux", "no_info_bot", "aux_ib")  # then the rest, by name
 
 
 def _setting_agent(experiment: str) -> tuple[str, str]:
