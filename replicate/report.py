@@ -112,27 +112,30 @@ def scale(results: Path) -> str:
             "numbers.")
 
 
-def grid_hours(results: Path, done) -> list[str]:
+def grid_hours(results: Path) -> list[str]:
     """A line per grid file of the clone (paper_configs/grids/) that writes to RESULTS: how many of its cells are
-    finished and their hours, to hold against the grid's CPU budget (docs/grid.md §5, results/README.md)."""
+    finished and their hours (from each done.json's seconds), to hold against the grid's CPU budget (docs/grid.md
+    §5, results/README.md). A cell of two grid files counts in both."""
     import yaml
 
     from replicate.analysis.results import ROOT
-    from replicate.grid import load_grid
+    from replicate.grid import GridFile, load_grid
 
+    done = [json.loads(p.read_text()) for p in Path(results).glob("**/done.json")]
     lines = []
     for f in sorted((ROOT / "paper_configs" / "grids").glob("*.yaml")):
         spec = yaml.safe_load(f.read_text()) or {}
-        if not isinstance(spec.get("results"), str) or (ROOT / spec["results"]).resolve() != Path(results).resolve():
+        where = spec.get("results") or GridFile.results
+        if not isinstance(where, str) or (ROOT / where).resolve() != Path(results).resolve():
             continue
         try:
             cells = set(load_grid(f, root=ROOT).cells())
         except KitError:  # a grid file this clone cannot load (a config it lacks): no line for it
             continue
-        mine = done[[(e, int(s)) in cells for e, s in zip(done["experiment"], done["seed"])]]
+        mine = [d for d in done if (d["experiment"], d["seed"]) in cells]
         lines.append(f"- `{f.relative_to(ROOT)}`: {len(mine)} of {len(cells)} cells finished, "
-                     f"{mine['train_min'].sum() / 60:.2f} h of training + {mine['eval_min'].sum() / 60:.2f} h of "
-                     f"evaluation")
+                     f"{sum(d['elapsed_train_s'] for d in mine) / 3600:.2f} h of training + "
+                     f"{sum(d['eval_s'] for d in mine) / 3600:.2f} h of evaluation")
     return lines
 
 
@@ -149,7 +152,7 @@ def write_report(results: Path, out: Path) -> Path:
               "table3": "Table 3: realistic baselines", "table4": "Table 4: leaderboard (the paper's values)",
               "paired": "Paired differences against No Both (percentage points)",
               "ratio": "The GPS+Compass ceiling and AUX+IB / No Both val Success",
-              "failures": "How the agents' val episodes end (%, over all seeds)",
+              "failures": "How the agents' val episodes end (over all seeds)",
               "vo_errors": "The odometry baseline's visual odometry: per-step errors"}
     lines += ["## Tables", "", scale(results), ""]
     for name, title in titles.items():
@@ -166,7 +169,10 @@ def write_report(results: Path, out: Path) -> Path:
         lines += ["## The runs", "", f"{len(done)} finished cells, {done['train_min'].sum() / 60:.2f} h of training "
                   f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock; "
                   "training across all its pieces when it was resumed; final val Success, SPL and SoftSPL in %):",
-                  "", *grid_hours(results, done), "", R.markdown(pct), ""]
+                  "", R.markdown(pct), ""]
+        by_grid = grid_hours(results)
+        if by_grid:
+            lines += ["By grid file (a cell of two grid files counts in both):", "", *by_grid, ""]
     except R.Missing:
         pass
     figs = sorted(out.glob("*.png"))

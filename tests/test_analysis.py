@@ -232,12 +232,12 @@ def test_an_untestable_verdict_gives_the_mde_reason_before_the_one_seed_one():
                           "would read contradicted")
 
 
-
 @pytest.mark.parametrize("sign,lo,hi,seeds,says", [
     (+1, -0.10, 0.05, 2, "success: the interval's upper end, +5.0, falls short of the paper's effect scaled to the "
                          "kit, +20.0 (an effect of the paper's size would have shown)"),
     (+1, -0.10, 0.25, 2, None),  # the interval reaches the paper's scaled effect: nothing ruled out
     (+1, -0.10, 0.05, 1, "one seed"),  # one seed's interval leaves the seed spread out: it rules nothing out
+    (+1, 0.02, 0.05, 2, "beside"),  # above 0: it told the sign, so it is not the one that left the claim open
     (-1, -0.05, 0.10, 2, "success: the interval's lower end, -5.0, falls short of the paper's effect scaled to the "
                          "kit, -20.0 (an effect of the paper's size would have shown)")])
 def test_an_inconclusive_verdict_says_when_its_interval_rules_out_the_papers_scaled_effect(sign, lo, hi, seeds, says):
@@ -245,15 +245,19 @@ def test_an_inconclusive_verdict_says_when_its_interval_rules_out_the_papers_sca
     stays inconclusive and its reason says the paper's effect would have shown."""
     comps = [{"metric": "success", "lo": lo, "hi": hi, "diff": (lo + hi) / 2, "mde": 0.05, "scaled": 0.2 * sign,
               "seeds": seeds, "curve": True}]
+    if says == "beside":  # an SPL comparison across 0 that reaches the paper's effect keeps the claim inconclusive
+        comps.append({"metric": "spl", "lo": -0.1, "hi": 0.3, "diff": 0.1, "mde": 0.05, "scaled": 0.2, "seeds": 2,
+                      "curve": True})
     claim = dict(C.CLAIMS[4], sign=sign, build=lambda r, s: comps if s == "semi_idealized" else [])
     row = C.check(None, claim)[0]
     assert row["verdict"] == "inconclusive"
     if says is None:
         assert "why" not in row
-    elif says == "one seed":
+    elif says in ("one seed", "beside"):
         assert "falls short" not in row.get("why", "")
     else:
         assert row["why"] == says
+
 
 def test_a_tables_interval_is_cut_at_the_metrics_range(tmp_path):
     """One seed, 4 episodes of which 3 succeed: mean 0.75, t interval 0.75 +- 3.182 * 0.25 = [-0.05, 1.55], shown
@@ -367,7 +371,7 @@ def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(
 
 def test_failure_modes_split_the_failures_by_how_they_ended(tmp_path):
     """4 episodes a seed at a step limit of 10: seed 0 succeeds once, runs to the limit once (10 steps) and stops
-    short twice; seed 1 succeeds twice and stops short twice. By hand over the 8 seed-episodes: Success 3/8, ran to
+    short twice; seed 1 succeeds twice and stops short twice. By hand over the 8 seed-episodes: Success 3/8, at
     the limit 1/8, stopped short 4/8; the failures' distances 2, 1, 3, 0.5, 4 have median 2; collisions 12 of 44
     steps; mean steps 44/8."""
     for seed, succ, steps, coll, dist in ((0, [1, 0, 0, 0], [5, 10, 3, 4], [0, 6, 1, 1], [0.1, 2, 1, 3]),
@@ -383,5 +387,5 @@ def test_failure_modes_split_the_failures_by_how_they_ended(tmp_path):
     assert top["agent"] == "GPS+Compass agent (true sensor)" and top["setting"] == "realistic"
     assert np.isnan(top["failures' median distance left (m)"])  # it never failed
     assert row == {"setting": "realistic", "agent": "AUX+IB", "seeds": 2, "episodes": 8, "success": 37.5,
-                   "ran to the step limit": 12.5, "stopped short": 50.0, "failures' median distance left (m)": 2.0,
+                   "reached the step limit": 12.5, "stopped short": 50.0, "failures' median distance left (m)": 2.0,
                    "steps that collided": round(100 * 12 / 44, 1), "mean steps": 5.5}

@@ -185,7 +185,7 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours():
     from replicate.report import grid_hours
 
     done = [json.loads(p.read_text()) for p in REFERENCE.glob("**/done.json")]
-    lines = grid_hours(REFERENCE, R.cells(REFERENCE))
+    lines = grid_hours(REFERENCE)
     assert len(lines) == 2, lines  # mini.yaml and mini_core.yaml; the demo and paper grids write elsewhere
     for name, line in zip(("mini.yaml", "mini_core.yaml"), lines):
         spec = yaml.safe_load((R.ROOT / "paper_configs" / "grids" / name).read_text())
@@ -194,5 +194,5 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours():
         m = re.fullmatch(rf"- `paper_configs/grids/{name}`: (\d+) of (\d+) cells finished, ([\d.]+) h of training "
                          r"\+ ([\d.]+) h of evaluation", line)
         assert m and (int(m[1]), int(m[2])) == (len(mine), len(cells)), line
-        assert float(m[3]) == pytest.approx(sum(d["elapsed_train_s"] for d in mine) / 3600, abs=0.01)
-        assert float(m[4]) == pytest.approx(sum(d["eval_s"] for d in mine) / 3600, abs=0.01)
+        assert float(m[3]) == pytest.approx(sum(d["elapsed_train_s"] for d in mine) / 3600, abs=0.005)
+        assert float(m[4]) == pytest.approx(sum(d["eval_s"] for d in mine) / 3600, abs=0.005)

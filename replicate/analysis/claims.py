@@ -237,13 +237,12 @@ def check(results, claim: dict) -> list[dict]:
             why = (f"{k['metric']}: the paper's effect scaled to the kit, {100 * k['scaled']:+.1f}, is below the "
                    f"minimum detectable effect {100 * k['mde']:.1f}" + (f"; also {why}" if why else ""))
         sign = claim["sign"]
-        short = [k for k in comps if v == "inconclusive" and sign and k.get("seeds", 2) >= 2 and k.get("scaled")
-                 is not None and sign * (k["hi"] if sign > 0 else k["lo"]) < sign * k["scaled"]]
+        short = [k for k in comps if v == "inconclusive" and sign and _falls_short(k, sign)]
         if short:  # open at 0, but closed on the paper's side: an effect of the paper's size would have shown
-            why = "; ".join(f"{k['metric']}: the interval's {'upper' if sign > 0 else 'lower'} end, "
-                            f"{100 * (k['hi'] if sign > 0 else k['lo']):+.1f}, falls short of the paper's effect "
-                            f"scaled to the kit, {100 * k['scaled']:+.1f}" for k in short) \
-                + " (an effect of the paper's size would have shown)" + (f"; also {why}" if why else "")
+            ends = [f"{k['metric']}: the interval's {'upper' if sign > 0 else 'lower'} end, "
+                    f"{100 * (k['hi'] if sign > 0 else k['lo']):+.1f}, falls short of the paper's effect scaled to "
+                    f"the kit, {100 * k['scaled']:+.1f}" for k in short]
+            why = "; ".join(ends) + " (an effect of the paper's size would have shown)" + (f"; also {why}" if why else "")
         if v in ("inconclusive", "untestable at this scale") and sign:
             for k in comps:  # the end left it open: how the difference moves along the curve, and where it heads
                 if not k.get("curve", True):
@@ -271,6 +270,14 @@ def check(results, claim: dict) -> list[dict]:
             row["kl"] = kl
         out.append(row)
     return out
+
+
+def _falls_short(k: dict, sign: int) -> bool:
+    """A comparison on 2+ seeds whose interval holds 0 but ends short of the paper's scaled effect (below it, or
+    above it for a claim of a negative effect): it could not tell the sign, but the paper's effect would have shown."""
+    if k.get("seeds", 2) < 2 or k.get("scaled") is None or not k["lo"] <= 0 <= k["hi"]:
+        return False
+    return sign * (k["hi"] if sign > 0 else k["lo"]) < sign * k["scaled"]
 
 
 def report(results) -> list[dict]:

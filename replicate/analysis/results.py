@@ -254,10 +254,11 @@ def _setting_agent(experiment: str) -> tuple[str, str]:
 
 
 def failure_modes(results) -> pd.DataFrame:
-    """How each agent's final val episodes end, over all its seeds (docs/grid.md §5): Success; the failures that ran
-    to the step limit (the cell's own `task.max_episode_steps`: the agent never called STOP in time) and those that
-    stopped short (STOP away from the goal); the median distance to the goal a failure ended at (m); the share of
-    steps that collided; the mean steps an episode took. In %, but for the metres and steps."""
+    """How each agent's final val episodes end, over all its seeds (docs/grid.md §5): Success; the failures that
+    reached the step limit (the cell's own `task.max_episode_steps`; the records do not say whether the last step was
+    a STOP, so a STOP on the last allowed step counts here too) and those that stopped short (STOP away from the
+    goal, earlier); the median distance to the goal a failure ended at (m); the share of steps that collided; the
+    mean steps an episode took. In %, but for the metres and steps."""
     import yaml
 
     ev = load_evals(results)
@@ -285,7 +286,7 @@ def failure_modes(results) -> pd.DataFrame:
         setting, agent = _setting_agent(exp)
         rows.append({"setting": setting, "agent": agent, "seeds": len(cells), "episodes": len(ends),
                      "success": round(100 * success.mean(), 1),
-                     "ran to the step limit": round(100 * np.mean(failed & (steps >= limit)), 1),
+                     "reached the step limit": round(100 * np.mean(failed & (steps >= limit)), 1),
                      "stopped short": round(100 * np.mean(failed & (steps < limit)), 1),
                      "failures' median distance left (m)": round(float(np.median(distance[failed])), 2)
                      if failed.any() else float("nan"),
