@@ -154,17 +154,26 @@ def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pr
              episodes_n: Optional[int] = typer.Option(None, "--episodes", help="N episodes, round-robin over the scenes (0 = all)"),
              out: Optional[Path] = typer.Option(None, help="folder for the records (default: the checkpoint's)"),
              seed: Optional[int] = SeedOpt,
+             trace: int = typer.Option(0, help="also keep the paths (and an aux agent's believed positions) of the "
+                                               "first N episodes in OUT/trajectories.json.gz, as a grid cell does"),
              as_json: bool = typer.Option(False, "--json", help="print the summary as one JSON line, last")):
     """Evaluate a run without privileged sensors: per-episode records and a summary (the run's own config.yaml
     unless --config is given)."""
+    from replicate.grid import write_trajectories
+    from replicate.io import load_checkpoint
     from replicate.train.evaluate import evaluate
     from replicate.train.runs import resolve_run
 
     out = _folder(out, "--out")
+    if trace < 0:
+        raise KitError(f"--trace must be >= 0 (the number of episodes whose paths to keep), got {trace}")
     cfg, checkpoint = resolve_run(run, config, sets or [])
     if seed is not None:
         cfg.seed = seed
-    summary = evaluate(cfg, checkpoint, out or checkpoint.parent, split, episodes_n)
+    summary = evaluate(cfg, checkpoint, out or checkpoint.parent, split, episodes_n, trace=trace)
+    if trace:
+        frames = load_checkpoint(checkpoint).get("frames", 0)
+        write_trajectories(out or checkpoint.parent, summary.pop("trajectories"), frames)
     if as_json:
         print(json.dumps(summary))
     else:

@@ -301,7 +301,7 @@ def _evaluate(grid: Grid, name: str, seed: int, cfg, run_dir: Path, checkpoints,
         tmp = run_dir / "eval_tmp"
         summary = evaluate(cfg, path, tmp, num_episodes=n, trace=grid.trajectories if final else 0)
         if final and grid.trajectories:
-            _write_trajectories(res, summary.pop("trajectories"), frames)
+            write_trajectories(res, summary.pop("trajectories"), frames)
         records = (tmp / f"eval_{summary['split']}_episodes.jsonl").read_bytes()
         atomic_write_bytes(evals / f"frames_{frames:010d}_episodes.jsonl.gz", gzip.compress(records, mtime=0))
         summary.update(frames=frames, final=final, checkpoint=str(path.relative_to(run_dir)) if
@@ -388,7 +388,8 @@ def _run_odometry_cell(grid: Grid, name: str, seed: int, cfg, policy: Path, log)
 TRAJECTORIES = "trajectories.json.gz"
 
 
-def _write_trajectories(res: Path, trajectories: list, frames: int) -> None:
+def write_trajectories(res: Path, trajectories: list, frames: int) -> None:
+    """RES/trajectories.json.gz: the traced val episodes at `frames` (Fig. A8; `replicate eval --trace`)."""
     data = json.dumps({"frames": frames, "episodes": trajectories}).encode()
     atomic_write_bytes(res / TRAJECTORIES, gzip.compress(data, mtime=0))  # mtime 0: same content, same bytes
 

@@ -301,7 +301,7 @@ def test_odometry_drift_is_the_distance_between_estimate_and_true_path_by_step(t
         (cell / "trajectories.json.gz").write_bytes(gzip.compress(json.dumps({"frames": 1, "episodes": eps}).encode()))
     d = trajectory.drift(tmp_path, "realistic/odometry")
     assert [x.tolist() for x in d] == [[0.0, 5.0], [0.0, 10.0]]
-    with pytest.raises(R.Missing, match="missing odometry trajectories"):
+    with pytest.raises(R.Missing, match="missing trajectories with .estimate."):
         trajectory.drift(tmp_path, "semi_idealized/odometry")
     png, pdf = plots.drift([("realistic", d)], tmp_path / "drift")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and pdf.is_file()

@@ -180,11 +180,19 @@ def test_eval_episode_cap_gives_the_first_n_episodes_in_split_order(kit, tmp_pat
 def test_eval_command_episodes_option(kit, tmp_path):
     root, sets, ckpt = kit
     args = [a for s in sets for a in ("--set", s)]
-    r = cli("eval", str(ckpt), *args, "--episodes", "3", "--out", str(tmp_path), "--json", timeout=240,
-            env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    r = cli("eval", str(ckpt), *args, "--episodes", "3", "--out", str(tmp_path), "--json", "--trace", "2",
+            timeout=240, env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 3
     assert [(x["scene_id"], x["episode_id"]) for x in records(tmp_path)] == split_ids(root)[:3]
+    traced = json.loads(gzip.decompress((tmp_path / "trajectories.json.gz").read_bytes()))  # --trace 2: as a cell
+    assert traced["frames"] == 32 and [(t["scene_id"], t["episode_id"]) for t in traced["episodes"]] == \
+        split_ids(root)[:2]
+    assert all(len(t["believed"]) == t["steps"] for t in traced["episodes"])  # an aux agent: its belief too
+    r = cli("eval", str(ckpt), *args, "--trace", "-1", "--out", str(tmp_path / "neg"), timeout=240,
+            env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--trace" in r.stderr, r.stderr
+    assert not (tmp_path / "neg").exists()
     r = cli("eval", str(ckpt), *args, "--episodes", "-1", "--out", str(tmp_path / "neg"), timeout=240,
             env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     lines = r.stderr.strip().splitlines()

@@ -55,6 +55,42 @@ def test_traced_paths_start_at_the_episode_start_and_end_at_the_measured_distanc
         assert field.distance(end) == pytest.approx(t["distance_to_goal"], abs=0.02)
 
 
+
+def test_an_aux_agents_traced_belief_is_where_its_gps_head_puts_it_at_each_step(tiny, monkeypatch, tmp_path):
+    """A GPS head that reads [forward0, right0] = [1, 2] at every step puts the agent 1 m along its start heading
+    and 2 m to its right: start + (-sin y, -cos y) + 2 (cos y, -sin y) in (x, z), one point per action taken (none
+    for the end); a run without the aux losses keeps no belief."""
+    import math
+
+    import torch
+
+    from replicate.agent.policy import Policy
+    from replicate.task.episodes import split_episodes
+    from replicate.train.evaluate import evaluate
+    from replicate.train.trainer import train
+
+    act = Policy.act
+
+    def reads_1_2(self, *a, **k):
+        out = act(self, *a, **k)
+        return {**out, "gps_pred": torch.tensor([1.0, 2.0]).expand_as(out["gps_pred"])}
+    monkeypatch.setattr(Policy, "act", reads_1_2)
+    root, sets = tiny
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "eval.num_envs=2"])
+    trajectories = evaluate(cfg, root / "run" / "checkpoint.pt", None, trace=3)["trajectories"]
+    episodes = {(e.scene_id, e.episode_id): e for e in split_episodes(cfg.data.episodes_dir, "val")}
+    for t in trajectories:
+        ep = episodes[(t["scene_id"], t["episode_id"])]
+        y, (x0, _, z0) = ep.start_yaw, ep.start_position
+        there = [x0 - math.sin(y) + 2 * math.cos(y), z0 - math.cos(y) - 2 * math.sin(y)]
+        assert len(t["believed"]) == t["steps"] == len(t["agent"]) - 1
+        assert np.allclose(t["believed"], [there] * t["steps"], atol=1e-3)
+    no_aux = load_config(None, [*sets, "agent.encoder=scratch", "eval.num_envs=2", "agent.use_aux=false",
+                                "train.total_frames=16"])
+    train(no_aux, tmp_path / "no_aux", "train")  # the policy's switches come from its checkpoint
+    traced = evaluate(no_aux, tmp_path / "no_aux" / "checkpoint.pt", None, trace=3)["trajectories"]
+    assert len(traced) == 3 and not any("believed" in t for t in traced)
+
 def test_track_mirrors_tensorboard_to_wandb_with_one_id_per_run(tiny, tmp_path, monkeypatch):
     from replicate.train.trainer import train
 

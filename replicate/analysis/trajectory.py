@@ -69,9 +69,10 @@ def figure(results, a: str, b: str, out, seed: int = 0) -> list[Path]:
     return plots.trajectories(panels, (image, extent), out, title=f"{ta['scene_id']} episode {ta['episode_id']}")
 
 
-def drift(results, experiment: str) -> list[np.ndarray]:
-    """The odometry cells' traced val episodes, every seed: per episode the distance (m) between the VO estimate of
-    the agent's position and the true one at each step (0 at the start)."""
+def drift(results, experiment: str, key: str = "estimate") -> list[np.ndarray]:
+    """The traced val episodes of every seed: per episode the distance (m) between an estimate of the agent's
+    position and the true one at each step. key "estimate": the odometry cells' VO estimate (0 at the start);
+    "believed": an aux agent's GPS head, at each step it acted from (`replicate eval --trace`)."""
     seeds = sorted(int(p.name[4:]) for p in (Path(results) / experiment).glob("seed*"))
     out = []
     for s in seeds:
@@ -79,7 +80,7 @@ def drift(results, experiment: str) -> list[np.ndarray]:
             episodes = load(results, experiment, s)["episodes"]
         except R.Missing:
             continue
-        out += [np.linalg.norm(np.subtract(e["estimate"], e["agent"]), axis=1) for e in episodes if "estimate" in e]
+        out += [np.linalg.norm(np.subtract(e[key], e["agent"][:len(e[key])]), axis=1) for e in episodes if key in e]
     if not out:
-        raise R.Missing(f"missing odometry trajectories: {experiment} ({R.GRID_HINT})")
+        raise R.Missing(f"missing trajectories with '{key}': {experiment} ({R.GRID_HINT})")
     return out

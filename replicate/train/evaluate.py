@@ -78,7 +78,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
              trace: int = 0) -> dict:
     """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write the per-episode
     records and the summary there. trace=K also returns, under "trajectories", the agent's (x, z) positions step by
-    step in the split's first K episodes (the top-down figure, Fig. A8)."""
+    step in the split's first K episodes (the top-down figure, Fig. A8), and for an agent with the aux losses its
+    belief: where its GPS head puts it at each step it acts from (one point fewer than the path: none for the end)."""
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
@@ -107,6 +108,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     traced = set(by_key)
     paths = [[env.pos[i][[0, 2]].round(3).tolist()] for i in range(num_envs)]
     estimates = [list(p) for p in paths]  # with eval.odometry: the VO estimate of the position, step by step
+    tracks_self = bool(traced) and policy.cfg.use_aux  # the trained GPS head: where the agent believes it is
+    beliefs = [[] for _ in range(num_envs)]  # its predicted GPS at each step it acts on, as a world (x, z)
     starts = [(env.start_pos[i].copy(), float(env.start_yaw[i])) for i in range(num_envs)]
     trajectories = []
     while env.active.any():
@@ -115,6 +118,10 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                              deterministic=cfg.eval.deterministic, generator=gen)
         state = out["state"]
         actions = out["actions"]
+        if tracks_self:  # the prediction for the position the agent acts from (docs/grid.md §3: trajectories)
+            gps = out["gps_pred"].cpu().numpy()
+            for i in np.flatnonzero(env.active):
+                beliefs[i].append(from_start_frame(*starts[i], gps[i])[[0, 2]].round(3).tolist())
         before = obs["depth"]
         obs, _, term, trunc, info = env.step(actions.cpu().numpy())
         done = term | trunc
@@ -140,9 +147,11 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                 ep = by_key[(rec["scene_id"], rec["episode_id"])]
                 trajectories.append({**rec, "start": list(ep.start_position), "goal": list(ep.goal_position),
                                      "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()],
-                                     **({"estimate": estimates[i]} if tracker else {})})
+                                     **({"estimate": estimates[i]} if tracker else {}),
+                                     **({"believed": beliefs[i]} if tracks_self else {})})
             paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
             estimates[i], starts[i] = list(paths[i]), (env.start_pos[i].copy(), float(env.start_yaw[i]))
+            beliefs[i] = []
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
