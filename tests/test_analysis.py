@@ -307,6 +307,26 @@ def test_odometry_drift_is_the_distance_between_estimate_and_true_path_by_step(t
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and pdf.is_file()
 
 
+
+def test_drift_table_of_a_belief_by_step_and_its_step_lengths(tmp_path):
+    """Seed 0: the agent goes 1 m, is blocked, goes 1 m; it believes 0.5 m, then stays (one point fewer than the
+    path). Seed 1: one step, one belief. By hand: drift [0, 0.5, 0.5] and [0]; at step 1 only seed 0's 0.5; at the
+    last step 0.5 and 0 (median 0.25, 90th percentile 0.45); where it moved the true step is 1 m and the belief's
+    0.5; where it did not move the belief's step is 0."""
+    from replicate.analysis import trajectory
+
+    for seed, eps in ((0, [{"agent": [[0, 0], [1, 0], [1, 0], [2, 0]], "believed": [[0, 0], [0.5, 0], [0.5, 0]]}]),
+                      (1, [{"agent": [[0, 0], [0, 1]], "believed": [[0, 0]]}])):
+        cell = tmp_path / "realistic" / "aux_ib" / f"seed{seed}"
+        cell.mkdir(parents=True)
+        (cell / "trajectories.json.gz").write_bytes(gzip.compress(json.dumps({"frames": 1, "episodes": eps}).encode()))
+    (row,) = trajectory.drift_table(tmp_path, ["realistic/aux_ib"], at=(1, 5)).to_dict("records")
+    assert row["agent"] == "AUX+IB (realistic)" and row["episodes"] == 2
+    assert (row["step 1: median"], row["step 1: 90 %"]) == (0.5, 0.5) and np.isnan(row["step 5: median"])
+    assert (row["last step: median"], row["last step: 90 %"]) == (0.25, 0.45)
+    assert (row["true step where it moved (m)"], row["estimate's step there (m)"],
+            row["estimate's step where it did not move (m)"]) == (1.0, 0.5, 0.0)
+
 def test_an_open_comparison_gets_its_slope_along_the_curve_and_the_budget_it_heads_for(tmp_path):
     """A - B on 4 shared episodes at 100k, 200k, 300k frames (B never succeeds). Per seed A's Success is
     (0, .25, .5), (0, 0, .5), (0, .25, .25): slopes .25, .25, .125 per 100k frames, mean .2083, t interval

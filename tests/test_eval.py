@@ -189,6 +189,7 @@ def test_eval_command_episodes_option(kit, tmp_path):
     assert traced["frames"] == 32 and [(t["scene_id"], t["episode_id"]) for t in traced["episodes"]] == \
         split_ids(root)[:2]
     assert all(len(t["believed"]) == t["steps"] for t in traced["episodes"])  # an aux agent: its belief too
+    assert "trajectories" not in json.loads((tmp_path / "eval_val.json").read_text())  # kept once, not twice
     r = cli("eval", str(ckpt), *args, "--trace", "-1", "--out", str(tmp_path / "neg"), timeout=240,
             env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--trace" in r.stderr, r.stderr

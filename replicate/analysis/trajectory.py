@@ -84,3 +84,35 @@ def drift(results, experiment: str, key: str = "estimate") -> list[np.ndarray]:
     if not out:
         raise R.Missing(f"missing trajectories with '{key}': {experiment} ({R.GRID_HINT})")
     return out
+
+
+def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40)) -> "pd.DataFrame":
+    """Per experiment (every seed's traced episodes pooled): the median and 90th percentile of the distance (m)
+    between the estimate (`key`) and the true position at each step in `at` (over the episodes that lasted that
+    long) and at each episode's last estimated step; then the mean length (m) of a step of the true path where the
+    agent moved (> 1 cm), of the estimate's step there, and of the estimate's step where the agent did not move (a
+    turn, a blocked move or the STOP): an estimate that under-reads motion shows as a short step where it moved."""
+    import pandas as pd
+
+    rows = []
+    for e in experiments:
+        d = drift(results, e, key)
+        row = {"agent": R.label(e), "episodes": len(d)}
+        for name, values in [*((f"step {k}", [x[k] for x in d if len(x) > k]) for k in at),
+                             ("last step", [x[-1] for x in d if len(x)])]:
+            row[f"{name}: median"] = round(float(np.median(values)), 2) if values else float("nan")
+            row[f"{name}: 90 %"] = round(float(np.percentile(values, 90)), 2) if values else float("nan")
+        true, est = [], []
+        for s in sorted(int(p.name[4:]) for p in (Path(results) / e).glob("seed*")):
+            for t in load(results, e, s)["episodes"]:
+                if key in t and len(t[key]) > 1:
+                    n = len(t[key])
+                    true.append(np.linalg.norm(np.diff(np.asarray(t["agent"][:n], float), axis=0), axis=1))
+                    est.append(np.linalg.norm(np.diff(np.asarray(t[key], float), axis=0), axis=1))
+        true, est = (np.concatenate(x) if x else np.zeros(0) for x in (true, est))
+        moved = true > 0.01
+        for name, v in (("true step where it moved", true[moved]), ("estimate's step there", est[moved]),
+                        ("estimate's step where it did not move", est[~moved])):
+            row[f"{name} (m)"] = round(float(v.mean()), 3) if len(v) else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows)

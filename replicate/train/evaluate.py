@@ -167,7 +167,7 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     if out_dir is not None:
         out_dir = Path(out_dir)
         atomic_write_text(out_dir / f"eval_{split}_episodes.jsonl", "".join(json.dumps(r) + "\n" for r in records))
-        atomic_write_json(out_dir / f"eval_{split}.json", summary)
+        atomic_write_json(out_dir / f"eval_{split}.json", {k: v for k, v in summary.items() if k != "trajectories"})
     return summary
 
 
