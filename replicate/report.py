@@ -166,8 +166,10 @@ def write_report(results: Path, out: Path) -> Path:
     try:
         done = R.cells(results)
         pct = done.assign(**{m: (100 * done[m]).round(1) for m in ("success", "spl", "softspl")})
-        lines += ["## The runs", "", f"{len(done)} finished cells, {done['train_min'].sum() / 60:.2f} h of training "
-                  f"and {done['eval_min'].sum() / 60:.2f} h of evaluation in all (each cell's own wall-clock; "
+        raw = [json.loads(p.read_text()) for p in results.glob("**/done.json")]  # seconds, not rounded minutes
+        train_h, eval_h = (sum(d[k] for d in raw) / 3600 for k in ("elapsed_train_s", "eval_s"))
+        lines += ["## The runs", "", f"{len(done)} finished cells, {train_h:.2f} h of training "
+                  f"and {eval_h:.2f} h of evaluation in all (each cell's own wall-clock; "
                   "training across all its pieces when it was resumed; final val Success, SPL and SoftSPL in %):",
                   "", R.markdown(pct), ""]
         by_grid = grid_hours(results)

@@ -174,7 +174,7 @@ def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root
     assert sorted(p.name for p in NOTEBOOK_DIR.rglob("*")) == before
 
 
-def test_the_runs_section_counts_each_grid_files_cells_and_hours():
+def test_the_runs_section_counts_each_grid_files_cells_and_hours(tmp_path):
     """On the committed runs: a line per grid file writing to results/mini, its finished cells out of the cells its
     experiments' seeds make (counted here from the YAML) and their hours (summed here from the done.json files)."""
     import json
@@ -196,3 +196,10 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours():
         assert m and (int(m[1]), int(m[2])) == (len(mine), len(cells)), line
         assert float(m[3]) == pytest.approx(sum(d["elapsed_train_s"] for d in mine) / 3600, abs=0.005)
         assert float(m[4]) == pytest.approx(sum(d["eval_s"] for d in mine) / 3600, abs=0.005)
+    from replicate.report import write_report  # the line "in all" above them sums the same seconds
+
+    text = write_report(REFERENCE, tmp_path).read_text()
+    m = re.search(r"(\d+) finished cells, ([\d.]+) h of training and ([\d.]+) h of evaluation in all", text)
+    assert m and int(m[1]) == len(done)
+    assert float(m[2]) == pytest.approx(sum(d["elapsed_train_s"] for d in done) / 3600, abs=0.005)
+    assert float(m[3]) == pytest.approx(sum(d["eval_s"] for d in done) / 3600, abs=0.005)
