@@ -112,16 +112,15 @@ def scale(results: Path) -> str:
             "numbers.")
 
 
-def grid_hours(results: Path) -> list[str]:
+def grid_hours(results: Path, done: list[dict]) -> list[str]:
     """A line per grid file of the clone (paper_configs/grids/) that writes to RESULTS: how many of its cells are
-    finished and their hours (from each done.json's seconds), to hold against the grid's CPU budget (docs/grid.md
-    §5, results/README.md). A cell of two grid files counts in both."""
+    finished and their hours (from the cells' done.json records, `done`, in seconds), to hold against the grid's CPU
+    budget (docs/grid.md §5, results/README.md). A cell of two grid files counts in both."""
     import yaml
 
     from replicate.analysis.results import ROOT
     from replicate.grid import GridFile, load_grid
 
-    done = [json.loads(p.read_text()) for p in Path(results).glob("**/done.json")]
     lines = []
     for f in sorted((ROOT / "paper_configs" / "grids").glob("*.yaml")):
         spec = yaml.safe_load(f.read_text()) or {}
@@ -172,7 +171,7 @@ def write_report(results: Path, out: Path) -> Path:
                   f"and {eval_h:.2f} h of evaluation in all (each cell's own wall-clock; "
                   "training across all its pieces when it was resumed; final val Success, SPL and SoftSPL in %):",
                   "", R.markdown(pct), ""]
-        by_grid = grid_hours(results)
+        by_grid = grid_hours(results, raw)
         if by_grid:
             lines += ["By grid file (a cell of two grid files counts in both):", "", *by_grid, ""]
     except R.Missing:

@@ -185,7 +185,7 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours(tmp_path):
     from replicate.report import grid_hours
 
     done = [json.loads(p.read_text()) for p in REFERENCE.glob("**/done.json")]
-    lines = grid_hours(REFERENCE)
+    lines = grid_hours(REFERENCE, done)
     assert len(lines) == 2, lines  # mini.yaml and mini_core.yaml; the demo and paper grids write elsewhere
     for name, line in zip(("mini.yaml", "mini_core.yaml"), lines):
         spec = yaml.safe_load((R.ROOT / "paper_configs" / "grids" / name).read_text())

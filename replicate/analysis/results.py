@@ -245,12 +245,10 @@ def vo_errors(results) -> pd.DataFrame:
 FAILURE_ORDER = ("pretrain", "odometry", "no_both", "no_aux", "no_info_bot", "aux_ib")  # then the rest, by name
 
 
-def _setting_agent(experiment: str) -> tuple[str, str]:
-    """"realistic/no_both" -> ("realistic", "No Both"); a pretraining is its setting's GPS+Compass agent."""
+def _setting_kind(experiment: str) -> tuple[str, str]:
+    """"realistic/no_both" -> ("realistic", "no_both"); "pretrain/realistic" -> ("realistic", "pretrain")."""
     first, _, second = experiment.partition("/")
-    if first == "pretrain":
-        return second, "GPS+Compass agent (true sensor)"
-    return first, label(experiment).removesuffix(f" ({first.replace('_', '-')})")
+    return (second, "pretrain") if first == "pretrain" else (first, second)
 
 
 def failure_modes(results) -> pd.DataFrame:
@@ -267,8 +265,7 @@ def failure_modes(results) -> pd.DataFrame:
         raise Missing(f"missing runs: no final eval ({GRID_HINT})")
 
     def order(exp):
-        first, _, second = exp.partition("/")
-        setting, kind = (second, "pretrain") if first == "pretrain" else (first, second)
+        setting, kind = _setting_kind(exp)
         return (setting != "semi_idealized", FAILURE_ORDER.index(kind) if kind in FAILURE_ORDER else 99, exp)
     rows = []
     for exp in sorted(set(final["experiment"]), key=order):
@@ -283,7 +280,9 @@ def failure_modes(results) -> pd.DataFrame:
                      for r in records(results, row)]
         success, steps, collisions, distance, limit = np.array(ends, dtype=float).T
         failed = success == 0
-        setting, agent = _setting_agent(exp)
+        setting, kind = _setting_kind(exp)
+        agent = "GPS+Compass agent (true sensor)" if kind == "pretrain" else \
+            label(exp).removesuffix(f" ({setting.replace('_', '-')})")
         rows.append({"setting": setting, "agent": agent, "seeds": len(cells), "episodes": len(ends),
                      "success": round(100 * success.mean(), 1),
                      "reached the step limit": round(100 * np.mean(failed & (steps >= limit)), 1),
