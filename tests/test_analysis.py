@@ -327,6 +327,31 @@ def test_drift_table_of_a_belief_by_step_and_its_step_lengths(tmp_path):
     assert (row["true step where it moved (m)"], row["estimate's step there (m)"],
             row["estimate's step where it did not move (m)"]) == (1.0, 0.5, 0.0)
 
+
+def test_action_table_counts_blocked_moves_and_what_follows_them(tmp_path):
+    """Seed 0: forward 0.25 m free, forward blocked in place, forward blocked after 0.1 m, a turn, forward blocked
+    after 0.05 m. Seed 1: a turn that hit (noisy turns translate), a free forward, STOP. By hand over the 8 steps:
+    5 forward (62.5 %), 2 turns (25 %); 3 of 5 forwards blocked (60 %), 1 of 2 turns (50 %); of the 2 blocked
+    forwards with a next step, 1 is followed by a forward (50 %); free forwards 0.25 m, blocked (0 + 0.1 + 0.05) / 3;
+    longest blocked runs 2 and 0, median 1."""
+    from replicate.analysis import trajectory
+
+    for seed, ep in ((0, {"agent": [[0, 0], [.25, 0], [.25, 0], [.35, 0], [.35, 0], [.4, 0]],
+                          "actions": [1, 1, 1, 2, 1], "collided": [False, True, True, False, True]}),
+                     (1, {"agent": [[0, 0], [.02, 0], [.27, 0], [.27, 0]], "actions": [3, 1, 0],
+                          "collided": [True, False, False]})):
+        cell = tmp_path / "realistic" / "aux_ib" / f"seed{seed}"
+        cell.mkdir(parents=True)
+        (cell / "trajectories.json.gz").write_bytes(gzip.compress(json.dumps({"frames": 1, "episodes": [ep]}).encode()))
+    (row,) = trajectory.action_table(tmp_path, ["realistic/aux_ib"]).to_dict("records")
+    assert (row["episodes"], row["steps"], row["forward %"], row["turn %"]) == (2, 8, 62.5, 25.0)
+    assert (row["forward blocked %"], row["turn blocked %"], row["forward again after a blocked forward %"]) == \
+        (60.0, 50.0, 50.0)
+    assert (row["free forward (m)"], row["blocked forward (m)"], row["longest blocked run: median"]) == \
+        (0.25, 0.05, 1.0)
+    with pytest.raises(R.Missing, match="actions"):
+        trajectory.action_table(tmp_path, ["realistic/no_both"])
+
 def test_an_open_comparison_gets_its_slope_along_the_curve_and_the_budget_it_heads_for(tmp_path):
     """A - B on 4 shared episodes at 100k, 200k, 300k frames (B never succeeds). Per seed A's Success is
     (0, .25, .5), (0, 0, .5), (0, .25, .25): slopes .25, .25, .125 per 100k frames, mean .2083, t interval

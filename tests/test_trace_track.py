@@ -53,7 +53,33 @@ def test_traced_paths_start_at_the_episode_start_and_end_at_the_measured_distanc
         field = world.get(ep.scene_id).grid.distance_field(np.asarray(ep.goal_position), cfg.sim.geodesic_upsample)
         end = np.array([path[-1][0], ep.start_position[1], path[-1][1]])
         assert field.distance(end) == pytest.approx(t["distance_to_goal"], abs=0.02)
+        # one action and one hit flag a step; noise-free, a free forward moves 0.25 m, a turn or STOP not at all
+        acts, hit = np.array(t["actions"]), np.array(t["collided"])
+        assert len(acts) == len(hit) == t["steps"] and hit.sum() == t["collisions"]
+        assert np.allclose(steps[(acts == 1) & ~hit], cfg.sim.forward_step, atol=2e-3)
+        assert np.allclose(steps[acts != 1], 0.0) and not hit[acts != 1].any()
+        assert (acts[:-1] != 0).all() and (acts[-1] == 0) == (t["steps"] < cfg.task.max_episode_steps)
 
+
+
+def test_an_agent_that_only_moves_forward_is_traced_into_the_wall(tiny, monkeypatch):
+    """Forward at every step until the step limit: every action is 1, the hit flags add up to the episode's
+    collision count (its last step included, which eval reads once the episode has ended and, with 4 episodes on 2
+    envs, the next has begun), a free step moves 0.25 m and a blocked one less."""
+    import torch
+
+    from replicate.agent.policy import Policy
+    from replicate.train.evaluate import evaluate
+
+    act = Policy.act
+    monkeypatch.setattr(Policy, "act", lambda self, *a, **k: {**(o := act(self, *a, **k)),
+                                                               "actions": torch.ones_like(o["actions"])})
+    root, sets = tiny
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "eval.num_envs=2", "task.max_episode_steps=40"])
+    for t in evaluate(cfg, root / "run" / "checkpoint.pt", None, num_episodes=4, trace=4)["trajectories"]:
+        hit, steps = np.array(t["collided"]), np.linalg.norm(np.diff(np.array(t["agent"]), axis=0), axis=1)
+        assert t["actions"] == [1] * 40 and t["steps"] == 40 and hit.sum() == t["collisions"] > 0 and hit[-1]
+        assert np.allclose(steps[~hit], cfg.sim.forward_step, atol=2e-3) and (steps[hit] < 0.249).all()
 
 
 def test_an_aux_agents_traced_belief_is_where_its_gps_head_puts_it_at_each_step(tiny, monkeypatch, tmp_path):

@@ -73,14 +73,8 @@ def drift(results, experiment: str, key: str = "estimate") -> list[np.ndarray]:
     """The traced val episodes of every seed: per episode the distance (m) between an estimate of the agent's
     position and the true one at each step. key "estimate": the odometry cells' VO estimate (0 at the start);
     "believed": an aux agent's GPS head, at each step it acted from (`replicate eval --trace`)."""
-    seeds = sorted(int(p.name[4:]) for p in (Path(results) / experiment).glob("seed*"))
-    out = []
-    for s in seeds:
-        try:
-            episodes = load(results, experiment, s)["episodes"]
-        except R.Missing:
-            continue
-        out += [np.linalg.norm(np.subtract(e[key], e["agent"][:len(e[key])]), axis=1) for e in episodes if key in e]
+    out = [np.linalg.norm(np.subtract(e[key], e["agent"][:len(e[key])]), axis=1)
+           for e in _episodes(results, experiment, key)]
     if not out:
         raise R.Missing(f"missing trajectories with '{key}': {experiment} ({R.GRID_HINT})")
     return out
@@ -103,16 +97,61 @@ def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40))
             row[f"{name}: median"] = round(float(np.median(values)), 2) if values else float("nan")
             row[f"{name}: 90 %"] = round(float(np.percentile(values, 90)), 2) if values else float("nan")
         true, est = [], []
-        for s in sorted(int(p.name[4:]) for p in (Path(results) / e).glob("seed*")):
-            for t in load(results, e, s)["episodes"]:
-                if key in t and len(t[key]) > 1:
-                    n = len(t[key])
-                    true.append(np.linalg.norm(np.diff(np.asarray(t["agent"][:n], float), axis=0), axis=1))
-                    est.append(np.linalg.norm(np.diff(np.asarray(t[key], float), axis=0), axis=1))
+        for t in _episodes(results, e, key):
+            if len(t[key]) > 1:
+                n = len(t[key])
+                true.append(np.linalg.norm(np.diff(np.asarray(t["agent"][:n], float), axis=0), axis=1))
+                est.append(np.linalg.norm(np.diff(np.asarray(t[key], float), axis=0), axis=1))
         true, est = (np.concatenate(x) if x else np.zeros(0) for x in (true, est))
         moved = true > 0.01
         for name, v in (("true step where it moved", true[moved]), ("estimate's step there", est[moved]),
                         ("estimate's step where it did not move", est[~moved])):
             row[f"{name} (m)"] = round(float(v.mean()), 3) if len(v) else float("nan")
         rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _episodes(results, experiment: str, key: str) -> list[dict]:
+    """Every seed's traced val episodes that hold `key`."""
+    out = []
+    for s in sorted(int(p.name[4:]) for p in (Path(results) / experiment).glob("seed*")):
+        try:
+            out += [e for e in load(results, experiment, s)["episodes"] if key in e]
+        except R.Missing:
+            continue
+    return out
+
+
+def action_table(results, experiments) -> "pd.DataFrame":
+    """Per experiment (every seed's traced episodes pooled, `replicate eval --trace`): how its steps split into
+    forward moves and turns, the share of each that collided, how often a blocked forward move is followed by another
+    forward move (pushing on into the wall rather than turning away), the mean distance (m) a free and a blocked
+    forward move covered, and the median over episodes of the longest run of blocked forward moves in a row."""
+    import pandas as pd
+
+    rows = []
+    for e in experiments:
+        eps = _episodes(results, e, "actions")
+        if not eps:
+            raise R.Missing(f"missing trajectories with 'actions': {e} ({R.GRID_HINT})")
+        a = np.concatenate([t["actions"] for t in eps])
+        hit = np.concatenate([t["collided"] for t in eps]).astype(bool)
+        moved = np.concatenate([np.linalg.norm(np.diff(np.asarray(t["agent"], float), axis=0), axis=1) for t in eps])
+        fwd, turn = a == 1, (a == 2) | (a == 3)
+        after = np.concatenate([np.asarray(t["actions"][1:]) == 1 for t in eps])  # the next step of the same episode
+        blocked = np.concatenate([(np.asarray(t["actions"][:-1]) == 1) & np.asarray(t["collided"][:-1], bool)
+                                  for t in eps])
+        runs = []
+        for t in eps:
+            b = (np.asarray(t["actions"]) == 1) & np.asarray(t["collided"], bool)
+            edges = np.flatnonzero(np.diff(np.r_[0, b.astype(int), 0]))
+            runs.append(int((edges[1::2] - edges[::2]).max()) if len(edges) else 0)
+        pct = lambda m, of: round(100 * float(m.sum()) / max(int(of.sum()), 1), 1)
+        mean = lambda v: round(float(v.mean()), 3) if len(v) else float("nan")
+        rows.append({"agent": R.label(e), "episodes": len(eps), "steps": len(a),
+                     "forward %": pct(fwd, a >= 0), "turn %": pct(turn, a >= 0),
+                     "forward blocked %": pct(fwd & hit, fwd), "turn blocked %": pct(turn & hit, turn),
+                     "forward again after a blocked forward %": pct(after & blocked, blocked),
+                     "free forward (m)": mean(moved[fwd & ~hit]), "blocked forward (m)": mean(moved[fwd & hit]),
+                     "longest blocked run: median": float(np.median(runs))})
     return pd.DataFrame(rows)

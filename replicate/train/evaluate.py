@@ -78,8 +78,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
              trace: int = 0) -> dict:
     """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write the per-episode
     records and the summary there. trace=K also returns, under "trajectories", the agent's (x, z) positions step by
-    step in the split's first K episodes (the top-down figure, Fig. A8), and for an agent with the aux losses its
-    belief: where its GPS head puts it at each step it acts from (one point fewer than the path: none for the end)."""
+    step in the split's first K episodes (the top-down figure, Fig. A8), the action taken at each step and whether
+    it collided, and for an agent with the aux losses its belief: where its GPS head puts it at each step it acts
+    from (one point fewer than the path: none for the end)."""
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
@@ -110,6 +111,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     estimates = [list(p) for p in paths]  # with eval.odometry: the VO estimate of the position, step by step
     tracks_self = bool(traced) and policy.cfg.use_aux  # the trained GPS head: where the agent believes it is
     beliefs = [[] for _ in range(num_envs)]  # its predicted GPS at each step it acts on, as a world (x, z)
+    taken = [[] for _ in range(num_envs)]  # per step: the action (0 STOP, 1 forward, 2 left, 3 right) and the hit
+    hits = [[] for _ in range(num_envs)]
     starts = [(env.start_pos[i].copy(), float(env.start_yaw[i])) for i in range(num_envs)]
     trajectories = []
     while env.active.any():
@@ -132,8 +135,13 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
         prev, masks = actions, torch.from_numpy((~done).astype(np.float32)).to(device)
         ended = info["_episode"] if "episode" in info else np.zeros(num_envs, bool)
         if traced:
+            a = actions.cpu().numpy()
             for i in np.flatnonzero(info["active"] & ~ended):
                 paths[i].append(info["position"][i][[0, 2]].round(3).tolist())
+            for i in np.flatnonzero(info["active"] | ended):  # an ended env's last hit: its count less the ones before
+                taken[i].append(int(a[i]))
+                hits[i].append(bool(info["episode"]["collisions"][i] > sum(hits[i])) if ended[i]
+                               else bool(info["is_collision"][i]))
             if tracker:
                 for i in np.flatnonzero(info["active"] | ended):
                     estimates[i].append(from_start_frame(*starts[i], tracker.last[i])[[0, 2]].round(3).tolist())
@@ -147,11 +155,12 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                 ep = by_key[(rec["scene_id"], rec["episode_id"])]
                 trajectories.append({**rec, "start": list(ep.start_position), "goal": list(ep.goal_position),
                                      "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()],
+                                     "actions": taken[i], "collided": hits[i],
                                      **({"estimate": estimates[i]} if tracker else {}),
                                      **({"believed": beliefs[i]} if tracks_self else {})})
             paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
             estimates[i], starts[i] = list(paths[i]), (env.start_pos[i].copy(), float(env.start_yaw[i]))
-            beliefs[i] = []
+            beliefs[i], taken[i], hits[i] = [], [], []
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
