@@ -74,7 +74,7 @@ def drift(results, experiment: str, key: str = "estimate") -> list[np.ndarray]:
     position and the true one at each step. key "estimate": the odometry cells' VO estimate (0 at the start);
     "believed": an aux agent's GPS head, at each step it acted from (`replicate eval --trace`)."""
     out = [np.linalg.norm(np.subtract(e[key], e["agent"][:len(e[key])]), axis=1)
-           for e in _episodes(results, experiment, key)]
+           for e in traced(results, experiment, key)]
     if not out:
         raise R.Missing(f"missing trajectories with '{key}': {experiment} ({R.GRID_HINT})")
     return out
@@ -97,7 +97,7 @@ def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40))
             row[f"{name}: median"] = round(float(np.median(values)), 2) if values else float("nan")
             row[f"{name}: 90 %"] = round(float(np.percentile(values, 90)), 2) if values else float("nan")
         true, est = [], []
-        for t in _episodes(results, e, key):
+        for t in traced(results, e, key):
             if len(t[key]) > 1:
                 n = len(t[key])
                 true.append(np.linalg.norm(np.diff(np.asarray(t["agent"][:n], float), axis=0), axis=1))
@@ -111,7 +111,7 @@ def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40))
     return pd.DataFrame(rows)
 
 
-def _episodes(results, experiment: str, key: str) -> list[dict]:
+def traced(results, experiment: str, key: str) -> list[dict]:
     """Every seed's traced val episodes that hold `key`."""
     out = []
     for s in sorted(int(p.name[4:]) for p in (Path(results) / experiment).glob("seed*")):
@@ -131,7 +131,7 @@ def action_table(results, experiments) -> "pd.DataFrame":
 
     rows = []
     for e in experiments:
-        eps = _episodes(results, e, "actions")
+        eps = traced(results, e, "actions")
         if not eps:
             raise R.Missing(f"missing trajectories with 'actions': {e} ({R.GRID_HINT})")
         a = np.concatenate([t["actions"] for t in eps])
