@@ -411,7 +411,32 @@ def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(
     write_table(results)
     (row,) = C.success_ratio(results).to_dict("records")
     assert row == {"setting": "semi_idealized", "seeds": 2, "GPS+Compass success": "75.0", "AUX+IB success": "62.5",
-                   "No Both success": "12.5", "AUX+IB / No Both (kit)": "5.00", "AUX+IB / No Both (paper)": "5.86"}
+                   "No Both success": "12.5", "AUX+IB / No Both (kit)": "5.00", "AUX+IB / No Both (paper)": "5.86",
+                   "slopes, second half: AUX+IB / No Both": "", "the lines reach the paper's ratio at": ""}
+
+
+def test_the_ratio_trend_fits_the_curves_second_half_and_finds_where_the_lines_reach_a_ratio(tmp_path):
+    """One seed, 4 episodes, evals at 100k-400k frames; the second half is 200k-400k (100k is left out: there No
+    Both solves all 4). Semi-idealized: AUX+IB solves 1, 2, 3, No Both 1, 1, 1: lines -.25 + .25 x and .25 (x in
+    100k frames), ratio 3 at 400k; they give a ratio r where -.25 + .25 x = .25 r, at x = r + 1: 600k for r = 5, and
+    (67.20 / 11.47 + 1) x 100k for the paper's; r = 2 is passed already (400k). Realistic: both solve 1, 2, 3 (slopes
+    .25 / .25, 1.00x), the ratio stays 1 and never reaches the paper's 5.90."""
+    for setting, a, b in (("semi_idealized", [1, 2, 3], [1, 1, 1]), ("realistic", [1, 2, 3], [1, 2, 3])):
+        for f, ka, kb in zip((100_000, 200_000, 300_000, 400_000), [0, *a], [4, *b]):
+            write_cell(tmp_path, f"{setting}/aux_ib", 0, f, scores([1] * ka + [0] * (4 - ka)), final=f == 400_000)
+            write_cell(tmp_path, f"{setting}/no_both", 0, f, scores([1] * kb + [0] * (4 - kb)), final=f == 400_000)
+    write_table(tmp_path)
+    t = C.ratio_trend(tmp_path, "semi_idealized", 5.0)
+    assert (t["aux_ib"], t["no_both"], t["slopes"]) == (pytest.approx(0.25), pytest.approx(0.0, abs=1e-12), None)
+    assert t["reach"] == pytest.approx(600_000) and t["frames"] == (200_000, 400_000) and t["episodes"] == 4
+    assert C.ratio_trend(tmp_path, "semi_idealized", 2.0)["reach"] == 400_000
+    assert C.ratio_trend(tmp_path, "realistic", 5.9)["reach"] is None
+    semi, real = C.success_ratio(tmp_path).to_dict("records")
+    assert semi["AUX+IB / No Both (kit)"] == "3.00" and semi["slopes, second half: AUX+IB / No Both"] == \
+        "+25.0 / +0.0 per 100k frames"
+    assert semi["the lines reach the paper's ratio at"] == f"{(67.20 / 11.47 + 1) * 1e5:,.0f} frames"
+    assert real["slopes, second half: AUX+IB / No Both"] == "+25.0 / +25.0 per 100k frames (1.00x)"
+    assert real["the lines reach the paper's ratio at"] == "not along them"
 
 
 def test_failure_modes_split_the_failures_by_how_they_ended(tmp_path):

@@ -23,10 +23,9 @@ from replicate.analysis.paper_numbers import TABLE1, TABLE2, TABLE3
 SETTINGS = ("semi_idealized", "realistic")
 
 
-def _curve(results, a, b, metric) -> tuple[list, list, list]:
-    """(frame counts both were evaluated at, [seeds x episodes] of A - B at each, episode keys): the seeds evaluated
-    at every one of them and the episodes common to all (the snapshots' episodes)."""
-    ev = R.load_evals(results)
+def _shared(results, a, b, metric, ev) -> tuple[list, list, list]:
+    """(frame counts both were evaluated at, the seeds both were evaluated at every one of them, the episodes common
+    to all: the snapshots' episodes)."""
     frames = sorted(set(ev[ev["experiment"] == a]["frames"]) & set(ev[ev["experiment"] == b]["frames"]))
     if not frames:
         raise R.Missing(f"missing runs: {a}, {b} ({R.GRID_HINT})")
@@ -40,7 +39,14 @@ def _curve(results, a, b, metric) -> tuple[list, list, list]:
             keys = k if keys is None else keys & k
     if not seeds or not keys:
         raise R.Missing(f"missing runs: {a}, {b} share no seed evaluated at every frame count ({R.GRID_HINT})")
-    keys = sorted(keys)
+    return frames, seeds, sorted(keys)
+
+
+def _curve(results, a, b, metric) -> tuple[list, list, list]:
+    """(frame counts both were evaluated at, [seeds x episodes] of A - B at each, episode keys) on `_shared`'s seeds
+    and episodes."""
+    ev = R.load_evals(results)
+    frames, seeds, keys = _shared(results, a, b, metric, ev)
     return frames, [R.paired_matrix(results, a, b, metric, f, ev, seeds, keys)[0] for f in frames], keys
 
 
@@ -87,11 +93,41 @@ HEADLINE = {"semi_idealized": (TABLE1, "no_both"), "realistic": (TABLE3, "baseli
 # Both: its table and No Both's row name there, per setting
 
 
+def ratio_trend(results, setting: str, target: float) -> dict | None:
+    """Where AUX+IB / No Both val Success heads: each agent's least-squares slope (per 100k frames) over the curve's
+    second half (the frame counts from half the budget on; at least 3), on `_shared`'s seeds and episodes; the
+    ratio of the slopes (where the ratio of the two straight lines tends); and the frames at which the lines give
+    `target` (None when they never do: the ratio stays below it along them). None without 3 such frame counts."""
+    a, b = f"{setting}/aux_ib", f"{setting}/no_both"
+    ev = R.load_evals(results)
+    frames, seeds, keys = _shared(results, a, b, "success", ev)
+    late = [f for f in frames if f >= frames[-1] / 2]
+    if len(late) < 3:
+        return None
+
+    def level(e, f):  # the mean Success over the shared seeds and episodes at f frames
+        m, s, k = R.episode_matrix(results, e, "success", ev, f)
+        return float(m[[s.index(x) for x in seeds]][:, [k.index(x) for x in keys]].mean())
+    x = np.asarray(late, float) / PER
+    sa, ia = np.polyfit(x, [level(a, f) for f in late], 1)
+    sb, ib = np.polyfit(x, [level(b, f) for f in late], 1)
+    gain = sa - target * sb  # ia + sa x = target (ib + sb x) where the lines meet the target ratio
+    at = (target * ib - ia) / gain if gain else None
+    if ia + sa * x[-1] >= target * (ib + sb * x[-1]):
+        reach = float(late[-1])
+    else:  # below the target now: the lines reach it later only if AUX+IB's line gains on target x No Both's
+        reach = float(at * PER) if gain > 0 and at is not None and ib + sb * at > 0 else None
+    return {"aux_ib": float(sa), "no_both": float(sb), "slopes": float(sa / sb) if sb > 1e-9 else None,  # a flat No Both: no ratio
+            "reach": reach, "frames": (late[0], late[-1]), "seeds": len(seeds), "episodes": len(keys)}
+
+
 def success_ratio(results) -> "pd.DataFrame":
     """Per setting: the kit's GPS+Compass ceiling (val Success), AUX+IB's and No Both's final val Success on the
     seeds both finished, and AUX+IB / No Both beside the paper's (Table 1 semi-idealized, Table 3 realistic): how
     near the mini comes to the paper's separation. A ratio of two means, without an interval; the difference with
-    its interval is the headline claim's."""
+    its interval is the headline claim's. Then where the ratio heads (`ratio_trend`): both agents' Success slopes
+    over the curve's second half, their ratio, and the frames at which the straight lines reach the paper's
+    ratio."""
     import pandas as pd
 
     rows = []
@@ -107,11 +143,21 @@ def success_ratio(results) -> "pd.DataFrame":
         ma = float(np.mean([a[seeds_a.index(k)] for k in seeds]))
         mb = float(np.mean([b[seeds_b.index(k)] for k in seeds]))
         top = ceiling(results, s, "success")
+        paper = table["aux_ib"]["success"] / table[base]["success"]
+        try:
+            t = ratio_trend(results, s, paper)
+        except R.Missing:
+            t = None
         rows.append({"setting": s, "seeds": len(seeds),
                      "GPS+Compass success": "" if top is None else f"{100 * top:.1f}",
                      "AUX+IB success": f"{100 * ma:.1f}", "No Both success": f"{100 * mb:.1f}",
                      "AUX+IB / No Both (kit)": f"{ma / mb:.2f}" if mb else "n/a",
-                     "AUX+IB / No Both (paper)": f"{table['aux_ib']['success'] / table[base]['success']:.2f}"})
+                     "AUX+IB / No Both (paper)": f"{paper:.2f}",
+                     "slopes, second half: AUX+IB / No Both": "" if t is None else
+                     f"{100 * t['aux_ib']:+.1f} / {100 * t['no_both']:+.1f} per 100k frames"
+                     + ("" if t["slopes"] is None else f" ({t['slopes']:.2f}x)"),
+                     "the lines reach the paper's ratio at": "" if t is None else
+                     "not along them" if t["reach"] is None else f"{t['reach']:,.0f} frames"})
     if not rows:
         raise R.Missing(f"missing runs: */aux_ib, */no_both ({R.GRID_HINT})")
     return pd.DataFrame(rows)
