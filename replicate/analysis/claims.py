@@ -117,8 +117,9 @@ def ratio_trend(results, setting: str, target: float) -> dict | None:
         reach = float(late[-1])
     else:  # below the target now: the lines reach it later only if AUX+IB's line gains on target x No Both's
         reach = float(at * PER) if gain > 0 and at is not None and ib + sb * at > 0 else None
-    return {"aux_ib": float(sa), "no_both": float(sb), "slopes": float(sa / sb) if sb > 1e-9 else None,  # a flat No Both: no ratio
-            "reach": reach, "frames": (late[0], late[-1]), "seeds": len(seeds), "episodes": len(keys)}
+    slopes = float(sa / sb) if sb > 1e-9 else None  # a flat (or falling) No Both: no ratio of slopes
+    return {"aux_ib": float(sa), "no_both": float(sb), "slopes": slopes, "reach": reach,
+            "frames": (late[0], late[-1]), "seeds": len(seeds), "episodes": len(keys)}
 
 
 def success_ratio(results) -> "pd.DataFrame":
