@@ -415,7 +415,7 @@ def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(
                    "slopes, second half: AUX+IB / No Both": "", "the lines reach the paper's ratio at": ""}
 
 
-def test_the_ratio_trend_fits_the_curves_second_half_and_finds_where_the_lines_reach_a_ratio(tmp_path):
+def test_the_ratio_trend_fits_the_curves_second_half_and_finds_where_the_lines_reach_a_ratio(tmp_path, monkeypatch):
     """One seed, 4 episodes, evals at 100k-400k frames; the second half is 200k-400k (100k is left out: there No
     Both solves all 4). Semi-idealized: AUX+IB solves 1, 2, 3, No Both 1, 1, 1: lines -.25 + .25 x and .25 (x in
     100k frames), ratio 3 at 400k; they give a ratio r where -.25 + .25 x = .25 r, at x = r + 1: 600k for r = 5, and
@@ -437,6 +437,10 @@ def test_the_ratio_trend_fits_the_curves_second_half_and_finds_where_the_lines_r
     assert semi["the lines reach the paper's ratio at"] == f"{(67.20 / 11.47 + 1) * 1e5:,.0f} frames"
     assert real["slopes, second half: AUX+IB / No Both"] == "+25.0 / +25.0 per 100k frames (1.00x)"
     assert real["the lines reach the paper's ratio at"] == "not along them"
+    trend = C.ratio_trend
+    monkeypatch.setattr(C, "ratio_trend", lambda r, s, target: trend(r, s, 2.0))  # a ratio passed at the last eval
+    assert C.success_ratio(tmp_path).to_dict("records")[0]["the lines reach the paper's ratio at"] == \
+        "400,000 frames (past it there)"
 
 
 def test_failure_modes_split_the_failures_by_how_they_ended(tmp_path):

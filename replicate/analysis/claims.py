@@ -95,9 +95,10 @@ HEADLINE = {"semi_idealized": (TABLE1, "no_both"), "realistic": (TABLE3, "baseli
 
 def ratio_trend(results, setting: str, target: float) -> dict | None:
     """Where AUX+IB / No Both val Success heads: each agent's least-squares slope (per 100k frames) over the curve's
-    second half (the frame counts from half the budget on; at least 3), on `_shared`'s seeds and episodes; the
-    ratio of the slopes (where the ratio of the two straight lines tends); and the frames at which the lines give
-    `target` (None when they never do: the ratio stays below it along them). None without 3 such frame counts."""
+    second half (the frame counts from half the last one both were evaluated at; at least 3), on `_shared`'s seeds
+    and episodes; the ratio of the slopes (where the ratio of the two straight lines tends); and the frames at which
+    the lines give `target` (the last frame count when they are past it there; None when they never give it: the
+    ratio stays below it along them). None without 3 such frame counts."""
     a, b = f"{setting}/aux_ib", f"{setting}/no_both"
     ev = R.load_evals(results)
     frames, seeds, keys = _shared(results, a, b, "success", ev)
@@ -113,7 +114,7 @@ def ratio_trend(results, setting: str, target: float) -> dict | None:
     sb, ib = np.polyfit(x, [level(b, f) for f in late], 1)
     gain = sa - target * sb  # ia + sa x = target (ib + sb x) where the lines meet the target ratio
     at = (target * ib - ia) / gain if gain else None
-    if ia + sa * x[-1] >= target * (ib + sb * x[-1]):
+    if ib + sb * x[-1] > 0 and ia + sa * x[-1] >= target * (ib + sb * x[-1]):
         reach = float(late[-1])
     else:  # below the target now: the lines reach it later only if AUX+IB's line gains on target x No Both's
         reach = float(at * PER) if gain > 0 and at is not None and ib + sb * at > 0 else None
@@ -157,8 +158,9 @@ def success_ratio(results) -> "pd.DataFrame":
                      "slopes, second half: AUX+IB / No Both": "" if t is None else
                      f"{100 * t['aux_ib']:+.1f} / {100 * t['no_both']:+.1f} per 100k frames"
                      + ("" if t["slopes"] is None else f" ({t['slopes']:.2f}x)"),
-                     "the lines reach the paper's ratio at": "" if t is None else
-                     "not along them" if t["reach"] is None else f"{t['reach']:,.0f} frames"})
+                     "the lines reach the paper's ratio at": "" if t is None else "not along them"
+                     if t["reach"] is None else f"{t['reach']:,.0f} frames"
+                     + (" (past it there)" if t["reach"] == t["frames"][1] else "")})
     if not rows:
         raise R.Missing(f"missing runs: */aux_ib, */no_both ({R.GRID_HINT})")
     return pd.DataFrame(rows)
