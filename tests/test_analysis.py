@@ -352,6 +352,7 @@ def test_action_table_counts_blocked_moves_and_what_follows_them(tmp_path):
     with pytest.raises(R.Missing, match="actions"):
         trajectory.action_table(tmp_path, ["realistic/no_both"])
 
+
 def test_an_open_comparison_gets_its_slope_along_the_curve_and_the_budget_it_heads_for(tmp_path):
     """A - B on 4 shared episodes at 100k, 200k, 300k frames (B never succeeds). Per seed A's Success is
     (0, .25, .5), (0, 0, .5), (0, .25, .25): slopes .25, .25, .125 per 100k frames, mean .2083, t interval

@@ -61,7 +61,6 @@ def test_traced_paths_start_at_the_episode_start_and_end_at_the_measured_distanc
         assert (acts[:-1] != 0).all() and (acts[-1] == 0) == (t["steps"] < cfg.task.max_episode_steps)
 
 
-
 def test_an_agent_that_only_moves_forward_is_traced_into_the_wall(tiny, monkeypatch):
     """Forward at every step until the step limit: every action is 1, the hit flags add up to the episode's
     collision count (its last step included, which eval reads once the episode has ended and, with 4 episodes on 2
