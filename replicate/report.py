@@ -163,9 +163,9 @@ def write_report(results: Path, out: Path) -> Path:
     from replicate.analysis import results as R
 
     try:
-        done = R.cells(results)
+        raw = R.done_records(results)  # read once: the table's minutes, and the hours from seconds, not minutes
+        done = R.cells(results, raw)
         pct = done.assign(**{m: (100 * done[m]).round(1) for m in ("success", "spl", "softspl")})
-        raw = [json.loads(p.read_text()) for p in results.glob("**/done.json")]  # seconds, not rounded minutes
         train_h, eval_h = (sum(d[k] for d in raw) / 3600 for k in ("elapsed_train_s", "eval_s"))
         lines += ["## The runs", "", f"{len(done)} finished cells, {train_h:.2f} h of training "
                   f"and {eval_h:.2f} h of evaluation in all (each cell's own wall-clock; "

@@ -115,9 +115,15 @@ def log(results, experiment: str, seed: int) -> list[dict]:
     return _read_records(path)
 
 
-def cells(results) -> pd.DataFrame:
-    """A row per finished cell (its done.json): experiment, seed, frames, train and eval minutes, final means."""
-    rows = [json.loads(p.read_text()) for p in sorted(Path(results).glob("**/done.json"))]
+def done_records(results) -> list[dict]:
+    """Every finished cell's done.json (frames, train and eval seconds, final means)."""
+    return [json.loads(p.read_text()) for p in sorted(Path(results).glob("**/done.json"))]
+
+
+def cells(results, rows: list[dict] | None = None) -> pd.DataFrame:
+    """A row per finished cell (its done.json, or `rows` of `done_records`): experiment, seed, frames, train and
+    eval minutes, final means."""
+    rows = done_records(results) if rows is None else rows
     if not rows:
         raise Missing(f"{results}: no finished cell ({GRID_HINT})")
     df = pd.DataFrame(rows)

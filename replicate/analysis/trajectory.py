@@ -73,8 +73,11 @@ def drift(results, experiment: str, key: str = "estimate") -> list[np.ndarray]:
     """The traced val episodes of every seed: per episode the distance (m) between an estimate of the agent's
     position and the true one at each step. key "estimate": the odometry cells' VO estimate (0 at the start);
     "believed": an aux agent's GPS head, at each step it acted from (`replicate eval --trace`)."""
-    out = [np.linalg.norm(np.subtract(e[key], e["agent"][:len(e[key])]), axis=1)
-           for e in traced(results, experiment, key)]
+    return _drift(traced(results, experiment, key), experiment, key)
+
+
+def _drift(episodes: list[dict], experiment: str, key: str) -> list[np.ndarray]:
+    out = [np.linalg.norm(np.subtract(e[key], e["agent"][:len(e[key])]), axis=1) for e in episodes]
     if not out:
         raise R.Missing(f"missing trajectories with '{key}': {experiment} ({R.GRID_HINT})")
     return out
@@ -90,14 +93,15 @@ def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40))
 
     rows = []
     for e in experiments:
-        d = drift(results, e, key)
+        eps = traced(results, e, key)  # read once for the drift and the step lengths
+        d = _drift(eps, e, key)
         row = {"agent": R.label(e), "episodes": len(d)}
         for name, values in [*((f"step {k}", [x[k] for x in d if len(x) > k]) for k in at),
                              ("last step", [x[-1] for x in d if len(x)])]:
             row[f"{name}: median"] = round(float(np.median(values)), 2) if values else float("nan")
             row[f"{name}: 90 %"] = round(float(np.percentile(values, 90)), 2) if values else float("nan")
         true, est = [], []
-        for t in traced(results, e, key):
+        for t in eps:
             if len(t[key]) > 1:
                 n = len(t[key])
                 true.append(np.linalg.norm(np.diff(np.asarray(t["agent"][:n], float), axis=0), axis=1))
