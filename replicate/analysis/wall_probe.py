@@ -1,0 +1,156 @@
+"""Does a wall in view change what the policy does? A one-step counterfactual on the depth frame.
+
+At every step of eval episodes the policy acts on the frame it sees, exactly as `replicate eval` (the same episodes,
+actions and outcomes). Beside that, the same step is run again from the same memory (the LSTM state, the previous
+frame's map, the previous action, the same IB draw) on the frame of a flat wall facing the agent across a flat floor
+at each distance of WALLS, made by the env's own camera model and pipeline (planar depth, the setting's Redwood
+noise, clipping and normalizing; docs/simulator.md §1). The policy's P(forward) on those frames says how far its choice of a forward move follows what
+the depth frame shows; `clearance` (the median depth of the frame's central ninth, metres) says where a wall was in
+the frames it really saw. Used by probe §6 of results/probes/README.md.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from replicate.errors import KitError
+from replicate.io import atomic_write_bytes, load_checkpoint
+from replicate.sim.camera import camera_directions, postprocess_depth
+from replicate.sim.redwood import make_redwood
+from replicate.sim.world import World
+from replicate.task.env import VectorPointNavEnv
+from replicate.task.episodes import split_episodes, spread_over_scenes
+from replicate.train.evaluate import eval_observation, policy_from_checkpoint
+from replicate.train.rollouts import to_torch
+
+WALLS = (0.2, 0.5, 1.0, 2.0)  # metres from the camera; below the ceiling of every kit scene (2.3 m ahead at 64x64)
+BLOCKING = 0.43  # a wall nearer than the body radius (0.18 m) + one forward step (0.25 m) blocks the move
+FILE = "walls.json.gz"
+
+
+def wall_frames(sim, num_envs: int, seed: int) -> dict:
+    """{distance: (num_envs, H, W, 1) observation} of a flat wall facing the camera at each of WALLS, on a flat floor
+    sensor_height below the camera: each ray's planar depth is the wall's d or, where the ray meets the floor
+    first, sensor_height / (its downward slope). Through the setting's Redwood noise (its own instance and
+    generator: the env's stream is not touched)."""
+    noise, rng = make_redwood(sim, num_envs, seed), np.random.default_rng(seed)
+    down = -camera_directions(sim.width, sim.height, sim.hfov)[:, 1].reshape(sim.height, sim.width)
+    floor = np.where(down > 0, sim.sensor_height / np.maximum(down, 1e-9), np.inf)  # unit z-depth rays
+    out = {}
+    for d in WALLS:
+        raw = np.broadcast_to(np.minimum(floor, d), (num_envs, sim.height, sim.width)).astype(np.float32)
+        out[d] = postprocess_depth(noise(raw, rng) if noise is not None else raw, sim.min_depth, sim.max_depth,
+                                   sim.normalize_depth)
+    return out
+
+
+def clearance(depth: np.ndarray, sim) -> np.ndarray:
+    """(N,) median depth in metres of each frame's central ninth (the middle third of rows and of columns)."""
+    h, w = depth.shape[1:3]
+    mid = depth[:, h // 3: h - h // 3, w // 3: w - w // 3, 0].reshape(len(depth), -1)
+    d = np.median(mid, axis=1)
+    return d * (sim.max_depth - sim.min_depth) + sim.min_depth if sim.normalize_depth else d
+
+
+def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -> list[dict]:
+    """Per step of the split's first num_episodes (round-robin over scenes, as eval takes them): the action and
+    whether it collided, the frame's clearance, the policy's action probabilities on its frame ("p") and on each
+    wall frame ("walls", in WALLS order), and the episode's key and outcome."""
+    torch.set_num_threads(max(1, cfg.train.threads))
+    ckpt = load_checkpoint(checkpoint)
+    policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
+    if goal_sensor != "pointgoal":
+        raise KitError(f"{checkpoint}: a GPS+Compass agent; the wall probe is for agents without the sensor")
+    policy.eval()
+    episodes = spread_over_scenes(split_episodes(cfg.data.episodes_dir, split), num_episodes)
+    n = min(cfg.eval.num_envs, len(episodes))
+    env = VectorPointNavEnv(cfg, episodes, n, cfg.seed, World(cfg.sim, cfg.data.scenes_dir), privileged=False,
+                            shuffle=False, goal_sensor=goal_sensor)
+    walls = {d: torch.from_numpy(f) for d, f in wall_frames(cfg.sim, n, cfg.seed).items()}
+    gen, replay = torch.Generator().manual_seed(cfg.seed), torch.Generator()
+    obs, _ = env.reset()
+    state, prev, masks = policy.initial_state(n), torch.zeros(n, dtype=torch.long), torch.zeros(n)
+    open_steps, steps = [[] for _ in range(n)], []
+    while env.active.any():
+        seen = to_torch(eval_observation(obs), "cpu")
+        z_state = gen.get_state()  # the step's IB draw, replayed for every frame below
+        out = policy.act(seen, prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
+        probs = []
+        with torch.inference_mode():
+            for depth in [seen["depth"], *walls.values()]:
+                replay.set_state(z_state)
+                step = {"depth": depth[None], "pointgoal": seen["pointgoal"][None]}
+                logits = policy.forward(step, prev[None], masks[None], state, replay)["logits"][0]
+                probs.append(torch.softmax(logits, -1).numpy())
+        state, actions = out["state"], out["actions"].numpy()
+        room = clearance(obs["depth"], cfg.sim)
+        obs, _, term, trunc, info = env.step(actions)
+        done = term | trunc
+        prev, masks = out["actions"], torch.from_numpy((~done).astype(np.float32))
+        ended = info["_episode"] if "episode" in info else np.zeros(n, bool)
+        for i in np.flatnonzero(info["active"] | ended):  # the last step's hit: the episode's count less the others
+            hit = (info["episode"]["collisions"][i] > sum(s["collided"] for s in open_steps[i])) if ended[i] \
+                else info["is_collision"][i]
+            open_steps[i].append({"action": int(actions[i]), "collided": bool(hit), "clearance": round(float(room[i]), 3),
+                                  "p": probs[0][i].round(4).tolist(),
+                                  "walls": [p[i].round(4).tolist() for p in probs[1:]]})
+        for i in np.flatnonzero(ended):
+            key = {"scene_id": info["episode"]["scene_id"][i], "episode_id": info["episode"]["episode_id"][i],
+                   "success": float(info["episode"]["success"][i])}
+            steps += [{**key, **s} for s in open_steps[i]]
+            open_steps[i] = []
+    return steps
+
+
+def write(out_dir, steps: list[dict]) -> Path:
+    """OUT/walls.json.gz, atomically."""
+    path = Path(out_dir) / FILE
+    atomic_write_bytes(path, gzip.compress(json.dumps({"walls": list(WALLS), "steps": steps}).encode(), mtime=0))
+    return path
+
+
+def summary(steps: list[dict]) -> dict:
+    """P(forward) (%) on the frames the agent saw, on those that showed a wall within BLOCKING, and on each wall
+    frame; the share of forward moves blocked after such a frame; the number of steps and episodes."""
+    p = np.array([s["p"][1] for s in steps])
+    near = np.array([s["clearance"] < BLOCKING for s in steps])
+    fwd_near = np.array([s["action"] == 1 and s["clearance"] < BLOCKING for s in steps])
+    hit = np.array([s["collided"] for s in steps])
+    walls = np.array([[w[1] for w in s["walls"]] for s in steps])
+    row = {"steps": len(steps), "episodes": len({(s["scene_id"], s["episode_id"]) for s in steps}),
+           "P(forward) %": round(100 * p.mean(), 1),
+           "frames with a wall < 0.43 m %": round(100 * near.mean(), 1),
+           "P(forward) there %": round(100 * p[near].mean(), 1) if near.any() else None,
+           "their forward moves blocked %": round(100 * hit[fwd_near].mean(), 1) if fwd_near.any() else None}
+    row.update({f"P(forward), wall at {d:g} m %": round(100 * walls[:, j].mean(), 1) for j, d in enumerate(WALLS)})
+    return row
+
+
+def table(root, experiments) -> list[dict]:
+    """One summary row per experiment, pooling ROOT/EXPERIMENT/seed*/walls.json.gz."""
+    rows = []
+    for e in experiments:
+        files = sorted((Path(root) / e).glob(f"seed*/{FILE}"))
+        if not files:
+            raise KitError(f"{Path(root) / e}: no seed*/{FILE} (run the wall probe first: results/probes/README.md §6)")
+        steps = [s for f in files for s in json.loads(gzip.decompress(f.read_bytes()))["steps"]]
+        rows.append({"agent": e, "seeds": len(files), **summary(steps)})
+    return rows
+
+
+def map_change(cfg) -> dict:
+    """{distance: |v(d) - v(nearest)| / |v(nearest)|}: how far the encoder's map v (docs/agent.md §2 rows 1-4) of
+    each wall frame of WALLS (this setting's noise) lies from that of the nearest wall. The encoder of cfg (its
+    train.encoder_path, or a scratch one)."""
+    from replicate.agent.policy import build_policy
+
+    policy = build_policy(cfg).eval()
+    with torch.inference_mode():
+        v = {d: policy.encoder(torch.from_numpy(f)).flatten() for d, f in wall_frames(cfg.sim, 1, cfg.seed).items()}
+    near = v[WALLS[0]]
+    return {d: float((x - near).norm() / near.norm()) for d, x in v.items()}
