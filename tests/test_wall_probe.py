@@ -107,7 +107,7 @@ def test_summary_and_table_count_by_hand(tmp_path):
 def test_the_encoders_map_changes_little_between_walls_that_fill_the_view():
     """The committed semi-idealized mini encoder (64x64, HFOV 70, noise-free): the floor shows below a wall from
     1.26 m on, so the 0.2, 0.5 and 1 m walls are uniform frames, one a scale of another, which the backbone's
-    GroupNorm all but removes; the 2 m wall shows the floor (results/probes/README.md §6: 0.03 % against 3.9 %)."""
+    GroupNorm all but removes; the 2 m wall shows the floor (results/probes/README.md §6: 0.04 % against 3.9 %)."""
     root = Path(__file__).resolve().parents[1]
     cfg = load_config(root / "paper_configs/mini/semi_idealized/aux_ib.yaml",
                       [f"train.encoder_path={root / 'results/mini/pretrain/semi_idealized/seed0/encoder.pt'}"])

@@ -122,12 +122,11 @@ def summary(steps: list[dict]) -> dict:
     fwd_near = np.array([s["action"] == 1 and s["clearance"] < BLOCKING for s in steps])
     hit = np.array([s["collided"] for s in steps])
     walls = np.array([[w[1] for w in s["walls"]] for s in steps])
+    pct = lambda x: round(100 * float(x.mean()), 1) if len(x) else None  # noqa: E731
     row = {"steps": len(steps), "episodes": len({(s["scene_id"], s["episode_id"]) for s in steps}),
-           "P(forward) %": round(100 * p.mean(), 1),
-           "frames with a wall < 0.43 m %": round(100 * near.mean(), 1),
-           "P(forward) there %": round(100 * p[near].mean(), 1) if near.any() else None,
-           "their forward moves blocked %": round(100 * hit[fwd_near].mean(), 1) if fwd_near.any() else None}
-    row.update({f"P(forward), wall at {d:g} m %": round(100 * walls[:, j].mean(), 1) for j, d in enumerate(WALLS)})
+           "P(forward) %": pct(p), "frames with a wall < 0.43 m %": pct(near), "P(forward) there %": pct(p[near]),
+           "their forward moves blocked %": pct(hit[fwd_near])}
+    row.update({f"P(forward), wall at {d:g} m %": pct(walls[:, j]) for j, d in enumerate(WALLS)})
     return row
 
 
@@ -144,13 +143,13 @@ def table(root, experiments) -> list[dict]:
 
 
 def map_change(cfg) -> dict:
-    """{distance: |v(d) - v(nearest)| / |v(nearest)|}: how far the encoder's map v (docs/agent.md §2 rows 1-4) of
-    each wall frame of WALLS (this setting's noise) lies from that of the nearest wall. The encoder of cfg (its
-    train.encoder_path, or a scratch one)."""
+    """{distance: |f(d) - f(nearest)| / |f(nearest)|}: how far the backbone's map f (docs/agent.md §2 rows 1-3) of
+    each wall frame of WALLS (this setting's noise) lies from that of the nearest wall. The backbone of cfg (its
+    train.encoder_path, or a scratch one). A frozen backbone's map is all any agent on it gets from the frame."""
     from replicate.agent.policy import build_policy
 
     policy = build_policy(cfg).eval()
     with torch.inference_mode():
-        v = {d: policy.encoder(torch.from_numpy(f)).flatten() for d, f in wall_frames(cfg.sim, 1, cfg.seed).items()}
+        v = {d: policy.encoder.features(torch.from_numpy(f)).flatten() for d, f in wall_frames(cfg.sim, 1, cfg.seed).items()}
     near = v[WALLS[0]]
     return {d: float((x - near).norm() / near.norm()) for d, x in v.items()}
