@@ -107,10 +107,11 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
     return steps
 
 
-def write(out_dir, steps: list[dict]) -> Path:
-    """OUT/walls.json.gz, atomically."""
+def write(out_dir, steps: list[dict], meta: dict | None = None) -> Path:
+    """OUT/walls.json.gz, atomically, with `meta` (where the steps came from: the run, the code) beside them."""
     path = Path(out_dir) / FILE
-    atomic_write_bytes(path, gzip.compress(json.dumps({"walls": list(WALLS), "steps": steps}).encode(), mtime=0))
+    data = {"walls": list(WALLS), "meta": meta or {}, "steps": steps}
+    atomic_write_bytes(path, gzip.compress(json.dumps(data).encode(), mtime=0))
     return path
 
 
