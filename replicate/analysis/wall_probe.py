@@ -97,8 +97,8 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
             hit = (info["episode"]["collisions"][i] > sum(s["collided"] for s in open_steps[i])) if ended[i] \
                 else info["is_collision"][i]
             open_steps[i].append({"action": int(actions[i]), "collided": bool(hit), "clearance": round(float(room[i]), 3),
-                                  "p": probs[0][i].round(4).tolist(),
-                                  "walls": [p[i].round(4).tolist() for p in probs[1:]]})
+                                  "p": probs[0][i].astype(float).round(4).tolist(),
+                                  "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:]]})
         for i in np.flatnonzero(ended):
             key = {"scene_id": info["episode"]["scene_id"][i], "episode_id": info["episode"]["episode_id"][i],
                    "success": float(info["episode"]["success"][i])}
