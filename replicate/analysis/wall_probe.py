@@ -117,7 +117,9 @@ def write(out_dir, steps: list[dict], meta: dict | None = None) -> Path:
 
 def summary(steps: list[dict]) -> dict:
     """P(forward) (%) on the frames the agent saw, on those that showed a wall within BLOCKING, and on each wall
-    frame; the share of forward moves blocked after such a frame; the number of steps and episodes."""
+    frame; the mean absolute change of P(forward) from its frame to the nearest wall (how much the frame moves the
+    choice);
+    the share of forward moves blocked after such a frame; the number of steps and episodes."""
     p = np.array([s["p"][1] for s in steps])
     near = np.array([s["clearance"] < BLOCKING for s in steps])
     fwd_near = np.array([s["action"] == 1 and s["clearance"] < BLOCKING for s in steps])
@@ -126,13 +128,15 @@ def summary(steps: list[dict]) -> dict:
     pct = lambda x: round(100 * float(x.mean()), 1) if len(x) else None  # noqa: E731
     row = {"steps": len(steps), "episodes": len({(s["scene_id"], s["episode_id"]) for s in steps}),
            "P(forward) %": pct(p), "frames with a wall < 0.43 m %": pct(near), "P(forward) there %": pct(p[near]),
-           "their forward moves blocked %": pct(hit[fwd_near])}
+           "their forward moves blocked %": pct(hit[fwd_near]), "own frame vs 0.2 m wall: mean change %": pct(abs(p - walls[:, 0]))}
     row.update({f"P(forward), wall at {d:g} m %": pct(walls[:, j]) for j, d in enumerate(WALLS)})
     return row
 
 
-def table(root, experiments) -> list[dict]:
+def table(root, experiments) -> "pd.DataFrame":
     """One summary row per experiment, pooling ROOT/EXPERIMENT/seed*/walls.json.gz."""
+    import pandas as pd
+
     rows = []
     for e in experiments:
         files = sorted((Path(root) / e).glob(f"seed*/{FILE}"))
@@ -140,7 +144,7 @@ def table(root, experiments) -> list[dict]:
             raise KitError(f"{Path(root) / e}: no seed*/{FILE} (run the wall probe first: results/probes/README.md §6)")
         steps = [s for f in files for s in json.loads(gzip.decompress(f.read_bytes()))["steps"]]
         rows.append({"agent": e, "seeds": len(files), **summary(steps)})
-    return rows
+    return pd.DataFrame(rows)
 
 
 def map_change(cfg) -> dict:
