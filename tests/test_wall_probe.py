@@ -95,7 +95,7 @@ def test_summary_and_table_count_by_hand(tmp_path):
     assert row["P(forward) %"] == 50.0  # (0.8 + 0.4 + 0.6 + 0.2) / 4
     assert row["frames with a wall < 0.43 m %"] == 75.0 and row["P(forward) there %"] == pytest.approx(46.7)
     assert row["their forward moves blocked %"] == 50.0  # of the two forward moves from a near wall, one hit
-    assert row["own frame vs 0.2 m wall: mean change %"] == 35.0  # (0.7 + 0.3 + 0.1 + 0.3) / 4
+    assert row["own frame vs 0.2 m wall: total variation %"] == 35.0  # (0.7 + 0.3 + 0.1 + 0.3) / 4
     assert row["P(forward), wall at 0.2 m %"] == 30.0 and row["P(forward), wall at 2 m %"] == 45.0
     W.write(tmp_path / "x" / "seed0", steps[:2])
     W.write(tmp_path / "x" / "seed1", steps[2:])

@@ -117,18 +117,19 @@ def write(out_dir, steps: list[dict], meta: dict | None = None) -> Path:
 
 def summary(steps: list[dict]) -> dict:
     """P(forward) (%) on the frames the agent saw, on those that showed a wall within BLOCKING, and on each wall
-    frame; the mean absolute change of P(forward) from its frame to the nearest wall (how much the frame moves the
-    choice); the share of forward moves blocked after such a frame; the number of steps and episodes."""
+    frame; the mean total variation between the action probabilities on its frame and on the nearest wall (how far
+    the frame moves the choice, over all four actions); the share of forward moves blocked after such a frame; the number of steps and episodes."""
     p = np.array([s["p"][1] for s in steps])
     near = np.array([s["clearance"] < BLOCKING for s in steps])
     fwd_near = np.array([s["action"] == 1 and s["clearance"] < BLOCKING for s in steps])
     hit = np.array([s["collided"] for s in steps])
     walls = np.array([[w[1] for w in s["walls"]] for s in steps])
+    tv = np.array([0.5 * np.abs(np.subtract(s["p"], s["walls"][0])).sum() for s in steps])
     pct = lambda x: round(100 * float(x.mean()), 1) if len(x) else None  # noqa: E731
     row = {"steps": len(steps), "episodes": len({(s["scene_id"], s["episode_id"]) for s in steps}),
            "P(forward) %": pct(p), "frames with a wall < 0.43 m %": pct(near), "P(forward) there %": pct(p[near]),
            "their forward moves blocked %": pct(hit[fwd_near]),
-           "own frame vs 0.2 m wall: mean change %": pct(abs(p - walls[:, 0]))}
+           "own frame vs 0.2 m wall: total variation %": pct(tv)}
     row.update({f"P(forward), wall at {d:g} m %": pct(walls[:, j]) for j, d in enumerate(WALLS)})
     return row
 
