@@ -60,7 +60,8 @@ def clearance(depth: np.ndarray, sim) -> np.ndarray:
 def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -> list[dict]:
     """Per step of the split's first num_episodes (round-robin over scenes, as eval takes them): the action and
     whether it collided, the frame's clearance, the policy's action probabilities on its frame ("p") and on each
-    wall frame ("walls", in WALLS order), and the episode's key and outcome."""
+    wall frame ("walls", in WALLS order), how far each wall frame moves the belief b_t (|b_wall - b| / |b|,
+    "belief_change"), and the episode's key and outcome."""
     torch.set_num_threads(max(1, cfg.train.threads))
     ckpt = load_checkpoint(checkpoint)
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
@@ -80,13 +81,15 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
         seen = to_torch(eval_observation(obs), "cpu")
         z_state = gen.get_state()  # the step's IB draw, replayed for every frame below
         out = policy.act(seen, prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
-        probs = []
+        probs, beliefs = [], []
         with torch.inference_mode():
             for depth in [seen["depth"], *walls.values()]:
                 replay.set_state(z_state)
                 step = {"depth": depth[None], "pointgoal": seen["pointgoal"][None]}
-                logits = policy.forward(step, prev[None], masks[None], state, replay)["logits"][0]
-                probs.append(torch.softmax(logits, -1).numpy())
+                cf = policy.forward(step, prev[None], masks[None], state, replay)
+                probs.append(torch.softmax(cf["logits"][0], -1).numpy())
+                beliefs.append(cf["state"]["h"][-1])  # b_t (docs/agent.md §2 row 9)
+        moved = [((b - beliefs[0]).norm(dim=-1) / beliefs[0].norm(dim=-1)).numpy() for b in beliefs[1:]]
         state, actions = out["state"], out["actions"].numpy()
         room = clearance(obs["depth"], cfg.sim)
         obs, _, term, trunc, info = env.step(actions)
@@ -98,7 +101,8 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
                 else info["is_collision"][i]
             open_steps[i].append({"action": int(actions[i]), "collided": bool(hit), "clearance": round(float(room[i]), 3),
                                   "p": probs[0][i].astype(float).round(4).tolist(),
-                                  "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:]]})
+                                  "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:]],
+                                  "belief_change": [round(float(m[i]), 4) for m in moved]})
         for i in np.flatnonzero(ended):
             key = {"scene_id": info["episode"]["scene_id"][i], "episode_id": info["episode"]["episode_id"][i],
                    "success": float(info["episode"]["success"][i])}
@@ -118,18 +122,21 @@ def write(out_dir, steps: list[dict], meta: dict | None = None) -> Path:
 def summary(steps: list[dict]) -> dict:
     """P(forward) (%) on the frames the agent saw, on those that showed a wall within BLOCKING, and on each wall
     frame; the mean total variation between the action probabilities on its frame and on the nearest wall (how far
-    the frame moves the choice, over all four actions); the share of forward moves blocked after such a frame; the number of steps and episodes."""
+    the frame moves the choice, over all four actions) and the mean relative change of the belief b_t; the share
+    of forward moves blocked after such a frame; the number of steps and episodes."""
     p = np.array([s["p"][1] for s in steps])
     near = np.array([s["clearance"] < BLOCKING for s in steps])
     fwd_near = np.array([s["action"] == 1 and s["clearance"] < BLOCKING for s in steps])
     hit = np.array([s["collided"] for s in steps])
     walls = np.array([[w[1] for w in s["walls"]] for s in steps])
     tv = np.array([0.5 * np.abs(np.subtract(s["p"], s["walls"][0])).sum() for s in steps])
+    moved = np.array([s["belief_change"][0] for s in steps])
     pct = lambda x: round(100 * float(x.mean()), 1) if len(x) else None  # noqa: E731
     row = {"steps": len(steps), "episodes": len({(s["scene_id"], s["episode_id"]) for s in steps}),
            "P(forward) %": pct(p), "frames with a wall < 0.43 m %": pct(near), "P(forward) there %": pct(p[near]),
            "their forward moves blocked %": pct(hit[fwd_near]),
-           "own frame vs 0.2 m wall: total variation %": pct(tv)}
+           "own frame vs 0.2 m wall: total variation %": pct(tv),
+           "belief moved by the 0.2 m wall %": pct(moved)}
     row.update({f"P(forward), wall at {d:g} m %": pct(walls[:, j]) for j, d in enumerate(WALLS)})
     return row
 
