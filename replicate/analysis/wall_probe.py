@@ -4,9 +4,9 @@ At every step of eval episodes the policy acts on the frame it sees, exactly as 
 actions and outcomes). Beside that, the same step is run again from the same memory (the LSTM state, the previous
 frame's map, the previous action, the same IB draw) on the frame of a flat wall facing the agent across a flat floor
 at each distance of WALLS, made by the env's own camera model and pipeline (planar depth, the setting's Redwood
-noise, clipping and normalizing; docs/simulator.md §1). The policy's P(forward) on those frames says how far its choice of a forward move follows what
-the depth frame shows; `clearance` (the median depth of the frame's central ninth, metres) says where a wall was in
-the frames it really saw. Used by probe §6 of results/probes/README.md.
+noise, clipping and normalizing; docs/simulator.md §1). The policy's P(forward) on those frames says how far its
+choice of a forward move follows what the depth frame shows; `clearance` (the median depth of the frame's central
+ninth, metres) says where a wall was in the frames it really saw. Used by probe §6 of results/probes/README.md.
 """
 
 from __future__ import annotations
@@ -99,7 +99,8 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
         for i in np.flatnonzero(info["active"] | ended):  # the last step's hit: the episode's count less the others
             hit = (info["episode"]["collisions"][i] > sum(s["collided"] for s in open_steps[i])) if ended[i] \
                 else info["is_collision"][i]
-            open_steps[i].append({"action": int(actions[i]), "collided": bool(hit), "clearance": round(float(room[i]), 3),
+            open_steps[i].append({"action": int(actions[i]), "collided": bool(hit),
+                                  "clearance": round(float(room[i]), 3),
                                   "p": probs[0][i].astype(float).round(4).tolist(),
                                   "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:]],
                                   "belief_change": [round(float(m[i]), 4) for m in moved]})
@@ -149,7 +150,8 @@ def table(root, experiments) -> "pd.DataFrame":
     for e in experiments:
         files = sorted((Path(root) / e).glob(f"seed*/{FILE}"))
         if not files:
-            raise KitError(f"{Path(root) / e}: no seed*/{FILE} (run the wall probe first: results/probes/README.md §6)")
+            raise KitError(f"{Path(root) / e}: no seed*/{FILE} (run the wall probe first: results/probes/README.md "
+                           f"§6)")
         steps = [s for f in files for s in json.loads(gzip.decompress(f.read_bytes()))["steps"]]
         rows.append({"agent": e, "seeds": len(files), **summary(steps)})
     return pd.DataFrame(rows)
@@ -163,6 +165,7 @@ def map_change(cfg) -> dict:
 
     policy = build_policy(cfg).eval()
     with torch.inference_mode():
-        v = {d: policy.encoder.features(torch.from_numpy(f)).flatten() for d, f in wall_frames(cfg.sim, 1, cfg.seed).items()}
+        frames = wall_frames(cfg.sim, 1, cfg.seed)
+        v = {d: policy.encoder.features(torch.from_numpy(f)).flatten() for d, f in frames.items()}
     near = v[WALLS[0]]
     return {d: float((x - near).norm() / near.norm()) for d, x in v.items()}
