@@ -65,7 +65,8 @@ def test_the_probe_plays_evals_episodes_and_replays_each_steps_draw(tiny, monkey
 
 def test_a_blind_policy_answers_every_wall_as_it_answers_its_own_frame(tiny, tmp_path):  # noqa: F811
     """With the visual and flow embeddings' weights zeroed the policy cannot see: every wall frame gives the
-    probabilities of the real one. The same policy with its weights sees them: some step differs."""
+    probabilities of the real one. The same policy with its weights sees them: some step differs. Likewise the
+    mirrored goal, with and without the goal's embeddings."""
     from replicate.io import load_checkpoint
 
     root, sets = tiny
@@ -82,13 +83,19 @@ def test_a_blind_policy_answers_every_wall_as_it_answers_its_own_frame(tiny, tmp
     assert all(np.allclose(w, s["p"], atol=1e-6) for s in blind for w in s["walls"])
     assert all(np.allclose(s["belief_change"], 0, atol=1e-6) for s in blind)  # nothing of the frame reaches b_t
     assert any(max(s["belief_change"]) > 1e-3 for s in seeing)
+    assert any(not np.allclose(s["goal_mirrored"], s["p"], atol=5e-4) for s in seeing)
+    for k in ("goal_embed.weight", "pg_embed.weight"):  # now blind to the goal as well: mirroring it changes nothing
+        ckpt["policy"][k] = torch.zeros_like(ckpt["policy"][k])
+    torch.save(ckpt, tmp_path / "goalless.pt")
+    goalless = W.wall_response(cfg, tmp_path / "goalless.pt", num_episodes=2)
+    assert all(np.allclose(s["goal_mirrored"], s["p"], atol=1e-6) for s in goalless)
 
 
 def test_summary_and_table_count_by_hand(tmp_path):
     def step(ep, action, hit, room, p_fwd, walls):
         return {"scene_id": "a", "episode_id": ep, "success": 0.0, "action": action, "collided": hit,
                 "clearance": room, "p": [0, p_fwd, 1 - p_fwd, 0], "walls": [[0, w, 1 - w, 0] for w in walls],
-                "belief_change": [0.1 * action, 0, 0, 0]}
+                "belief_change": [0.1 * action, 0, 0, 0], "goal_mirrored": [0, 1 - p_fwd, p_fwd, 0]}
 
     four = [0.1, 0.2, 0.3, 0.4]
     steps = [step("1", 1, True, 0.3, 0.8, four), step("1", 2, False, 0.3, 0.4, four),
@@ -100,6 +107,7 @@ def test_summary_and_table_count_by_hand(tmp_path):
     assert row["their forward moves blocked %"] == 50.0  # of the two forward moves from a near wall, one hit
     assert row["own frame vs 0.2 m wall: total variation %"] == 35.0  # (0.7 + 0.3 + 0.1 + 0.3) / 4
     assert row["belief moved by the 0.2 m wall %"] == 12.5  # (0.1 + 0.2 + 0.1 + 0.1) / 4
+    assert row["goal vs mirrored goal: total variation %"] == 40.0  # |2 p - 1|: (0.6 + 0.2 + 0.2 + 0.6) / 4
     assert row["P(forward), wall at 0.2 m %"] == 30.0 and row["P(forward), wall at 2 m %"] == 45.0
     W.write(tmp_path / "x" / "seed0", steps[:2])
     W.write(tmp_path / "x" / "seed1", steps[2:])

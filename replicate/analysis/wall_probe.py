@@ -1,4 +1,4 @@
-"""Does a wall in view change what the policy does? A one-step counterfactual on the depth frame.
+"""Does a wall in view change what the policy does? One-step counterfactuals on the depth frame and the goal.
 
 At every step of eval episodes the policy acts on the frame it sees, exactly as `replicate eval` (the same episodes,
 actions and outcomes). Beside that, the same step is run again from the same memory (the LSTM state, the previous
@@ -6,7 +6,8 @@ frame's map, the previous action, the same IB draw) on the frame of a flat wall 
 at each distance of WALLS, made by the env's own camera model and pipeline (planar depth, the setting's Redwood
 noise, clipping and normalizing; docs/simulator.md §1). The policy's P(forward) on those frames says how far its
 choice of a forward move follows what the depth frame shows; `clearance` (the median depth of the frame's central
-ninth, metres) says where a wall was in the frames it really saw. Used by probe §6 of results/probes/README.md.
+ninth, metres) says where a wall was in the frames it really saw. The same step with the pointgoal mirrored left
+for right (the frame as seen) says how far the goal steers it. Used by probe §6 of results/probes/README.md.
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
     """Per step of the split's first num_episodes (round-robin over scenes, as eval takes them): the action and
     whether it collided, the frame's clearance, the policy's action probabilities on its frame ("p") and on each
     wall frame ("walls", in WALLS order), how far each wall frame moves the belief b_t (|b_wall - b| / |b|,
-    "belief_change"), and the episode's key and outcome."""
+    "belief_change"), the probabilities on its frame with the pointgoal mirrored left for right
+    ("goal_mirrored"), and the episode's key and outcome."""
     torch.set_num_threads(max(1, cfg.train.threads))
     ckpt = load_checkpoint(checkpoint)
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
@@ -82,14 +84,16 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
         z_state = gen.get_state()  # the step's IB draw, replayed for every frame below
         out = policy.act(seen, prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
         probs, beliefs = [], []
+        mirrored = seen["pointgoal"] * torch.tensor([1.0, -1.0])  # the goal given at the start, left for right
         with torch.inference_mode():
-            for depth in [seen["depth"], *walls.values()]:
+            for depth, goal in [(seen["depth"], seen["pointgoal"]), *((w, seen["pointgoal"]) for w in walls.values()),
+                                (seen["depth"], mirrored)]:
                 replay.set_state(z_state)
-                step = {"depth": depth[None], "pointgoal": seen["pointgoal"][None]}
-                cf = policy.forward(step, prev[None], masks[None], state, replay)
+                cf = policy.forward({"depth": depth[None], "pointgoal": goal[None]}, prev[None], masks[None], state,
+                                    replay)
                 probs.append(torch.softmax(cf["logits"][0], -1).numpy())
                 beliefs.append(cf["state"]["h"][-1])  # b_t (docs/agent.md §2 row 9)
-        moved = [((b - beliefs[0]).norm(dim=-1) / beliefs[0].norm(dim=-1)).numpy() for b in beliefs[1:]]
+        moved = [((b - beliefs[0]).norm(dim=-1) / beliefs[0].norm(dim=-1)).numpy() for b in beliefs[1:-1]]
         state, actions = out["state"], out["actions"].numpy()
         room = clearance(obs["depth"], cfg.sim)
         obs, _, term, trunc, info = env.step(actions)
@@ -102,7 +106,8 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
             open_steps[i].append({"action": int(actions[i]), "collided": bool(hit),
                                   "clearance": round(float(room[i]), 3),
                                   "p": probs[0][i].astype(float).round(4).tolist(),
-                                  "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:]],
+                                  "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:-1]],
+                                  "goal_mirrored": probs[-1][i].astype(float).round(4).tolist(),
                                   "belief_change": [round(float(m[i]), 4) for m in moved]})
         for i in np.flatnonzero(ended):
             key = {"scene_id": info["episode"]["scene_id"][i], "episode_id": info["episode"]["episode_id"][i],
@@ -123,7 +128,8 @@ def write(out_dir, steps: list[dict], meta: dict | None = None) -> Path:
 def summary(steps: list[dict]) -> dict:
     """P(forward) (%) on the frames the agent saw, on those that showed a wall within BLOCKING, and on each wall
     frame; the mean total variation between the action probabilities on its frame and on the nearest wall (how far
-    the frame moves the choice, over all four actions) and the mean relative change of the belief b_t; the share
+    the frame moves the choice, over all four actions), the mean relative change of the belief b_t, and the mean
+    total variation from the agent's pointgoal to its mirror image (how far the goal moves the choice); the share
     of forward moves blocked after such a frame; the number of steps and episodes."""
     p = np.array([s["p"][1] for s in steps])
     near = np.array([s["clearance"] < BLOCKING for s in steps])
@@ -132,12 +138,14 @@ def summary(steps: list[dict]) -> dict:
     walls = np.array([[w[1] for w in s["walls"]] for s in steps])
     tv = np.array([0.5 * np.abs(np.subtract(s["p"], s["walls"][0])).sum() for s in steps])
     moved = np.array([s["belief_change"][0] for s in steps])
+    steer = np.array([0.5 * np.abs(np.subtract(s["p"], s["goal_mirrored"])).sum() for s in steps])
     pct = lambda x: round(100 * float(x.mean()), 1) if len(x) else None  # noqa: E731
     row = {"steps": len(steps), "episodes": len({(s["scene_id"], s["episode_id"]) for s in steps}),
            "P(forward) %": pct(p), "frames with a wall < 0.43 m %": pct(near), "P(forward) there %": pct(p[near]),
            "their forward moves blocked %": pct(hit[fwd_near]),
            "own frame vs 0.2 m wall: total variation %": pct(tv),
-           "belief moved by the 0.2 m wall %": pct(moved)}
+           "belief moved by the 0.2 m wall %": pct(moved),
+           "goal vs mirrored goal: total variation %": pct(steer)}
     row.update({f"P(forward), wall at {d:g} m %": pct(walls[:, j]) for j, d in enumerate(WALLS)})
     return row
 
