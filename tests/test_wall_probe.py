@@ -113,6 +113,8 @@ def test_summary_and_table_count_by_hand(tmp_path):
     W.write(tmp_path / "x" / "seed1", steps[2:])
     (got,) = W.table(tmp_path, ["x"]).to_dict("records")
     assert got["seeds"] == 2 and got["P(forward) %"] == 50.0
+    assert W.table(tmp_path, ["x"], by_seed=True)[["seeds", "P(forward) %"]].values.tolist() == [["seed0", 60.0],
+                                                                                                ["seed1", 40.0]]
     with pytest.raises(Exception, match="no seed"):
         W.table(tmp_path, ["y"])
 

@@ -150,8 +150,8 @@ def summary(steps: list[dict]) -> dict:
     return row
 
 
-def table(root, experiments) -> "pd.DataFrame":
-    """One summary row per experiment, pooling ROOT/EXPERIMENT/seed*/walls.json.gz."""
+def table(root, experiments, by_seed: bool = False) -> "pd.DataFrame":
+    """One summary row per experiment, pooling ROOT/EXPERIMENT/seed*/walls.json.gz (by_seed: one row per seed)."""
     import pandas as pd
 
     rows = []
@@ -160,20 +160,8 @@ def table(root, experiments) -> "pd.DataFrame":
         if not files:
             raise KitError(f"{Path(root) / e}: no seed*/{FILE} (run the wall probe first: results/probes/README.md "
                            f"§6)")
-        steps = [s for f in files for s in json.loads(gzip.decompress(f.read_bytes()))["steps"]]
-        rows.append({"agent": e, "seeds": len(files), **summary(steps)})
+        steps = {f.parent.name: json.loads(gzip.decompress(f.read_bytes()))["steps"] for f in files}
+        groups = [(seed, [s]) for seed, s in steps.items()] if by_seed else [(len(files), list(steps.values()))]
+        for seeds, parts in groups:
+            rows.append({"agent": e, "seeds": seeds, **summary([s for part in parts for s in part])})
     return pd.DataFrame(rows)
-
-
-def map_change(cfg) -> dict:
-    """{distance: |f(d) - f(nearest)| / |f(nearest)|}: how far the backbone's map f (docs/agent.md §2 rows 1-3) of
-    each wall frame of WALLS (this setting's noise) lies from that of the nearest wall. The backbone of cfg (its
-    train.encoder_path, or a scratch one). A frozen backbone's map is all any agent on it gets from the frame."""
-    from replicate.agent.policy import build_policy
-
-    policy = build_policy(cfg).eval()
-    with torch.inference_mode():
-        frames = wall_frames(cfg.sim, 1, cfg.seed)
-        v = {d: policy.encoder.features(torch.from_numpy(f)).flatten() for d, f in frames.items()}
-    near = v[WALLS[0]]
-    return {d: float((x - near).norm() / near.norm()) for d, x in v.items()}
