@@ -32,7 +32,6 @@ def test_wall_frames_are_a_wall_at_the_distance_over_the_floor_and_clearance_rea
     two = metres[2.0][0, :, :, 0]
     assert np.allclose(two[-3:], np.array([1.5086, 1.1733, 0.96])[:, None], atol=1e-4)  # floor
     assert np.allclose(two[:-3], 2.0)  # wall
-
     room = np.ones((1, 9, 12, 1), np.float32)
     room[0, 3:6, 4:8] = (0.3 - 0.1) / 9.9  # a box filling the central ninth, nothing elsewhere
     assert W.clearance(room, cfg.sim)[0] == pytest.approx(0.3, abs=1e-5)

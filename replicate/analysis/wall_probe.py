@@ -29,7 +29,7 @@ from replicate.task.episodes import split_episodes, spread_over_scenes
 from replicate.train.evaluate import eval_observation, policy_from_checkpoint
 from replicate.train.rollouts import to_torch
 
-WALLS = (0.2, 0.5, 1.0, 2.0)  # metres from the camera; below the ceiling of every kit scene (2.3 m ahead at 64x64)
+WALLS = (0.2, 0.5, 1.0, 2.0)  # metres; nearer than the procedural scenes' 2.5 m ceiling, met from 2.3 m ahead at 64x64
 BLOCKING = 0.43  # a wall nearer than the body radius (0.18 m) + one forward step (0.25 m) blocks the move
 FILE = "walls.json.gz"
 
@@ -165,3 +165,17 @@ def table(root, experiments, by_seed: bool = False) -> "pd.DataFrame":
         for seeds, parts in groups:
             rows.append({"agent": e, "seeds": seeds, **summary([s for part in parts for s in part])})
     return pd.DataFrame(rows)
+
+
+def map_change(cfg) -> dict:
+    """{distance: |f(d) - f(nearest)| / |f(nearest)|}: how far the backbone's map f (docs/agent.md §2 rows 1-3) of
+    each wall frame of WALLS (this setting's noise) lies from that of the nearest wall. The backbone of cfg (its
+    train.encoder_path, or a scratch one). A frozen backbone's map is all any agent on it gets from the frame."""
+    from replicate.agent.policy import build_policy
+
+    policy = build_policy(cfg).eval()
+    with torch.inference_mode():
+        frames = wall_frames(cfg.sim, 1, cfg.seed)
+        v = {d: policy.encoder.features(torch.from_numpy(f)).flatten() for d, f in frames.items()}
+    near = v[WALLS[0]]
+    return {d: float((x - near).norm() / near.norm()) for d, x in v.items()}
