@@ -23,11 +23,7 @@ from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, load_checkpoint
 from replicate.sim.camera import camera_directions, postprocess_depth
 from replicate.sim.redwood import make_redwood
-from replicate.sim.world import World
-from replicate.task.env import VectorPointNavEnv
-from replicate.task.episodes import split_episodes, spread_over_scenes
-from replicate.train.evaluate import eval_observation, policy_from_checkpoint
-from replicate.train.rollouts import to_torch
+from replicate.train.evaluate import evaluate
 
 WALLS = (0.2, 0.5, 1.0, 2.0)  # metres; nearer than the procedural scenes' 2.5 m ceiling, met from 2.3 m ahead at 64x64
 BLOCKING = 0.43  # a wall nearer than the body radius (0.18 m) + one forward step (0.25 m) blocks the move
@@ -63,58 +59,35 @@ def wall_response(cfg, checkpoint, num_episodes: int = 50, split: str = "val") -
     whether it collided, the frame's clearance, the policy's action probabilities on its frame ("p") and on each
     wall frame ("walls", in WALLS order), how far each wall frame moves the belief b_t (|b_wall - b| / |b|,
     "belief_change"), the probabilities on its frame with the pointgoal mirrored left for right
-    ("goal_mirrored"), and the episode's key and outcome."""
-    torch.set_num_threads(max(1, cfg.train.threads))
-    ckpt = load_checkpoint(checkpoint)
-    policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
-    if goal_sensor != "pointgoal":
+    ("goal_mirrored"), and the episode's key and outcome. The episodes are `evaluate`'s, traced, with the
+    counterfactuals as its per-step probe."""
+    if load_checkpoint(checkpoint).get("config", {}).get("train", {}).get("goal_sensor", "pointgoal") != "pointgoal":
         raise KitError(f"{checkpoint}: a GPS+Compass agent; the wall probe is for agents without the sensor")
-    policy.eval()
-    episodes = spread_over_scenes(split_episodes(cfg.data.episodes_dir, split), num_episodes)
-    n = min(cfg.eval.num_envs, len(episodes))
-    env = VectorPointNavEnv(cfg, episodes, n, cfg.seed, World(cfg.sim, cfg.data.scenes_dir), privileged=False,
-                            shuffle=False, goal_sensor=goal_sensor)
-    walls = {d: torch.from_numpy(f) for d, f in wall_frames(cfg.sim, n, cfg.seed).items()}
-    gen, replay = torch.Generator().manual_seed(cfg.seed), torch.Generator()
-    obs, _ = env.reset()
-    state, prev, masks = policy.initial_state(n), torch.zeros(n, dtype=torch.long), torch.zeros(n)
-    open_steps, steps = [[] for _ in range(n)], []
-    while env.active.any():
-        seen = to_torch(eval_observation(obs), "cpu")
-        z_state = gen.get_state()  # the step's IB draw, replayed for every frame below
-        out = policy.act(seen, prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
+    walls = []  # made at the first step, one frame per env, as the env's own Redwood stream would be sized
+
+    def probe(policy, seen, prev, masks, state, draw):
+        walls[:] = walls or [torch.from_numpy(f) for f in wall_frames(cfg.sim, len(prev), cfg.seed).values()]
+        replay = torch.Generator(device=seen["depth"].device)
+        mirrored = seen["pointgoal"] * seen["pointgoal"].new_tensor([1.0, -1.0])  # the goal, left for right
         probs, beliefs = [], []
-        mirrored = seen["pointgoal"] * torch.tensor([1.0, -1.0])  # the goal given at the start, left for right
         with torch.inference_mode():
-            for depth, goal in [(seen["depth"], seen["pointgoal"]), *((w, seen["pointgoal"]) for w in walls.values()),
-                                (seen["depth"], mirrored)]:
-                replay.set_state(z_state)
+            for depth, goal in [(seen["depth"], seen["pointgoal"]), *((w.to(seen["depth"]), seen["pointgoal"])
+                                                                     for w in walls), (seen["depth"], mirrored)]:
+                replay.set_state(draw)  # the step's own IB draw, for every frame
                 cf = policy.forward({"depth": depth[None], "pointgoal": goal[None]}, prev[None], masks[None], state,
                                     replay)
-                probs.append(torch.softmax(cf["logits"][0], -1).numpy())
+                probs.append(torch.softmax(cf["logits"][0], -1).cpu().numpy())
                 beliefs.append(cf["state"]["h"][-1])  # b_t (docs/agent.md §2 row 9)
-        moved = [((b - beliefs[0]).norm(dim=-1) / beliefs[0].norm(dim=-1)).numpy() for b in beliefs[1:-1]]
-        state, actions = out["state"], out["actions"].numpy()
-        room = clearance(obs["depth"], cfg.sim)
-        obs, _, term, trunc, info = env.step(actions)
-        done = term | trunc
-        prev, masks = out["actions"], torch.from_numpy((~done).astype(np.float32))
-        ended = info["_episode"] if "episode" in info else np.zeros(n, bool)
-        for i in np.flatnonzero(info["active"] | ended):  # the last step's hit: the episode's count less the others
-            hit = (info["episode"]["collisions"][i] > sum(s["collided"] for s in open_steps[i])) if ended[i] \
-                else info["is_collision"][i]
-            open_steps[i].append({"action": int(actions[i]), "collided": bool(hit),
-                                  "clearance": round(float(room[i]), 3),
-                                  "p": probs[0][i].astype(float).round(4).tolist(),
-                                  "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:-1]],
-                                  "goal_mirrored": probs[-1][i].astype(float).round(4).tolist(),
-                                  "belief_change": [round(float(m[i]), 4) for m in moved]})
-        for i in np.flatnonzero(ended):
-            key = {"scene_id": info["episode"]["scene_id"][i], "episode_id": info["episode"]["episode_id"][i],
-                   "success": float(info["episode"]["success"][i])}
-            steps += [{**key, **s} for s in open_steps[i]]
-            open_steps[i] = []
-    return steps
+        moved = [((b - beliefs[0]).norm(dim=-1) / beliefs[0].norm(dim=-1)).cpu().numpy() for b in beliefs[1:-1]]
+        room = clearance(seen["depth"].cpu().numpy(), cfg.sim)
+        return [{"clearance": round(float(room[i]), 3), "p": probs[0][i].astype(float).round(4).tolist(),
+                 "walls": [p[i].astype(float).round(4).tolist() for p in probs[1:-1]],
+                 "goal_mirrored": probs[-1][i].astype(float).round(4).tolist(),
+                 "belief_change": [round(float(m[i]), 4) for m in moved]} for i in range(len(room))]
+
+    episodes = evaluate(cfg, checkpoint, None, split, num_episodes, trace=num_episodes, probe=probe)["trajectories"]
+    return [{"scene_id": e["scene_id"], "episode_id": e["episode_id"], "success": e["success"], "action": a,
+             "collided": hit, **rec} for e in episodes for a, hit, rec in zip(e["actions"], e["collided"], e["probed"])]
 
 
 def write(out_dir, steps: list[dict], meta: dict | None = None) -> Path:

@@ -75,12 +75,14 @@ def _odometry(cfg, goal_sensor: str, checkpoint, num_envs: int):
 
 
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
-             trace: int = 0) -> dict:
+             trace: int = 0, probe=None) -> dict:
     """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write the per-episode
     records and the summary there. trace=K also returns, under "trajectories", the agent's (x, z) positions step by
     step in the split's first K episodes (the top-down figure, Fig. A8), the action taken at each step and whether
     it collided, and for an agent with the aux losses its belief: where its GPS head puts it at each step it acts
-    from (one point fewer than the path: none for the end)."""
+    from (one point fewer than the path: none for the end). probe(policy, seen, prev, masks, state, draw), called
+    after each `act` with that step's inputs (the memory before it, the generator state its IB draw came from),
+    returns one record per env; each traced episode keeps its steps' records under "probed" (the wall probe)."""
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
@@ -113,12 +115,14 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     beliefs = [[] for _ in range(num_envs)]  # its predicted GPS at each step it acts on, as a world (x, z)
     taken = [[] for _ in range(num_envs)]  # per step: the action (0 STOP, 1 forward, 2 left, 3 right) and the hit
     hits = [[] for _ in range(num_envs)]
+    records_of = [[] for _ in range(num_envs)]  # per step: the probe's record
     starts = [(env.start_pos[i].copy(), float(env.start_yaw[i])) for i in range(num_envs)]
     trajectories = []
     while env.active.any():
+        seen, draw = to_torch(eval_observation(obs), device), gen.get_state() if probe else None
         with torch.no_grad():
-            out = policy.act(to_torch(eval_observation(obs), device), prev, masks, state,
-                             deterministic=cfg.eval.deterministic, generator=gen)
+            out = policy.act(seen, prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
+        probed = probe(policy, seen, prev, masks, state, draw) if probe else None
         state = out["state"]
         actions = out["actions"]
         if tracks_self:  # the prediction for the position the agent acts from (docs/grid.md §3: trajectories)
@@ -142,6 +146,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                 taken[i].append(int(a[i]))
                 hits[i].append(bool(info["episode"]["collisions"][i] > sum(hits[i])) if ended[i]
                                else bool(info["is_collision"][i]))
+                if probe:
+                    records_of[i].append(probed[i])
             if tracker:
                 for i in np.flatnonzero(info["active"] | ended):
                     estimates[i].append(from_start_frame(*starts[i], tracker.last[i])[[0, 2]].round(3).tolist())
@@ -156,11 +162,12 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                 trajectories.append({**rec, "start": list(ep.start_position), "goal": list(ep.goal_position),
                                      "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()],
                                      "actions": taken[i], "collided": hits[i],
+                                     **({"probed": records_of[i]} if probe else {}),
                                      **({"estimate": estimates[i]} if tracker else {}),
                                      **({"believed": beliefs[i]} if tracks_self else {})})
             paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
             estimates[i], starts[i] = list(paths[i]), (env.start_pos[i].copy(), float(env.start_yaw[i]))
-            beliefs[i], taken[i], hits[i] = [], [], []
+            beliefs[i], taken[i], hits[i], records_of[i] = [], [], [], []
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
