@@ -160,7 +160,6 @@ def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pr
     """Evaluate a run without privileged sensors: per-episode records and a summary (the run's own config.yaml
     unless --config is given)."""
     from replicate.grid import write_trajectories
-    from replicate.io import load_checkpoint
     from replicate.train.evaluate import evaluate
     from replicate.train.runs import resolve_run
 
@@ -172,8 +171,7 @@ def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pr
         cfg.seed = seed
     summary = evaluate(cfg, checkpoint, out or checkpoint.parent, split, episodes_n, trace=trace)
     if trace:
-        frames = load_checkpoint(checkpoint).get("frames", 0)
-        write_trajectories(out or checkpoint.parent, summary.pop("trajectories"), frames)
+        write_trajectories(out or checkpoint.parent, summary.pop("trajectories"), summary["frames"])
     if as_json:
         print(json.dumps(summary))
     else:

@@ -183,7 +183,8 @@ def test_eval_command_episodes_option(kit, tmp_path):
     r = cli("eval", str(ckpt), *args, "--episodes", "3", "--out", str(tmp_path), "--json", "--trace", "2",
             timeout=240, env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert r.returncode == 0, r.stderr[-2000:]
-    assert json.loads(r.stdout.strip().splitlines()[-1])["episodes"] == 3
+    printed = json.loads(r.stdout.strip().splitlines()[-1])
+    assert printed["episodes"] == 3 and printed["frames"] == 32  # the checkpoint's training frames (32: `kit`)
     assert [(x["scene_id"], x["episode_id"]) for x in records(tmp_path)] == split_ids(root)[:3]
     traced = json.loads(gzip.decompress((tmp_path / "trajectories.json.gz").read_bytes()))  # --trace 2: as a cell
     assert traced["frames"] == 32 and [(t["scene_id"], t["episode_id"]) for t in traced["episodes"]] == \

@@ -76,13 +76,14 @@ def _odometry(cfg, goal_sensor: str, checkpoint, num_envs: int):
 
 def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
              trace: int = 0, probe=None) -> dict:
-    """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write the per-episode
-    records and the summary there. trace=K also returns, under "trajectories", the agent's (x, z) positions step by
-    step in the split's first K episodes (the top-down figure, Fig. A8), the action taken at each step and whether
-    it collided, and for an agent with the aux losses its belief: where its GPS head puts it at each step it acts
-    from (one point fewer than the path: none for the end). probe(policy, seen, prev, masks, state, draw), called
-    after each `act` with that step's inputs (the memory before it, the generator state its IB draw came from),
-    returns one record per env; each traced episode keeps its steps' records under "probed" (the wall probe)."""
+    """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write
+    the per-episode records and the summary (with the checkpoint's training frames) there. trace=K also returns,
+    under "trajectories", the agent's (x, z) positions step by step in the split's first K episodes (the top-down
+    figure, Fig. A8), the action taken at each step and whether it collided, and for an agent with the aux losses
+    its belief: where its GPS head puts it at each step it acts from (one point fewer than the path: none for the
+    end). probe(policy, seen, prev, masks, state, draw), called after each `act` with that step's inputs (the memory
+    before it, the generator state its IB draw came from), returns one record per env; each traced episode keeps its
+    steps' records under "probed" (the wall probe)."""
     torch.set_num_threads(max(1, cfg.train.threads))
     split = split or cfg.eval.split
     n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
@@ -172,7 +173,8 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
     records.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])  # the split's order, not finishing order
-    summary = {"split": split, "checkpoint": str(checkpoint), "episodes": len(records),
+    summary = {"split": split, "checkpoint": str(checkpoint), "frames": int(ckpt.get("frames", 0)),  # its training
+               "episodes": len(records),
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},
                **({"odometry": cfg.eval.odometry} if cfg.eval.odometry else {}),
