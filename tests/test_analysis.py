@@ -219,6 +219,24 @@ def test_a_single_seed_never_supports_a_claim():
     assert row["verdict"] == "supported" and "why" not in row
 
 
+def test_a_single_seed_is_said_beside_an_inconclusive_or_untestable_verdict_too():
+    """Across 0 on one seed: inconclusive, with the one-seed reason (MDE 5 below the paper's scaled +20); with an
+    MDE of 50 untestable, the MDE reason first and the one-seed one after it; on 3 seeds the MDE reason alone."""
+    comps = [{"metric": "spl", "lo": -0.1, "hi": 0.1, "diff": 0.0, "mde": 0.05, "scaled": 0.2, "seeds": 1}]
+    claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
+    row = C.check(None, claim)[0]
+    assert (row["verdict"], row["why"]) == ("inconclusive", "one seed so far, and one seed's interval leaves the "
+                                                            "seed-to-seed spread out")
+    comps[0]["mde"] = 0.5
+    row = C.check(None, claim)[0]
+    assert row["verdict"] == "untestable at this scale"
+    assert row["why"] == ("spl: the paper's effect scaled to the kit, +20.0, is below the minimum detectable effect "
+                          "50.0; also one seed so far, and one seed's interval leaves the seed-to-seed spread out")
+    comps[0]["seeds"] = 3
+    assert C.check(None, claim)[0]["why"] == ("spl: the paper's effect scaled to the kit, +20.0, is below the minimum "
+                                              "detectable effect 50.0")
+
+
 def test_an_untestable_verdict_gives_the_mde_reason_before_the_one_seed_one():
     """One seed: [-30, -10] would contradict the claim; the second comparison (+20 scaled, MDE 50, interval
     across 0) could not have seen the paper's effect, so the verdict is untestable and says that first."""

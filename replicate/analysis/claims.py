@@ -275,10 +275,11 @@ def check(results, claim: dict) -> list[dict]:
                 v = "inconclusive"
         else:
             v = verdict(comps, claim["sign"])
-        why = ""
-        if v in ("supported", "contradicted") and min(k.get("seeds", 2) for k in comps) < 2:
-            why = f"one seed so far, and one seed's interval leaves the seed-to-seed spread out; it would read {v}"
-            v = "inconclusive"  # docs/grid.md §4
+        why, one = "", min(k.get("seeds", 2) for k in comps) < 2
+        if one:  # docs/grid.md §4: said beside whatever verdict it gets
+            why = "one seed so far, and one seed's interval leaves the seed-to-seed spread out"
+        if one and v in ("supported", "contradicted"):
+            why, v = f"{why}; it would read {v}", "inconclusive"
         small = [k for k in comps if k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
                  and k["lo"] <= 0 <= k["hi"]]
         if v == "inconclusive" and small:  # a comparison that could not have seen the paper's effect, and did not
