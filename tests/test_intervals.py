@@ -9,8 +9,9 @@ from replicate.analysis.intervals import components, interval, mde
 
 # Probit grids: a score is Bernoulli(Phi(mu + seed + scene + episode + agent x scene + agent x episode)); the
 # scene and episode effects are shared by the two agents (the same val episodes), each agent has its own seeds.
-# The spreads give seed means with the spread of the committed v1 cells (results/mini_v1: realistic No Both Success
-# per seed 5.0 / 2.4 / 8.6 %, semi-idealized 9.0 / 14.2 / 14.2 %) on the v2 val set (6 scenes x 84 episodes).
+# The spreads give seed means with the spread of the v1 grid's cells (results/README.md, "The v1 grid": realistic
+# No Both Success per seed 5.0 / 2.4 / 8.6 %, semi-idealized 9.0 / 14.2 / 14.2 %) on the v2 val set (6 scenes x 84
+# episodes).
 SPREAD = {"seed": 0.25, "scene": 0.25, "episode": 1.0, "agent_scene": 0.15, "agent_episode": 0.6}
 SETTINGS = {  # (mu_A, mu_B: ~7 % vs ~4 %, 27 % vs 13 %), the spreads
     "realistic": ((-2.45, -2.75), {**SPREAD, "seed": 0.45}), "semi_idealized": ((-0.9, -1.6), SPREAD)}
