@@ -282,7 +282,8 @@ if __name__ == "__main__":  # a DD-PPO rank that launch.run_workers started: CON
     import sys
 
     from replicate.config import load_config
-    from replicate.train.launch import guard_launcher
+    from replicate.train.launch import exit_worker, guard_launcher
 
     guard_launcher()  # ends with the bench that started it
     _worker(load_config(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]))
+    exit_worker(0)  # no interpreter teardown in a worker (launch.exit_worker)

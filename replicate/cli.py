@@ -15,7 +15,7 @@ from rich.console import Console
 
 from replicate.config import SHIPPED_CONFIGS, Config, load_config
 from replicate.errors import KitError
-from replicate.train.launch import WorkersFailed, mark_error_said
+from replicate.train.launch import WorkersFailed, exit_worker, mark_error_said
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
                   help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck")
@@ -359,13 +359,17 @@ def main():
 
     warnings.showwarning = _one_line_warning  # the kit's warnings are messages to the user, not code locations
     try:
-        app()
-    except KitError as e:
-        mark_error_said()  # DD-PPO rank 0: its launcher adds no second line
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
-    except WorkersFailed as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already
-        sys.exit(e.rc)
+        try:
+            app()
+        except KitError as e:
+            mark_error_said()  # DD-PPO rank 0: its launcher adds no second line
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+        except WorkersFailed as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already
+            sys.exit(e.rc)
+    except SystemExit as e:
+        exit_worker(e.code)
+        raise
 
 
 if __name__ == "__main__":

@@ -313,6 +313,7 @@ class TrainConfig:
     workers: int = 1  # DD-PPO worker processes `replicate pretrain|train` starts on this machine (ppo.num_envs each)
     sync_frac: float = 0.6  # DD-PPO straggler rule (docs/agent.md §5)
     min_rollout_frac: float = 0.25  # preempt a straggler only after this share of its rollout (docs/agent.md §5 row 12)
+    grad_log_every: int = 10  # updates: the loss groups' gradient norms every N updates (0 = never; docs/agent.md §14)
 
     def __post_init__(self):
         _positive_ints("train", self, ("total_frames", "checkpoint_every", "threads", "workers"))
@@ -321,6 +322,9 @@ class TrainConfig:
                 not 0 <= self.stop_frames <= self.total_frames:
             raise KitError(f"train.stop_frames must be an integer from 0 (= total_frames) to train.total_frames "
                            f"({self.total_frames}), got {self.stop_frames!r}")
+        if isinstance(self.grad_log_every, bool) or not isinstance(self.grad_log_every, int) or self.grad_log_every < 0:
+            raise KitError(f"train.grad_log_every must be an integer >= 0 (updates; 0 = never), got "
+                           f"{self.grad_log_every!r}")
         if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
             raise KitError(f"train.snapshot_every must be an integer >= 0 (frames; 0 = none), got {self.snapshot_every!r}")
         if not (math.isfinite(self.max_minutes) and self.max_minutes >= 0):

@@ -266,10 +266,16 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     if not (ckpt.is_file() and _frames_of(ckpt) >= cfg.train.end_frames()):  # the checkpoint, not the log: the
         # log's last line is written before the checkpoint of the same update
         log(f"{name} seed {seed}: {'resuming' if ckpt.is_file() else 'training'} in {run_dir}")
-        if launcher == "torchrun" and cfg.train.workers > 1:
-            _torchrun(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), seed)
-        else:
-            launch.train_here_or_in_workers(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), None, seed)
+        try:
+            if launcher == "torchrun" and cfg.train.workers > 1:
+                _torchrun(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), seed)
+            else:
+                launch.train_here_or_in_workers(exp.kind, config, sets, run_dir, cfg, ckpt.is_file(), None, seed)
+        except (launch.WorkersFailed, KitError) as e:  # a worker that fails after the last checkpoint (docs/ddppo.md
+            # "Ending a run")
+            if not (ckpt.is_file() and _frames_of(ckpt) >= cfg.train.end_frames()):
+                raise  # the run is not complete: the cell fails (a rerun resumes it)
+            log(f"{name} seed {seed}: {e} after the final checkpoint; the run is complete, going on to its evals")
     train_s = time.time() - t0
     lock = RunLock.acquire(run_dir, CELL_REMEDY)  # noqa: F841 (held to the return) the evals and results have one
     # writer too; not taken before training, whose own processes take it

@@ -243,6 +243,32 @@ def test_a_run_killed_between_its_last_log_line_and_its_checkpoint_is_trained_on
 
 
 # ---------------------------------------------------------------------------------------------- failures
+def test_a_training_that_aborts_after_its_final_checkpoint_goes_on_to_its_evals(data, tmp_path, monkeypatch):
+    """docs/ddppo.md "Ending a run": a worker that exits non-zero once the final checkpoint is written (the teardown
+    abort) leaves a complete run; the cell says so and is evaluated. One that fails before it fails the cell."""
+    from replicate.train import launch
+
+    real = launch.train_here_or_in_workers
+
+    def aborts_at_exit(*args, **kwargs):
+        real(*args, **kwargs)
+        raise launch.WorkersFailed(250)
+
+    monkeypatch.setattr(launch, "train_here_or_in_workers", aborts_at_exit)
+    grid = load_grid(write_grid(tmp_path, data[1], {"a": {"config": "scratch.yaml"}}), tmp_path)
+    lines = []
+    done = run_cell(grid, "a", 0, log=lines.append)
+    assert done["frames"] == 64 and sorted(evals(tmp_path / "results" / "a" / "seed0")) == [32, 64]
+    assert any("exited with code 250 after the final checkpoint" in x for x in lines)
+
+    def fails(*args, **kwargs):
+        raise launch.WorkersFailed(250)
+
+    monkeypatch.setattr(launch, "train_here_or_in_workers", fails)
+    with pytest.raises(launch.WorkersFailed):
+        run_cell(grid, "a", 1, log=lines.append)  # seed 1: no checkpoint yet
+
+
 def test_a_failing_cell_is_reported_and_the_other_cells_finish(data, tmp_path):
     """A pretrain cell that fails (no episodes), a train cell on its encoder (skipped), a cell whose encoder file
     does not exist (fails), and a good cell (done): `replicate ablate` exits 1 and names each failure."""

@@ -13,6 +13,10 @@ import pytest
 
 DATA = Path(__file__).with_name("data")
 TIMING = {"fps", "time_sim", "time_forward", "time_update", "time_comm", "elapsed_s"}
+# logged since the files were written, and checked by tests/test_grad_groups.py: the clip factor and the loss groups'
+# gradients (docs/agent.md §14); the rest of each line is unchanged by them
+ADDED = {"clip_coef", "grad_ppo", "grad_aux", "grad_kl", *(f"share_{m}_{g}" for m in ("visual", "flow", "lstm")
+                                                          for g in ("ppo", "aux", "kl"))}
 CASES = {"one_worker": ["train.workers=1"], "two_workers": ["train.workers=2", "ppo.num_envs=2", "ppo.num_minibatches=1",
                                                      "train.sync_frac=1.0"]}  # no preemption: it follows the clock
 
@@ -29,7 +33,8 @@ def logged(case: str, root: Path) -> str:
                 env=cli_env(REPLICATE_CACHE=root / "cache"))
     assert r.returncode == 0, r.stderr[-3000:]
     lines = (root / "run" / "log.jsonl").read_text().splitlines()
-    return "".join(json.dumps({k: v for k, v in json.loads(x).items() if k not in TIMING}) + "\n" for x in lines)
+    drop = TIMING | ADDED
+    return "".join(json.dumps({k: v for k, v in json.loads(x).items() if k not in drop}) + "\n" for x in lines)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

@@ -290,7 +290,7 @@ def test_update_moves_probability_with_advantage(sign):
     assert sign * (after - before) > 0.01  # about 0.025 with these seeds
     expected = {"value_loss", "action_loss", "entropy", "total", "grad_norm", "clip_fraction", "approx_kl",
                 "information", "gps", "compass", "delta_gps", "delta_compass", "egomotion_error", "beta",
-                "gps_zero", "compass_zero"}
+                "gps_zero", "compass_zero", "clip_coef"}
     assert set(stats) == expected
     assert all(isinstance(v, float) and math.isfinite(v) for v in stats.values())
     assert stats["beta"] == 0.01 and 0 < stats["entropy"] <= math.log(4) + 1e-6

@@ -3,14 +3,17 @@ docs/grid.md §3), and the optional Weights & Biases mirror of the TensorBoard l
 
 from __future__ import annotations
 
+import json
 import sys
 import types
 
 import numpy as np
 import pytest
 
-from replicate.config import load_config
 from test_train import TINY
+
+from replicate.config import load_config
+from replicate.train import grad_groups
 
 
 @pytest.fixture(scope="module")
@@ -148,13 +151,19 @@ def test_tensorboard_groups_the_tags_and_holds_the_config(tiny, tmp_path):
     from replicate.train.trainer import train
 
     root, sets = tiny
-    cfg = load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=32"])
+    cfg = load_config(None, [*sets, "agent.encoder=scratch", "train.total_frames=32", "train.grad_log_every=2"])
     train(cfg, tmp_path / "r", "train")
     acc = EventAccumulator(str(tmp_path / "r" / "tb"), size_guidance={"tensors": 0}).Reload()
     tags = set(acc.Tags()["scalars"])
     assert {"charts/window_success", "charts/lr", "charts/fps", "losses/value_loss", "losses/information",
-            "time/time_sim"} <= tags and not any("/" not in t for t in tags)
+            "time/time_sim", "grads/clip_coef", "grads/grad_norm"} <= tags and not any("/" not in t for t in tags)
     assert [e.step for e in acc.Scalars("losses/value_loss")] == [16, 32]
+    # docs/agent.md §14: the loss groups' gradients on every 2nd update only, in log.jsonl and TensorBoard alike
+    assert {f"grads/{k}" for k in grad_groups.keys()} <= tags
+    assert [e.step for e in acc.Scalars("grads/grad_aux")] == [32]
+    logged = [json.loads(x) for x in (tmp_path / "r" / "log.jsonl").read_text().splitlines()]
+    assert ["grad_aux" in r for r in logged] == [False, True]
+    assert logged[1]["grad_aux"] == pytest.approx(acc.Scalars("grads/grad_aux")[0].value, rel=1e-5)
     text = [t for t in acc.Tags()["tensors"] if t.startswith("config")]
     assert text and "total_frames: 32" in acc.Tensors(text[0])[0].tensor_proto.string_val[0].decode()
 

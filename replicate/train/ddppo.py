@@ -94,7 +94,11 @@ def is_distributed() -> bool:
 
 
 def cleanup():
+    """Leave the process group: every worker first waits for the others (rank 0 may still be writing the final
+    checkpoint), so none tears its connections down while a peer still uses them (docs/ddppo.md "Ending a run")."""
     if dist.is_available() and dist.is_initialized():
+        if dist.get_world_size() > 1:
+            dist.barrier()
         dist.destroy_process_group()
 
 

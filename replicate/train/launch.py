@@ -185,6 +185,24 @@ def run_workers(args: list[str], workers: int, threads: int = 1, poll_s: float =
     return rc
 
 
+def exit_worker(code) -> None:
+    """In a DD-PPO worker that run_workers or torchrun started: end the process now with `code` (SystemExit's: None
+    is 0, a message 1), its output flushed, without the interpreter's teardown. That teardown destroys C++ objects
+    whose threads may still run (gloo's, the store client's), and a joinable std::thread destroyed at exit aborts
+    the process ("terminate called without an active exception", exit -6) after the run is done (docs/ddppo.md
+    "Ending a run"). Everything a run keeps is closed by then: the log and checkpoints are written atomically,
+    TensorBoard is closed. Outside a worker: nothing (the caller's SystemExit goes on)."""
+    if not under_launcher():
+        return
+    rc = 0 if code is None else code if isinstance(code, int) else 1
+    if code is not None and not isinstance(code, int):
+        print(code, file=sys.stderr)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(rc)
+
+
 def command_args(command: str, config, sets, run_dir, resume: bool = False, seed: int | None = None) -> list[str]:
     """The `replicate.cli` arguments of a pretrain / train run, as each worker gets them."""
     args = [command, "--run-dir", str(run_dir)]

@@ -22,6 +22,7 @@ from torch.distributions import Categorical
 from replicate.agent.losses import ib_aux_loss
 from replicate.config import PPOConfig
 from replicate.errors import KitError
+from replicate.train import grad_groups
 
 
 def lr_at(cfg: PPOConfig, progress: float) -> float:
@@ -65,13 +66,17 @@ def _check_finite(name: str, x, epoch: int, batch: int):
 
 
 def ppo_update(policy: nn.Module, optimizer: torch.optim.Optimizer, buffer, cfg: PPOConfig, agent_cfg, beta: float,
-               steps: int | None = None, generator: torch.Generator | None = None, grad_hook=None) -> dict[str, float]:
+               steps: int | None = None, generator: torch.Generator | None = None, grad_hook=None,
+               measure_grads: bool = False) -> dict[str, float]:
     """cfg.ppo_epochs passes over buffer.minibatches(cfg.num_minibatches); returns the mean of each logged term.
 
     `buffer` must hold returns/advantages (RolloutBuffer.compute_returns). `value_loss` is logged before
-    value_coef (habitat-baselines convention); `total` is the full loss that was minimized.
+    value_coef (habitat-baselines convention); `total` is the full loss that was minimized; `clip_coef` the factor
+    the grad-norm clip scaled the step by. measure_grads: also the loss groups' gradients on the update's first
+    minibatch, before the all-reduce and the clip (grad_groups.py; the update itself is unchanged).
     """
     params = list(policy.trainable_parameters())
+    measured: dict[str, float] = {}
     adv_mean = adv_std = None
     if cfg.normalize_advantages:  # habitat-baselines: over the whole rollout, once per update
         n = buffer.num_steps if steps is None else steps
@@ -92,14 +97,20 @@ def ppo_update(policy: nn.Module, optimizer: torch.optim.Optimizer, buffer, cfg:
             terms = ppo_losses(new_logp, mb["log_probs"], adv, out["value"], mb["values"], mb["returns"], cfg)
             aux, aux_terms = ib_aux_loss(out, mb["obs"], mb["masks"], agent_cfg, beta, generator)
             # docs/agent.md §4 "Total loss": value_coef * 0.5 * max(...) + clip loss - 0.01 * entropy + A
-            total = (cfg.value_coef * terms["value_loss"] + terms["action_loss"]
-                     - cfg.entropy_coef * entropy + aux)
+            rl = cfg.value_coef * terms["value_loss"] + terms["action_loss"] - cfg.entropy_coef * entropy
+            total = rl + aux
 
             logged = {"value_loss": terms["value_loss"], "action_loss": terms["action_loss"], "entropy": entropy,
                       **{k: v for k, v in aux_terms.items() if k != "beta"}, "total": total}
             for name, x in logged.items():
                 _check_finite(name, x, epoch, b)
 
+            if measure_grads and not measured:  # docs/agent.md §14: the three groups of grad_groups.py
+                trainable = {id(q) for q in params}
+                measured = grad_groups.measure(
+                    [(n, q) for n, q in policy.named_parameters() if id(q) in trainable],
+                    {"ppo": rl, "aux": aux - beta * aux_terms["information"],
+                     "kl": beta * aux_terms["information"]})
             optimizer.zero_grad(set_to_none=True)
             total.backward()
             if grad_hook is not None:
@@ -109,9 +120,10 @@ def ppo_update(policy: nn.Module, optimizer: torch.optim.Optimizer, buffer, cfg:
             optimizer.step()
 
             row = {k: float(v.detach()) for k, v in logged.items()}
-            row.update(grad_norm=float(grad_norm), clip_fraction=float(terms["clip_fraction"]),
+            row.update(grad_norm=float(grad_norm), clip_coef=grad_groups.clip_coef(float(grad_norm), cfg.max_grad_norm),
+                       clip_fraction=float(terms["clip_fraction"]),
                        approx_kl=float(terms["approx_kl"]), beta=float(aux_terms["beta"]))
             for k, v in row.items():
                 sums[k] = sums.get(k, 0.0) + v
             count += 1
-    return {k: v / count for k, v in sums.items()}
+    return {**{k: v / count for k, v in sums.items()}, **measured}

@@ -13,6 +13,7 @@ same directory, in another process, stops with one line naming the writer's pid.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import io
 import json
@@ -64,6 +65,23 @@ def git_dirty(package: Path | None = None) -> bool | None:
         return bool(out.stdout.strip()) if out.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+CODE_PARTS = ("sim", "task", "agent", "train", "config.py", "io.py", "errors.py")  # what a cell runs (docs/grid.md §3)
+
+
+def code_hash(package: Path | None = None) -> str:
+    """SHA-256 over the source a run executes (CODE_PARTS of the package: simulator, task, agent, training and eval):
+    each .py file's path relative to the package and its bytes, in sorted order. Two cells with the same hash ran the
+    same code whatever their commits; the report pairs only those (docs/grid.md §3)."""
+    package = package or Path(replicate.__file__).resolve().parent
+    h = hashlib.sha256()
+    for part in CODE_PARTS:
+        path = package / part
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path] if path.is_file() else []
+        for f in files:
+            h.update(f.relative_to(package).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 TRAIN_REMEDY = "wait for it or pass another --run-dir"  # a refused second writer's way out (the grid has its own)
@@ -175,9 +193,10 @@ def resolve_run(run, config=None, sets=()):
 
 
 def run_meta(cfg, command: str) -> dict:
-    """A run's meta.json: the command, seed, code (commit, dirty tree), versions and the inputs' checksums."""
+    """A run's meta.json: the command, seed, code (commit, dirty tree, code_hash), versions, the inputs' checksums."""
     return {"command": command, "seed": cfg.seed, "version": replicate.__version__, "git_commit": git_commit(),
-            "git_dirty": git_dirty(), "torch": torch.__version__, "python": platform.python_version(),
+            "git_dirty": git_dirty(), "code_hash": code_hash(), "torch": torch.__version__,
+            "python": platform.python_version(),
             "started": time.time(), **input_checksums(cfg)}
 
 

@@ -115,7 +115,9 @@ def train(cfg: Config, run_dir, command: str = "train", resume: bool = False, pr
         p.frames += frames_all
         beta, lr, elapsed = _schedules(cfg, optimizer, p)  # beta (docs/agent.md §7) and lr, the same on every rank
         u0, c0 = time.perf_counter(), p.comm
-        losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook)  # §4, §5
+        every = cfg.train.grad_log_every  # docs/agent.md §14: where the gradient goes, every N updates
+        losses = ppo_update(policy, optimizer, buf, cfg.ppo, cfg.agent, beta, steps, gen, grad_hook,  # §4, §5
+                            measure_grads=bool(every) and (p.update + 1) % every == 0)
         times["update"] = time.perf_counter() - u0 - (p.comm - c0)  # the gradient all-reduce is comm
         losses = _timed(p, ddppo.allreduce_mean, losses)  # log the mean over workers
         times["comm"], p.comm = p.comm, 0.0
@@ -199,9 +201,12 @@ TB_CHARTS = ("fps", "lr", "beta", "episodes", "elapsed_s")  # charts/ with the t
 
 def tb_tag(key: str) -> str:
     """A log key's TensorBoard tag, grouped as CleanRL does: charts/ (progress, schedules, the training episodes'
-    metrics), time/ (the split of an update's seconds), losses/ (every loss term and PPO statistic)."""
+    metrics), time/ (the split of an update's seconds), grads/ (the gradient norms and the clip), losses/ (every
+    loss term and PPO statistic)."""
     if key in TB_CHARTS or key.startswith(("train_", "window_")):
         return f"charts/{key}"
+    if key == "clip_coef" or key.startswith(("grad_", "share_")):  # docs/agent.md §14: where the gradient goes
+        return f"grads/{key}"
     return f"time/{key}" if key.startswith("time_") else f"losses/{key}"
 
 
