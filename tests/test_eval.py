@@ -258,3 +258,24 @@ def test_video_of_a_run_folder_is_a_playable_mp4_and_gif(kit, tmp_path):
     bad = cli("video", str(ckpt.parent), "--episode", "99", *args, timeout=300,
               env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert bad.returncode == 2 and "--episode 99" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_eval_its_trace_and_the_video_run_each_episode_the_same_way(kit, tmp_path):
+    """docs/grid.md §3: one run, episode and seed give the same actions, path and outcome in `replicate eval`, in
+    `eval --trace` and in `replicate video`. Two eval envs for 6 episodes, so most episodes are an env's second or
+    third: a video that ran its episode alone, with draws of its own, took other actions (1 step against 10 seen)."""
+    from replicate.analysis.video import record
+
+    root, sets, ckpt = kit
+    cfg = load_config(None, [*sets, "eval.num_envs=2"])
+    evaluate(cfg, ckpt, tmp_path, "val")
+    traced = evaluate(cfg, ckpt, None, "val", trace=VAL)["trajectories"]
+    plain = records(tmp_path)
+    assert [(t["scene_id"], t["episode_id"]) for t in traced] == split_ids(root) == \
+        [(r["scene_id"], r["episode_id"]) for r in plain]
+    for k, (r, t) in enumerate(zip(plain, traced)):
+        assert {key: t[key] for key in r} == r and len(t["actions"]) == r["steps"]
+        v = record(cfg, ckpt, k)
+        assert (v["steps"], v["success"], v["spl"], v["actions"]) == (r["steps"], r["success"], r["spl"], t["actions"])
+        assert v["true"].tolist() == t["agent"] and v["believed"].tolist() == t["believed"]
+        assert len(v["depth"]) == r["steps"]

@@ -46,3 +46,19 @@ def test_same_learning_table(tmp_path):
     assert lines[4] == "| 0-300 | success | 0.3583 | 0.4583 | +0.1000 ± 0.0000 |"
     with pytest.raises(KitError, match="log.jsonl"):
         same_learning(tmp_path, [0, 2])
+
+
+def test_the_flat_point_by_hand():
+    """Success 10, 12, 14, 16, 16, 16, 16 at every 100k frames: the 4-snapshot slopes ending at 300k, 400k, 500k are
+    2, 1.4 and 0.6 points per 100k (least squares on x = 0..3), so the curve is flat from 500k on."""
+    from replicate.analysis.learning import flat_point, slope_per_100k
+
+    frames = [100_000 * k for k in range(7)]
+    values = [10, 12, 14, 16, 16, 16, 16]
+    assert slope_per_100k(frames[1:5], values[1:5]) == pytest.approx(1.4)
+    assert slope_per_100k(frames[2:6], values[2:6]) == pytest.approx(0.6)
+    assert flat_point(frames, values) == 500_000
+    assert flat_point(frames[::-1], values[::-1]) == 500_000  # in any order
+    assert flat_point(frames, [2 * k for k in range(7)]) is None  # still rising
+    assert flat_point(frames, values, budget=900_000) == 500_000  # 500k <= 600k: before the decay's last third
+    assert flat_point(frames, values, budget=600_000) is None  # 500k > 400k: the decay flattens it

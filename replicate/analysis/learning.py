@@ -1,4 +1,5 @@
-"""Two versions of the code trained with the same config and seeds: are their learning curves the same within the
+"""Learning curves: where a val curve flattens (`flat_point`, the budget screen of results/screens/README.md §5), and
+two versions of the code trained with the same config and seeds: are their learning curves the same within the
 noise? (`scripts/same_learning.sh`, docs/performance.md §4)
 
 A run's training Success in a frame window is the mean over the training episodes that finished in it (each
@@ -32,6 +33,32 @@ def window_mean(log: list[dict], lo: float, hi: float, key: str = "train_success
             num += value * weight
             den += weight
     return num / den if den else math.nan
+
+
+FLAT_SLOPE = 1.0  # points of val Success per 100k frames: under it a curve is flat (results/screens/README.md §5)
+FLAT_WINDOW = 4  # snapshots the slope is fitted over
+
+
+def slope_per_100k(frames, values) -> float:
+    """The least-squares slope of values (e.g. val Success in points) against frames, per 100,000 frames."""
+    x, y = np.asarray(frames, float) / 1e5, np.asarray(values, float)
+    dx = x - x.mean()
+    return float((dx * (y - y.mean())).sum() / (dx ** 2).sum())
+
+
+def flat_point(frames, values, budget: float | None = None, window: int = FLAT_WINDOW,
+               threshold: float = FLAT_SLOPE) -> int | None:
+    """The first snapshot F at which a curve is flat: the slope over the `window` snapshots up to F is under
+    `threshold` points per 100k frames; None if it never is. With `budget`, a run's learning rate decays linearly to
+    0 at its end, which flattens any curve there: only F at most two thirds of the budget count."""
+    order = np.argsort(frames)
+    f, v = np.asarray(frames)[order], np.asarray(values, float)[order]
+    for j in range(window - 1, len(f)):
+        if budget is not None and f[j] > budget * 2 / 3:
+            return None
+        if slope_per_100k(f[j - window + 1:j + 1], v[j - window + 1:j + 1]) < threshold:
+            return int(f[j])
+    return None
 
 
 def paired_t(diffs: list[float]) -> tuple[float, float]:

@@ -1,7 +1,7 @@
 """`replicate video`: one episode of a trained agent as a video. Each frame shows the depth the agent sees and a
 top-down map: the navigable area, the oracle shortest path (green), the agent's path so far (blue) and, for an
 agent with a GPS head, where it believes it is (orange); the title gives the episode's Success and SPL. The episode
-runs as `replicate eval` runs it: no privileged sensor, the run's setting and seed."""
+runs inside `replicate eval`'s own run (the same envs and draws), so it is the episode that eval scores."""
 
 from __future__ import annotations
 
@@ -13,53 +13,35 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import torch  # noqa: E402
 
 from replicate.errors import KitError  # noqa: E402
-from replicate.io import load_checkpoint  # noqa: E402
 from replicate.sim.world import World  # noqa: E402
-from replicate.task import sensors  # noqa: E402
-from replicate.task.env import VectorPointNavEnv  # noqa: E402
-from replicate.task.episodes import split_episodes  # noqa: E402
-from replicate.train.evaluate import eval_observation, policy_from_checkpoint  # noqa: E402
-from replicate.train.rollouts import to_torch  # noqa: E402
+from replicate.task.episodes import split_episodes, spread_over_scenes  # noqa: E402
+from replicate.train.evaluate import evaluate  # noqa: E402
 
 FPS = 4
 
 
 def record(cfg, checkpoint, index: int, split: str = "val") -> dict:
-    """Run the policy on episode `index` of the split: per step the depth frame, the true (x, z) and the believed
-    (x, z) (None without a GPS head), and the episode's record."""
+    """Episode `index` of the split (its place in the split's file) as `replicate eval` runs it: the same envs, the
+    same draws, so the same actions, path and outcome as that eval's record and its --trace (train/evaluate.py), run
+    until the episode ends. Per step the depth frame, the true (x, z) and the believed (x, z) (None without a GPS
+    head), and the episode's record."""
     episodes = split_episodes(cfg.data.episodes_dir, split)
     if not 0 <= index < len(episodes):
         raise KitError(f"--episode {index}: the '{split}' split has episodes 0..{len(episodes) - 1}")
-    ep = episodes[index]
-    policy, goal_sensor = policy_from_checkpoint(load_checkpoint(checkpoint), cfg, checkpoint)
-    policy.eval()
-    env = VectorPointNavEnv(cfg, [ep], 1, cfg.seed, World(cfg.sim, cfg.data.scenes_dir), privileged=False,
-                            shuffle=False, autoreset=False, goal_sensor=goal_sensor)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    obs, _ = env.reset()
-    state, prev, masks = policy.initial_state(1, torch.device("cpu")), torch.zeros(1, dtype=torch.long), torch.zeros(1)
-    start, yaw0 = np.asarray(ep.start_position, float), ep.start_yaw
-    depth, true_xz, believed = [], [start[[0, 2]]], []
-    has_gps = policy.cfg.use_aux
-    while True:
-        depth.append(obs["depth"][0, ..., 0].copy())
-        out = policy.act(to_torch(eval_observation(obs), torch.device("cpu")), prev, masks, state,
-                         deterministic=cfg.eval.deterministic, generator=gen)
-        gps = out["gps_pred"][0].numpy().astype(float)  # the GPS head's reading of this frame: [forward0, right0]
-        believed.append(sensors.from_start_frame(start, yaw0, gps)[[0, 2]])
-        state, prev, masks = out["state"], out["actions"], torch.ones(1)
-        obs, _, term, trunc, info = env.step(out["actions"].numpy())
-        if term[0] or trunc[0]:
-            rec = {k: float(info["episode"][k][0]) for k in ("success", "spl", "softspl", "distance_to_goal")}
-            rec["steps"] = int(info["episode"]["steps"][0])
-            true_xz.append(info["episode"]["position"][0][[0, 2]])
-            break
-        true_xz.append(info["position"][0][[0, 2]])
-    return {"episode": ep, "depth": depth, "true": np.array(true_xz), "believed": np.array(believed) if has_gps
-            else None, **rec, "scene": env.scene[0]}
+    ep, n = episodes[index], cfg.eval.num_episodes
+    evaluated = spread_over_scenes(episodes, n) if n and n < len(episodes) else episodes
+    at = [k for k, e in enumerate(evaluated) if (e.scene_id, e.episode_id) == (ep.scene_id, ep.episode_id)]
+    if not at:
+        raise KitError(f"--episode {index}: not among the {n} episodes `replicate eval` runs (eval.num_episodes); "
+                       f"pass --set eval.num_episodes=0")
+    t = evaluate(cfg, checkpoint, split=split, trace=at, depth=True, until_traced=True)["trajectories"][0]
+    return {"episode": ep, "depth": t["depth"], "true": np.array(t["agent"]),
+            "believed": np.array(t["believed"]) if "believed" in t else None, "steps": t["steps"],
+            "actions": t["actions"],
+            **{k: t[k] for k in ("success", "spl", "softspl", "distance_to_goal")},
+            "scene": World(cfg.sim, cfg.data.scenes_dir).get(ep.scene_id)}
 
 
 def frames(cfg, rec: dict) -> list[np.ndarray]:

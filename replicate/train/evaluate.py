@@ -23,7 +23,7 @@ from replicate.task.env import PRIVILEGED, VectorPointNavEnv
 from replicate.task.episodes import split_episodes, spread_over_scenes
 from replicate.task.metrics import EPISODE_KEYS, mean_ci
 from replicate.task.odometry import dead_reckoning
-from replicate.task.sensors import from_start_frame
+from replicate.train.recorder import Recorder
 from replicate.train.rollouts import to_torch
 
 
@@ -74,25 +74,13 @@ def _odometry(cfg, goal_sensor: str, checkpoint, num_envs: int):
     return OdometryTracker(load_vo(cfg.eval.odometry), num_envs)
 
 
-def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
-             trace: int = 0, probe=None) -> dict:
-    """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write
-    the per-episode records and the summary (with the checkpoint's training frames) there. trace=K also returns,
-    under "trajectories", the agent's (x, z) positions step by step in the split's first K episodes (the top-down
-    figure, Fig. A8), the action taken at each step and whether it collided, and for an agent with the aux losses
-    its belief: where its GPS head puts it at each step it acts from (one point fewer than the path: none for the
-    end). probe(policy, seen, prev, masks, state, draw), called after each `act` with that step's inputs (the memory
-    before it, the generator state its IB draw came from), returns one record per env; each traced episode keeps its
-    steps' records under "probed" (the wall probe)."""
-    torch.set_num_threads(max(1, cfg.train.threads))
-    split = split or cfg.eval.split
-    n = num_episodes if num_episodes is not None else cfg.eval.num_episodes
+def _setup(cfg, checkpoint, split: str, n):
+    """(checkpoint dict, policy on its device, its goal sensor, the episodes, the env, the odometry tracker or None)."""
     if isinstance(n, bool) or not isinstance(n, int) or n < 0:
         raise KitError(f"--episodes / eval.num_episodes must be an integer >= 0 (0 = the whole split), got {n!r}")
     ckpt = load_checkpoint(checkpoint)
     policy, goal_sensor = policy_from_checkpoint(ckpt, cfg, checkpoint)
-    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    policy.to(device).eval()
+    policy.to(torch.device("cuda" if torch.cuda.is_available() else "cpu")).eval()
     episodes = split_episodes(cfg.data.episodes_dir, split)
     if n and n < len(episodes):
         episodes = spread_over_scenes(episodes, n)
@@ -100,75 +88,59 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
     tracker = _odometry(cfg, goal_sensor, checkpoint, num_envs)
     env = VectorPointNavEnv(cfg, episodes, num_envs, cfg.seed, World(cfg.sim, cfg.data.scenes_dir),
                             privileged=False, shuffle=False, goal_sensor="pointgoal" if tracker else goal_sensor)
+    return ckpt, policy, episodes, env, tracker
+
+
+def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episodes: int | None = None,
+             trace=0, probe=None, depth: bool = False, until_traced: bool = False) -> dict:
+    """Run `checkpoint` on num_episodes (0 = all) of the split, taken round-robin over its scenes; with out_dir, write
+    the per-episode records and the summary (with the checkpoint's training frames) there.
+
+    trace=K (or a list of indices into the evaluated episodes) also returns, under "trajectories", what happened
+    step by step in those episodes (train/recorder.py: the path, actions, collisions, an aux agent's belief; with
+    `depth` the frames too). probe(policy, seen, prev, masks, state, draw), called after each `act` with that step's
+    inputs (the memory before it, the generator state its IB draw came from), returns one record per env, kept per
+    traced step under "probed" (the wall probe). until_traced: stop once the traced episodes have ended (`replicate
+    video`; no records are written). Every episode runs as in the whole eval, whatever is traced: the same envs,
+    the same draws (docs/grid.md §3)."""
+    torch.set_num_threads(max(1, cfg.train.threads))
+    split = split or cfg.eval.split
+    ckpt, policy, episodes, env, tracker = _setup(cfg, checkpoint, split, num_episodes if num_episodes is not None
+                                                  else cfg.eval.num_episodes)
+    device = next(policy.parameters()).device
+    picked = range(trace) if isinstance(trace, int) else trace
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
-    obs, _ = env.reset()
-    if tracker:  # the GPS+Compass agent's goal from the VO estimate (all zeros: the start pose) in place of the sensor
-        obs = {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)}
-    state = policy.initial_state(num_envs, device)
-    prev = torch.zeros(num_envs, dtype=torch.long, device=device)
-    masks = torch.zeros(num_envs, device=device)
-    records = []
-    by_key = {(e.scene_id, e.episode_id): e for e in episodes[:trace]}
-    traced = set(by_key)
-    paths = [[env.pos[i][[0, 2]].round(3).tolist()] for i in range(num_envs)]
-    estimates = [list(p) for p in paths]  # with eval.odometry: the VO estimate of the position, step by step
-    tracks_self = bool(traced) and policy.cfg.use_aux  # the trained GPS head: where the agent believes it is
-    beliefs = [[] for _ in range(num_envs)]  # its predicted GPS at each step it acts on, as a world (x, z)
-    taken = [[] for _ in range(num_envs)]  # per step: the action (0 STOP, 1 forward, 2 left, 3 right) and the hit
-    hits = [[] for _ in range(num_envs)]
-    records_of = [[] for _ in range(num_envs)]  # per step: the probe's record
-    starts = [(env.start_pos[i].copy(), float(env.start_yaw[i])) for i in range(num_envs)]
-    trajectories = []
-    while env.active.any():
+    obs = _odometry_goal(env.reset()[0], tracker, cfg)
+    rec = Recorder(env, {(e.scene_id, e.episode_id): e for e in (episodes[k] for k in picked if k < len(episodes))},
+                   policy.cfg.use_aux, tracker, probe is not None, depth)
+    state, prev = policy.initial_state(env.num_envs, device), torch.zeros(env.num_envs, dtype=torch.long, device=device)
+    masks = torch.zeros(env.num_envs, device=device)
+    while env.active.any() and not (until_traced and rec.traced_done()):
         seen, draw = to_torch(eval_observation(obs), device), gen.get_state() if probe else None
         with torch.no_grad():
             out = policy.act(seen, prev, masks, state, deterministic=cfg.eval.deterministic, generator=gen)
-        probed = probe(policy, seen, prev, masks, state, draw) if probe else None
-        state = out["state"]
-        actions = out["actions"]
-        if tracks_self:  # the prediction for the position the agent acts from (docs/grid.md §3: trajectories)
-            gps = out["gps_pred"].cpu().numpy()
-            for i in np.flatnonzero(env.active):
-                beliefs[i].append(from_start_frame(*starts[i], gps[i])[[0, 2]].round(3).tolist())
-        before = obs["depth"]
-        obs, _, term, trunc, info = env.step(actions.cpu().numpy())
+        rec.act(obs, out, probe(policy, seen, prev, masks, state, draw) if probe else None)
+        before, actions = obs["depth"], out["actions"].cpu().numpy()
+        obs, _, term, trunc, info = env.step(actions)
         done = term | trunc
-        if tracker:
-            a = actions.cpu().numpy()
-            tracker.step(before, obs["depth"], a, ~done, dead_reckoning(a, cfg.sim.forward_step, cfg.sim.turn_angle))
-            obs = {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)}
-        prev, masks = actions, torch.from_numpy((~done).astype(np.float32)).to(device)
-        ended = info["_episode"] if "episode" in info else np.zeros(num_envs, bool)
-        if traced:
-            a = actions.cpu().numpy()
-            for i in np.flatnonzero(info["active"] & ~ended):
-                paths[i].append(info["position"][i][[0, 2]].round(3).tolist())
-            for i in np.flatnonzero(info["active"] | ended):  # an ended env's last hit: its count less the ones before
-                taken[i].append(int(a[i]))
-                hits[i].append(bool(info["episode"]["collisions"][i] > sum(hits[i])) if ended[i]
-                               else bool(info["is_collision"][i]))
-                if probe:
-                    records_of[i].append(probed[i])
-            if tracker:
-                for i in np.flatnonzero(info["active"] | ended):
-                    estimates[i].append(from_start_frame(*starts[i], tracker.last[i])[[0, 2]].round(3).tolist())
-        for i in np.flatnonzero(ended):
-            rec = {k: float(info["episode"][k][i]) for k in EPISODE_KEYS}
-            rec.update(episode_id=info["episode"]["episode_id"][i], scene_id=info["episode"]["scene_id"][i],
-                       steps=int(info["episode"]["steps"][i]), collisions=int(info["episode"]["collisions"][i]),
-                       path_length=float(info["episode"]["path_length"][i]))
-            records.append(rec)
-            if (rec["scene_id"], rec["episode_id"]) in traced:
-                ep = by_key[(rec["scene_id"], rec["episode_id"])]
-                trajectories.append({**rec, "start": list(ep.start_position), "goal": list(ep.goal_position),
-                                     "agent": paths[i] + [info["episode"]["position"][i][[0, 2]].round(3).tolist()],
-                                     "actions": taken[i], "collided": hits[i],
-                                     **({"probed": records_of[i]} if probe else {}),
-                                     **({"estimate": estimates[i]} if tracker else {}),
-                                     **({"believed": beliefs[i]} if tracks_self else {})})
-            paths[i] = [info["position"][i][[0, 2]].round(3).tolist()]  # the next episode's start
-            estimates[i], starts[i] = list(paths[i]), (env.start_pos[i].copy(), float(env.start_yaw[i]))
-            beliefs[i], taken[i], hits[i], records_of[i] = [], [], [], []
+        if tracker:  # the GPS+Compass agent's goal from the VO estimate in place of its sensor (docs/odometry.md §4)
+            tracker.step(before, obs["depth"], actions, ~done, dead_reckoning(actions, cfg.sim.forward_step,
+                                                                            cfg.sim.turn_angle))
+            obs = _odometry_goal(obs, tracker, cfg)
+        state, prev = out["state"], out["actions"]
+        masks = torch.from_numpy((~done).astype(np.float32)).to(device)
+        rec.step(info)
+    return _summary(cfg, checkpoint, ckpt, split, episodes, rec, trace, out_dir if not until_traced else None)
+
+
+def _odometry_goal(obs: dict, tracker, cfg) -> dict:
+    """With eval.odometry: the goal from the VO estimate (all zeros at the start pose) in place of the sensor's."""
+    return {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)} if tracker else obs
+
+
+def _summary(cfg, checkpoint, ckpt, split, episodes, rec, trace, out_dir) -> dict:
+    """The split's summary (mean and 95 % CI per metric) with the traced trajectories; written to out_dir if given."""
+    records = rec.records
     if not records:
         raise KitError(f"split '{split}': no episodes were evaluated")
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
@@ -180,12 +152,9 @@ def evaluate(cfg, checkpoint, out_dir=None, split: str | None = None, num_episod
                **({"odometry": cfg.eval.odometry} if cfg.eval.odometry else {}),
                **{k: mean_ci([r[k] for r in records]) for k in EPISODE_KEYS}}
     if trace:
-        trajectories.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])
-        summary["trajectories"] = trajectories
+        summary["trajectories"] = sorted(rec.trajectories, key=lambda r: order[(r["scene_id"], r["episode_id"])])
     if out_dir is not None:
         out_dir = Path(out_dir)
         atomic_write_text(out_dir / f"eval_{split}_episodes.jsonl", "".join(json.dumps(r) + "\n" for r in records))
         atomic_write_json(out_dir / f"eval_{split}.json", {k: v for k, v in summary.items() if k != "trajectories"})
     return summary
-
-
