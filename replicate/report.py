@@ -55,7 +55,7 @@ def report(results, out, notebooks=NOTEBOOKS, notebook_dir: Path | None = None,
     if missing:
         raise KitError(f"{nb_dir}: notebooks {missing} not found (replicate report runs from a clone of the kit)")
     out.mkdir(parents=True, exist_ok=True)
-    for old in [*out.glob("*.png"), *out.glob("*.pdf"), *out.glob("tables/*"), out / "claims.md"]:
+    for old in [*out.glob("*.png"), *out.glob("*.pdf"), *out.glob("tables/*"), out / "claims.md", out / "summary.md"]:
         if old.is_file():  # what an earlier report wrote: this one writes again all that its runs feed
             old.unlink()
     for n in notebooks:
@@ -153,6 +153,8 @@ def write_report(results: Path, out: Path) -> Path:
               "ratio": "The GPS+Compass ceiling and AUX+IB / No Both val Success",
               "failures": "How the agents' val episodes end (over all seeds)",
               "vo_errors": "The odometry baseline's visual odometry: per-step errors"}
+    if (out / "summary.md").is_file():  # every verdict in one paragraph, before the tables (claims.summary)
+        lines += ["## Summary", "", (out / "summary.md").read_text(), ""]
     lines += ["## Tables", "", scale(results), ""]
     for name, title in titles.items():
         p = out / "tables" / f"{name}.md"

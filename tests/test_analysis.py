@@ -156,9 +156,12 @@ def test_sample_efficiency_weighs_every_curve_point_alike_on_shared_seeds_and_ep
 @pytest.mark.parametrize("soft,succ,expected", [((-0.02, 0.02), (0.4, 0.6), "supported"),
                                                 ((0.1, 0.3), (0.4, 0.6), "inconclusive"),
                                                 ((0.35, 0.5), (0.4, 0.6), "contradicted"),
-                                                ((-0.01, 0.01), (-0.1, 0.3), "inconclusive")])
+                                                ((-0.01, 0.01), (0.01, 0.3), "inconclusive"),
+                                                ((-0.01, 0.01), (-0.1, 0.3), "premise not met"),
+                                                ((-0.5, -0.3), (-0.4, -0.2), "premise not met")])
 def test_softspl_rule_reads_the_intervals(monkeypatch, soft, succ, expected):
-    """docs/grid.md §6: the SoftSPL gap's whole interval within half the Success gap's lower end."""
+    """docs/grid.md §6: the SoftSPL gap's whole interval within half the Success gap's lower end; read only where the
+    Success gap's interval is above 0 (the claim's premise: AUX+IB beats No Both on Success)."""
     comps = [{"lo": soft[0], "hi": soft[1], "diff": sum(soft) / 2}, {"lo": succ[0], "hi": succ[1], "diff": sum(succ) / 2}]
     claim = dict(C.CLAIMS[2], build=lambda r, s: comps if s == "semi_idealized" else [])
     assert C.check(None, claim)[0]["verdict"] == expected
@@ -232,7 +235,12 @@ def test_a_single_seed_is_said_beside_an_inconclusive_or_untestable_verdict_too(
     assert row["verdict"] == "untestable at this scale"
     assert row["why"] == ("spl: the paper's effect scaled to the kit, +20.0, is below the minimum detectable effect "
                           "50.0; also one seed so far, and one seed's interval leaves the seed-to-seed spread out")
-    comps[0]["seeds"] = 3
+    comps[0]["seeds"] = 3  # three seeds: [-10, +10] excludes the scaled +20, so the MDE no longer makes it untestable
+    assert C.check(None, claim)[0]["verdict"] == "inconclusive"
+    assert C.check(None, claim)[0]["why"] == ("spl: the interval's upper end, +10.0, falls short of the paper's effect "
+                                              "scaled to the kit, +20.0 (an effect of the paper's size would have "
+                                              "shown)")
+    comps[0]["hi"] = 0.3  # ... and one that holds it stays untestable
     assert C.check(None, claim)[0]["why"] == ("spl: the paper's effect scaled to the kit, +20.0, is below the minimum "
                                               "detectable effect 50.0")
 
@@ -240,7 +248,8 @@ def test_a_single_seed_is_said_beside_an_inconclusive_or_untestable_verdict_too(
 def test_an_untestable_verdict_gives_the_mde_reason_before_the_one_seed_one():
     """One seed: [-30, -10] would contradict the claim; the second comparison (+20 scaled, MDE 50, interval
     across 0) could not have seen the paper's effect, so the verdict is untestable and says that first."""
-    comps = [{"metric": "success", "lo": -0.3, "hi": -0.1, "diff": -0.2, "mde": 0.05, "scaled": None, "seeds": 1},
+    comps = [{"metric": "success", "lo": -0.3, "hi": -0.1, "diff": -0.2, "mde": 0.05, "scaled": None, "seeds": 1,
+              "slopes": {"semi_idealized/aux_ib": 0.2, "semi_idealized/no_both": -0.4}},  # both flat
              {"metric": "spl", "lo": -0.1, "hi": 0.1, "diff": 0.0, "mde": 0.5, "scaled": 0.2, "seeds": 1}]
     claim = dict(C.CLAIMS[4], build=lambda r, s: comps if s == "semi_idealized" else [])
     row = C.check(None, claim)[0]
@@ -482,3 +491,56 @@ def test_failure_modes_split_the_failures_by_how_they_ended(tmp_path):
     assert row == {"setting": "realistic", "agent": "AUX+IB", "seeds": 2, "episodes": 8, "success": 37.5,
                    "reached the step limit": 12.5, "stopped short": 50.0, "failures' median distance left (m)": 2.0,
                    "steps that collided": round(100 * 12 / 44, 1), "mean steps": 5.5}
+
+
+@pytest.mark.parametrize("slopes,expected", [({"semi_idealized/aux_ib": 0.4, "semi_idealized/no_both": 0.9},
+                                               "contradicted"),
+                                              ({"semi_idealized/aux_ib": 0.4, "semi_idealized/no_both": 1.8},
+                                               "reversed at this budget, still learning"),
+                                              ({"semi_idealized/aux_ib": None, "semi_idealized/no_both": 0.2},
+                                               "reversed at this budget, still learning")])
+def test_contradicted_only_where_both_agents_are_flat_at_the_budget(slopes, expected):
+    """docs/grid.md §6: an interval against the paper's sign contradicts it only when both agents' val Success rises
+    under 1 point per 100k frames over their last 4 snapshots; otherwise it is reversed at this budget."""
+    comps = [{"a": "semi_idealized/aux_ib", "b": "semi_idealized/no_both", "metric": "success", "lo": -0.08,
+              "hi": -0.02, "diff": -0.05, "mde": 0.03, "scaled": 0.30, "seeds": 5, "slopes": slopes}]
+    claim = dict(C.CLAIMS[0], build=lambda r, s: comps if s == "semi_idealized" else [])
+    row = C.check(None, claim)[0]
+    assert row["verdict"] == expected
+    assert row["size"] == "at -17 % of the paper's scaled effect (the paper's size excluded)"  # -5 / +30
+    if expected != "contradicted":
+        assert row["why"].startswith("not flat: ") and row["why"].endswith("(flat: under 1)")
+        assert ("No Both (semi-idealized) +1.8 points of val Success per 100k frames over its last 4 snapshots"
+                in row["why"]) != ("AUX+IB (semi-idealized) has fewer than 4 snapshots to tell" in row["why"])
+
+
+def test_a_supported_verdict_says_its_size_and_the_summary_says_every_verdict():
+    """+12.4 [+5.6, +19.3] against the paper's scaled +50: supported at 25 %, the paper's size excluded; [+5, +60]
+    would hold it. The summary names every claim and defines the minimum detectable effect."""
+    comps = [{"a": "semi_idealized/aux_ib", "b": "semi_idealized/no_both", "metric": "success", "lo": 0.056,
+              "hi": 0.193, "diff": 0.124, "mde": 0.093, "scaled": 0.50, "seeds": 5, "slopes": {}}]
+    claim = dict(C.CLAIMS[0], build=lambda r, s: comps if s == "semi_idealized" else [])
+    row = C.check(None, claim)[0]
+    assert (row["verdict"], row["size"]) == ("supported", "at 25 % of the paper's scaled effect (the paper's size "
+                                                          "excluded)")
+    comps[0]["hi"] = 0.60
+    assert C.check(None, claim)[0]["size"].endswith("(the paper's size within the interval)")
+    checked = [{"settings": [dict(row, setting="semi_idealized")]} for _ in C.CLAIMS]
+    text = C.summary(checked)
+    assert text.count("semi-idealized supported, at 25 %") == len(C.CLAIMS) and "minimum detectable effect (" in text
+    assert "\n" not in text  # one paragraph
+
+
+def test_late_slope_is_the_seed_mean_success_slope_over_the_last_four_snapshots(tmp_path):
+    """Two seeds at 100k-500k frames, the first frame count left out (the last four count): means 25, 50, 50, 75 %
+    give a slope of 75 / 5 = 15 points per 100k frames (least squares on x = 2..5); fewer than 4 frame counts: None."""
+    pattern = {200_000: ([1, 0, 0, 0], [0, 1, 0, 0]), 300_000: ([1, 1, 0, 0], [1, 0, 1, 0]),
+               400_000: ([1, 1, 0, 0], [0, 0, 1, 1]), 500_000: ([1, 1, 1, 0], [1, 1, 0, 1]),
+               100_000: ([0, 0, 0, 0], [0, 0, 0, 0])}
+    for frames, (s0, s1) in pattern.items():
+        write_cell(tmp_path, "semi_idealized/aux_ib", 0, frames, scores(s0), final=frames == 500_000)
+        write_cell(tmp_path, "semi_idealized/aux_ib", 1, frames, scores(s1), final=frames == 500_000)
+    write_cell(tmp_path, "semi_idealized/no_both", 0, 500_000, scores([0, 0, 0, 0]))
+    write_table(tmp_path)
+    assert C.late_slope(tmp_path, "semi_idealized/aux_ib") == pytest.approx(15.0)
+    assert C.late_slope(tmp_path, "semi_idealized/no_both") is None

@@ -2,15 +2,25 @@
 comparisons A - B on the same val episodes, and its verdict follows from their 95 % intervals:
 
   supported      every comparison has the paper's sign and its interval excludes 0;
-  contradicted   some comparison's interval excludes 0 with the opposite sign;
+  contradicted   some comparison's interval excludes 0 with the opposite sign, and both of its agents are flat at
+                 the budget (the slope of val Success over their last 4 snapshots is under 1 point per 100k frames,
+                 `learning.FLAT_SLOPE`; the odometry baseline has no curve: its AUX+IB is the agent read);
+  reversed at this budget, still learning
+                 the same interval, but one of its agents is still learning;
   inconclusive   otherwise (an interval includes 0, or a comparison has a single seed);
   untestable at this scale
                  inconclusive, and some comparison's minimum detectable effect is larger than the paper's
-                 difference scaled to the kit's GPS+Compass ceiling (`scaled`): the grid could not have seen it;
-                 (an end-of-budget comparison left open carries its trend along the val curve: the slope per 100k
-                 frames and the budget at which a straight line reaches its minimum detectable effect);
-                 or inconclusive, for a claim about the bottleneck, whose channel is shut (KL_SHUT)
+                 difference scaled to the kit's GPS+Compass ceiling (`scaled`), with an interval that holds both 0 and
+                 that effect: the grid could not have seen it; an interval that excludes the paper's scaled effect
+                 says so instead, whatever the MDE (an end-of-budget comparison left open carries its trend along the
+                 val curve: the slope per 100k frames and the budget at which a straight line reaches its minimum
+                 detectable effect); or inconclusive, for a claim about the bottleneck, whose channel is shut (KL_SHUT)
+  premise not met
+                 the SoftSPL claim, where AUX+IB's Success gap over No Both does not have the paper's sign
   missing        the runs are not in the results folder (the message says which and how to make them).
+
+Where the paper gives a number, each verdict carries its size (`size`): the claim's first comparison as a share of
+the paper's scaled effect, and whether its interval excludes that effect (docs/grid.md §6).
 """
 
 from __future__ import annotations
@@ -18,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from replicate.analysis import results as R
+from replicate.analysis.learning import FLAT_SLOPE, FLAT_WINDOW, slope_per_100k
 from replicate.analysis.paper_numbers import TABLE1, TABLE2, TABLE3
 
 SETTINGS = ("semi_idealized", "realistic")
@@ -169,6 +180,22 @@ def success_ratio(results) -> "pd.DataFrame":
 PAPER_CEILING = 1.0  # the paper gives no number for its GPS+Compass agent ("nearly perfectly", Sec. 1): docs/grid.md §6
 
 
+def late_slope(results, experiment: str) -> float | None:
+    """Val Success (points) per 100k frames over the experiment's last FLAT_WINDOW evaluated frame counts, on the
+    seeds and episodes all of them share (the curve episodes), seed means: under FLAT_SLOPE it is flat at its budget.
+    None with fewer frame counts."""
+    ev = R.load_evals(results)
+    frames = sorted(set(ev[ev["experiment"] == experiment]["frames"]))[-FLAT_WINDOW:]
+    if len(frames) < FLAT_WINDOW:
+        return None
+    at = [R.episode_matrix(results, experiment, "success", ev, f) for f in frames]
+    seeds = set.intersection(*(set(s) for _, s, _ in at))
+    keys = set.intersection(*(set(k) for _, _, k in at))
+    means = [100 * m[[s.index(x) for x in sorted(seeds)]][:, [k.index(x) for x in sorted(keys)]].mean()
+             for m, s, k in at]
+    return slope_per_100k(frames, means)
+
+
 def _cmp(results, a, b, metric, paper=None, frames=None) -> dict:
     if frames == "curve":
         diff, keys = _curve_diff(results, a, b, metric)
@@ -178,7 +205,8 @@ def _cmp(results, a, b, metric, paper=None, frames=None) -> dict:
     top = ceiling(results, a.partition("/")[0], metric) if paper is not None else None
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
             "seeds": est["seeds"], "scenes": est["scenes"], "mde": est["mde"], "paper": paper,
-            "scaled": None if top is None else paper / 100 * top / PAPER_CEILING, "curve": frames == "curve"}
+            "scaled": None if top is None else paper / 100 * top / PAPER_CEILING, "curve": frames == "curve",
+            "slopes": {e: late_slope(results, e) for e in (a, b) if not e.endswith("/odometry")}}
 
 
 def verdict(comparisons: list[dict], sign: int = +1) -> str:
@@ -265,9 +293,14 @@ def check(results, claim: dict) -> list[dict]:
             continue
         if not comps:
             continue
+        why = ""
         if claim["sign"] == 0:  # SoftSPL comparable: its gap's interval below half the Success gap's
             soft, succ = comps
-            if succ["lo"] > 0 and max(abs(soft["lo"]), abs(soft["hi"])) < 0.5 * succ["lo"]:
+            if succ["lo"] <= 0:  # docs/grid.md §6: the claim is about agents that differ in Success
+                v = "premise not met"
+                why = (f"it is read only where AUX+IB beats No Both on Success; here that gap is "
+                       f"{100 * succ['diff']:+.1f} [{100 * succ['lo']:+.1f}, {100 * succ['hi']:+.1f}]")
+            elif max(abs(soft["lo"]), abs(soft["hi"])) < 0.5 * succ["lo"]:
                 v = "supported"
             elif min(abs(soft["lo"]), abs(soft["hi"])) > 0.5 * succ["hi"] and soft["lo"] * soft["hi"] > 0:
                 v = "contradicted"
@@ -275,13 +308,25 @@ def check(results, claim: dict) -> list[dict]:
                 v = "inconclusive"
         else:
             v = verdict(comps, claim["sign"])
-        why, one = "", min(k.get("seeds", 2) for k in comps) < 2
+        if v == "contradicted" and claim["sign"]:  # contradicted only by agents that have stopped learning
+            against = [k for k in comps if (k["hi"] < 0 if claim["sign"] > 0 else k["lo"] > 0)]
+            rising = {e: x for k in against for e, x in (k.get("slopes") or {k.get("a", "?"): None}).items()
+                      if x is None or x >= FLAT_SLOPE}
+            if rising:
+                v = "reversed at this budget, still learning"
+                why = "not flat: " + "; ".join(
+                    f"{R.label(e)} has fewer than 4 snapshots to tell" if x is None else
+                    f"{R.label(e)} {x:+.1f} points of val Success per 100k frames over its last 4 snapshots"
+                    for e, x in rising.items()) + f" (flat: under {FLAT_SLOPE:g})"
+        one = min(k.get("seeds", 2) for k in comps) < 2
         if one:  # docs/grid.md §4: said beside whatever verdict it gets
-            why = "one seed so far, and one seed's interval leaves the seed-to-seed spread out"
-        if one and v in ("supported", "contradicted"):
+            why = "one seed so far, and one seed's interval leaves the seed-to-seed spread out" + \
+                (f"; {why}" if why else "")
+        if one and v in ("supported", "contradicted", "reversed at this budget, still learning"):
             why, v = f"{why}; it would read {v}", "inconclusive"
         small = [k for k in comps if k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
-                 and k["lo"] <= 0 <= k["hi"]]
+                 and k["lo"] <= 0 <= k["hi"]  # could not have seen it, nor ruled it out (one seed rules nothing out)
+                 and (k["lo"] <= k["scaled"] <= k["hi"] or k.get("seeds", 2) < 2)]
         if v == "inconclusive" and small:  # a comparison that could not have seen the paper's effect, and did not
             v, k = "untestable at this scale", small[0]
             why = (f"{k['metric']}: the paper's effect scaled to the kit, {100 * k['scaled']:+.1f}, is below the "
@@ -316,10 +361,21 @@ def check(results, claim: dict) -> list[dict]:
                    f"they measured"
                    + (f"; also {why}" if why else ""))
         row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
+        sized = [k for k in comps if k.get("scaled")]
+        if sized and v not in ("missing", "premise not met"):
+            row["size"] = size(sized[0])
         if kl:
             row["kl"] = kl
         out.append(row)
     return out
+
+
+def size(k: dict) -> str:
+    """A comparison's size in words: its difference as a share of the paper's scaled effect, and whether its interval
+    excludes that effect (docs/grid.md §6)."""
+    inside = k["lo"] <= k["scaled"] <= k["hi"]
+    return (f"at {100 * k['diff'] / k['scaled']:.0f} % of the paper's scaled effect (the paper's size "
+            f"{'within the interval' if inside else 'excluded'})")
 
 
 def _falls_short(k: dict, sign: int) -> bool:
@@ -344,7 +400,8 @@ def markdown(checked: list[dict]) -> str:
         lines += [f"### {c['claim']}", "", f"Paper: {c['paper']}." + (f" Rule: {c['note']}." if c["note"] else ""),
                   ""]
         for s in c["settings"]:
-            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**" + (f" ({s['why']})" if "why" in s else "")
+            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**" + (f", {s['size']}" if "size" in s else "") \
+                + (f" ({s['why']})" if "why" in s else "")
             if s["verdict"] == "missing":
                 lines.append(f"{head} — {s['missing']}")
                 continue
@@ -357,7 +414,8 @@ def markdown(checked: list[dict]) -> str:
                 lines.append(f"  - {R.label(k['a'])} − {R.label(k['b'])}, {k['metric']}{where}: "
                              f"{100 * k['diff']:+.1f} [{100 * k['lo']:+.1f}, {100 * k['hi']:+.1f}] "
                              f"over {k['seeds']} seed(s) x {k['scenes']} val scene(s); "
-                             f"minimum detectable effect {100 * k['mde']:.1f}{paper}")
+                             f"minimum detectable effect {100 * k['mde']:.1f}{paper}"
+                             + (f"; {size(k)}" if k.get("scaled") else ""))
                 if k.get("trend"):
                     lines.append("    - " + trend_text(k["trend"]))
             if "kl" in s:
@@ -377,3 +435,24 @@ def trend_text(t: dict) -> str:
         return out + "; at that slope it does not head for the minimum detectable effect"
     return out + (f"; a straight line reaches the minimum detectable effect at {t['reach'] / 1e6:.2f}M frames "
                   f"({t['reach'] / t['frames']:.1f}x this budget)")
+
+
+SHORT = ["AUX+IB beats No Both", "The aux losses drive Success and SPL", "SoftSPL stays comparable",
+         "The IB improves sample efficiency", "DSR improves SPL", "β = 1 over-uses the privileged information",
+         "AUX+IB beats the odometry baseline", "The pretrained encoder beats scratch"]  # CLAIMS' short names
+
+
+def summary(checked: list[dict]) -> str:
+    """One paragraph, REPORT.md's first: every claim's verdict in every setting, with its size, and the minimum
+    detectable effect defined where it is first used."""
+    parts = []
+    for name, c in zip(SHORT, checked):
+        said = [f"{s['setting'].replace('_', '-')} {s['verdict']}" + (f", {s['size']}" if "size" in s else "")
+                for s in c["settings"]]
+        parts.append(f"{name}: {'; '.join(said)}.")
+    return ("Each claim of the paper is checked in each setting it is made in, by paired differences on the same val "
+            "episodes with 95 % intervals over seeds, val scenes and episodes (docs/grid.md §4, §6). A verdict "
+            "\"untestable at this scale\" means the comparison's minimum detectable effect (the smallest true "
+            "difference its interval would tell from 0 four times in five) is larger than the paper's effect scaled to "
+            "the kit. The size is the difference as a share of the paper's effect scaled to the kit's GPS+Compass "
+            "ceiling. " + " ".join(parts))
