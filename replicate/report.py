@@ -80,6 +80,8 @@ CAPTIONS = {  # a figure's file name (its start) -> what it shows, as the paper 
     "figA10_": "Fig. A10: beta decay against beta = 10 (realistic, DSR)",
     "fig_kl_core": "The bottleneck's KL per element during training: AUX+IB (beta = 10, no DSR) in both settings",
     "fig_odometry_drift": "The odometry baseline: distance between the VO estimate and the true position, by step",
+    "fig_gradients_": "Where the gradient goes: each loss group's gradient norm before the clip, its share at the LSTM "
+                      "and the clip factor, per Table-1 agent (docs/agent.md §14)",
 }
 
 

@@ -544,3 +544,21 @@ def test_late_slope_is_the_seed_mean_success_slope_over_the_last_four_snapshots(
     write_table(tmp_path)
     assert C.late_slope(tmp_path, "semi_idealized/aux_ib") == pytest.approx(15.0)
     assert C.late_slope(tmp_path, "semi_idealized/no_both") is None
+
+
+def test_the_gradient_figure_draws_the_logged_groups_and_says_when_no_cell_logged_them(tmp_path):
+    """docs/agent.md §14: a cell whose log has the loss groups' norms gets a column; cells without them (trained
+    before the kit logged them) are left out, and with none the figure is one Missing line."""
+    from replicate.analysis import plots
+
+    log = [{"update": u, "frames": 16 * u, "clip_coef": 0.5,
+            **({"grad_ppo": 0.1, "grad_aux": 2.0, "grad_kl": 0.01, "share_lstm_ppo": 0.1, "share_lstm_aux": 0.8,
+                "share_lstm_kl": 0.1} if u % 2 == 0 else {})} for u in range(1, 21)]
+    write_cell(tmp_path, "semi_idealized/aux_ib", 0, 320, scores([1, 0, 0, 0]), log=log)
+    write_cell(tmp_path, "semi_idealized/no_both", 0, 320, scores([0, 0, 0, 0]), log=[{"update": 1, "frames": 16}])
+    write_table(tmp_path)
+    assert R.log_curve(tmp_path, "semi_idealized/aux_ib", "grad_aux", window=5)["mean"].tolist() == [2.0] * 6
+    png, pdf = plots.gradients(tmp_path, ["semi_idealized/aux_ib", "semi_idealized/no_both"], tmp_path / "g")
+    assert png.is_file() and pdf.is_file()
+    with pytest.raises(R.Missing, match="no gradient log in semi_idealized/no_both"):
+        plots.gradients(tmp_path, ["semi_idealized/no_both"], tmp_path / "h")

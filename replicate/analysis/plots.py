@@ -88,6 +88,44 @@ def log_curves(results, panels: list[tuple[str, list[str]]], key: str, out, titl
     return save(fig, out)
 
 
+GROUPS = {"ppo": "PPO (policy + value + entropy)", "aux": "aux losses", "kl": "β · KL"}  # docs/agent.md §14
+
+
+def gradients(results, experiments: list[str], out, title: str = "", max_grad_norm: float = 0.5,
+              window: int = 5) -> list[Path]:
+    """Where the gradient goes (docs/agent.md §14), one column per experiment: above, each loss group's gradient norm
+    before the clip, with the clip's threshold; below, each group's share of the gradient at the LSTM and the clip
+    factor. Mean over seeds of a `window`-point moving average of the measured updates, the band min / max."""
+    runs = {}
+    for exp in experiments:
+        try:
+            runs[exp] = {k: R.log_curve(results, exp, k, window=window) for k in
+                         [f"grad_{g}" for g in GROUPS] + [f"share_lstm_{g}" for g in GROUPS] + ["clip_coef"]}
+        except R.Missing:
+            continue
+    if not runs:
+        raise R.Missing(f"no gradient log in {', '.join(experiments)}: cells trained before the kit logged it "
+                        f"(docs/agent.md §14)")
+    fig, axes = plt.subplots(2, len(runs), figsize=(4.2 * len(runs), 6.4), squeeze=False, sharex="col")
+    for j, (exp, c) in enumerate(runs.items()):
+        top, bottom = axes[0][j], axes[1][j]
+        for g, name in GROUPS.items():
+            for ax, key in ((top, f"grad_{g}"), (bottom, f"share_lstm_{g}")):
+                d = c[key]
+                line, = ax.plot(d["frames"], d["mean"], label=name)
+                ax.fill_between(d["frames"], d["min"], d["max"], color=line.get_color(), alpha=0.15)
+        top.axhline(max_grad_norm, color="k", ls=":", lw=1, label=f"clip at {max_grad_norm:g}")
+        d = c["clip_coef"]
+        bottom.plot(d["frames"], d["mean"], "k--", lw=1, label="clip factor")
+        _panel(top, R.label(exp), None, "gradient norm before the clip", logy=True)
+        _frames_axis(bottom)
+        _panel(bottom, "", None, "share at the LSTM; clip factor")
+        bottom.set_ylim(0, 1.05)
+    if title:
+        fig.suptitle(title)
+    return save(fig, out)
+
+
 def trajectories(panels: list[tuple[str, dict]], grid_map, out, title: str = "") -> list[Path]:
     """Top-down views of one episode (Fig. A8): for each (title, trajectory) the navigable map, the agent's path
     (blue) and the oracle shortest path (green). A trajectory is a dict with "agent" [[x, z], ...], "oracle",
