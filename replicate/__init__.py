@@ -1,4 +1,5 @@
-"""pointnav-ib: a replication kit for "Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck"."""
+"""pointnav-ib: a replication kit for "Realistic PointGoal Navigation via Auxiliary Losses and Information
+Bottleneck"."""
 
 __version__ = "0.1.0"
 

@@ -12,20 +12,28 @@ from typing import List, Optional
 
 import typer
 from rich.console import Console
+from typer._click.exceptions import NoArgsIsHelpError, UsageError  # typer 0.29 carries its own click (pinned)
 
 from replicate.config import SHIPPED_CONFIGS, Config, load_config
 from replicate.errors import KitError
 from replicate.train.launch import WorkersFailed, exit_worker, mark_error_said
 
-app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
-                  help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information Bottleneck")
-bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (numbers to report, not tests).")
+HELP = {"help_option_names": ["-h", "--help"]}  # -h works too
+# rich_markup_mode=None: click's plain help (flags as `--json`, not `--json <bool>`) and errors caught in main()
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True, context_settings=HELP,
+                  rich_markup_mode=None,
+                  help="Replication kit: Realistic PointGoal Navigation via Auxiliary Losses and Information "
+                       "Bottleneck")
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (numbers to report, not tests).", context_settings=HELP,
+                        rich_markup_mode=None)
 app.add_typer(bench_app, name="bench")
-vo_app = typer.Typer(no_args_is_help=True, help="The odometry baseline's visual odometry (docs/odometry.md).")
+vo_app = typer.Typer(no_args_is_help=True, help="The odometry baseline's visual odometry (docs/odometry.md).",
+                     context_settings=HELP, rich_markup_mode=None)
 app.add_typer(vo_app, name="vo")
 console = Console(stderr=True)
 
-ConfigOpt = typer.Option(None, "--config", "-c", help="YAML config (see paper_configs/)")
+ConfigOpt = typer.Option(None, "--config", "-c", show_default="none: the built-in defaults, paper scale "
+                         "(replicate/config.py)", help="YAML config (see paper_configs/)")
 SetOpt = typer.Option(None, "--set", help="override a config key, e.g. --set sim.width=128 (repeatable)")
 
 
@@ -151,7 +159,8 @@ def train(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt
 def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pretrain | train`, or a checkpoint.pt"),
              config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
              split: Optional[str] = typer.Option(None, help="episode split (default: eval.split)"),
-             episodes_n: Optional[int] = typer.Option(None, "--episodes", help="N episodes, round-robin over the scenes (0 = all)"),
+             episodes_n: Optional[int] = typer.Option(None, "--episodes",
+                                                      help="N episodes, round-robin over the scenes (0 = all)"),
              out: Optional[Path] = typer.Option(None, help="folder for the records (default: the checkpoint's)"),
              seed: Optional[int] = SeedOpt,
              trace: int = typer.Option(0, help="also keep the paths (and an aux agent's believed positions) of the "
@@ -204,7 +213,8 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
 @vo_app.command("collect")
 def vo_collect(checkpoint: Path = typer.Argument(..., help="checkpoint.pt of a `replicate pretrain` run (GPS+Compass)"),
                config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
-               pairs: Optional[int] = typer.Option(None, help="depth pairs to collect (default: the config's vo.pairs)"),
+               pairs: Optional[int] = typer.Option(None,
+                                                   help="depth pairs to collect (default: the config's vo.pairs)"),
                split: str = typer.Option("train", help="episode split to walk"),
                out: Path = typer.Option(Path("data/vo/pairs.npz"), help=".npz file to write")):
     """Depth pairs with their true moves, from the GPS+Compass agent walking the split in the config's setting."""
@@ -285,7 +295,8 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
            jobs: int = typer.Option(1, "--jobs", "-j", help="cells run side by side (local backend)"),
            backend: str = typer.Option("local", help="local (processes here) | slurm (one submitit job per cell)"),
            partition: Optional[str] = typer.Option(None, help="slurm: the partition"),
-           gpus: int = typer.Option(0, help="slurm: GPUs per cell (torchrun starts the config's train.workers on them)"),
+           gpus: int = typer.Option(0,
+                                    help="slurm: GPUs per cell (torchrun starts the config's train.workers on them)"),
            cpus: int = typer.Option(8, help="slurm: CPUs per cell"),
            hours: float = typer.Option(24.0, help="slurm: time limit per cell"),
            cluster: Optional[str] = typer.Option(None, hidden=True, help="submitit cluster (local: for testing)"),
@@ -360,13 +371,24 @@ def main():
     warnings.showwarning = _one_line_warning  # the kit's warnings are messages to the user, not code locations
     try:
         try:
-            app()
+            rc = app(standalone_mode=False)  # the errors below are ours to print; an Exit returns its code
+        except NoArgsIsHelpError as e:  # `replicate` or `replicate vo` alone: the help
+            print(e.format_message())
+            sys.exit(0)
+        except UsageError as e:  # a mistyped command or option, a bad value: one line
+            where = f"replicate {e.ctx.command_path.split(' ', 1)[1]}" if e.ctx and " " in e.ctx.command_path \
+                else "replicate"
+            print(f"error: {e.format_message()} (`{where} -h` lists the options)", file=sys.stderr)
+            sys.exit(2)
+        except typer.Abort:  # Ctrl-C at a prompt or while a command runs
+            sys.exit(130)
         except KitError as e:
             mark_error_said()  # DD-PPO rank 0: its launcher adds no second line
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
         except WorkersFailed as e:  # DD-PPO workers failed: rank 0 has printed the one-line error already
             sys.exit(e.rc)
+        sys.exit(rc if isinstance(rc, int) and not isinstance(rc, bool) else 0)  # no command returns a value
     except SystemExit as e:
         exit_worker(e.code)
         raise

@@ -1,5 +1,5 @@
-"""Typed configuration: every section of a run as a dataclass, loaded from YAML (a safe loader with YAML 1.2 booleans and floats: `off` is a
-string, `1e-3` a number), with `--set a.b=c` overrides.
+"""Typed configuration: every section of a run as a dataclass, loaded from YAML (a safe loader with YAML 1.2 booleans
+and floats: `off` is a string, `1e-3` a number), with `--set a.b=c` overrides.
 
 A YAML file may name a parent with `inherit: other.yaml` (relative to itself), or several, `inherit: [a.yaml, b.yaml]`
 (later ones override earlier ones); its own keys then override the parents'.
@@ -131,7 +131,8 @@ class ScenesConfig:
 
 @dataclass
 class GeneratorConfig:
-    """habitat-lab `pointnav_generator.py` defaults (docs/simulator.md §5); the mini scale narrows the distance range."""
+    """habitat-lab `pointnav_generator.py` defaults (docs/simulator.md §5);
+    the mini scale narrows the distance range."""
     closest_dist_limit: float = 1.0  # shortest start-goal geodesic, metres (docs/simulator.md §5 step 2)
     furthest_dist_limit: float = 30.0  # longest start-goal geodesic, metres (docs/simulator.md §5 step 2)
     geodesic_to_euclid_min_ratio: float = 1.1  # below it a start is mostly rejected (docs/simulator.md §5 step 2)
@@ -326,7 +327,8 @@ class TrainConfig:
             raise KitError(f"train.grad_log_every must be an integer >= 0 (updates; 0 = never), got "
                            f"{self.grad_log_every!r}")
         if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
-            raise KitError(f"train.snapshot_every must be an integer >= 0 (frames; 0 = none), got {self.snapshot_every!r}")
+            raise KitError(f"train.snapshot_every must be an integer >= 0 (frames; 0 = none), got "
+                           f"{self.snapshot_every!r}")
         if not (math.isfinite(self.max_minutes) and self.max_minutes >= 0):
             raise KitError(f"train.max_minutes must be a number >= 0 (0 = no limit), got {self.max_minutes!r}")
         if not 0.0 < self.sync_frac <= 1.0 or not 0.0 <= self.min_rollout_frac <= 1.0:
@@ -349,7 +351,8 @@ class EvalConfig:
     def __post_init__(self):
         _positive_ints("eval", self, ("num_envs",))
         if isinstance(self.num_episodes, bool) or self.num_episodes < 0:
-            raise KitError(f"eval.num_episodes must be an integer >= 0 (0 = the whole split), got {self.num_episodes!r}")
+            raise KitError(f"eval.num_episodes must be an integer >= 0 (0 = the whole split), got "
+                           f"{self.num_episodes!r}")
 
 
 @dataclass
@@ -387,8 +390,8 @@ class Config:
         goal_from_gps = self.agent.use_aux or self.agent.no_aux_goal == "subtract_gps"
         if self.task.goal_coords == "polar" and self.train.goal_sensor == "pointgoal" and goal_from_gps:
             raise KitError("task.goal_coords=polar: this agent corrects its start-frame goal with its predicted GPS "
-                           "in metres (pointgoal - GPS_pred, docs/agent.md §2 row 12), which needs cartesian goals; keep "
-                           "task.goal_coords=cartesian (the GPS+Compass agent, train.goal_sensor="
+                           "in metres (pointgoal - GPS_pred, docs/agent.md §2 row 12), which needs cartesian goals; "
+                           "keep task.goal_coords=cartesian (the GPS+Compass agent, train.goal_sensor="
                            "pointgoal_with_gps_compass, takes polar)")
 
 
@@ -402,7 +405,8 @@ _Loader.yaml_implicit_resolvers = {k: [(tag, rx) for tag, rx in v if tag != "tag
                                    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
 _Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
                               list("tTfF"))
-_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                              re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
                               list("-+0123456789"))
 
 

@@ -1,5 +1,6 @@
 """`replicate demo` (the short end-to-end replication: the report from the committed reference runs, then a live
-AUX+IB vs No Both pair beside them) and the `pretrain` / `train` commands' driver (their progress: train/progress.py)."""
+AUX+IB vs No Both pair beside them) and the `pretrain` / `train` commands' driver (their progress:
+train/progress.py)."""
 
 from __future__ import annotations
 
@@ -14,8 +15,8 @@ from replicate.config import SHIPPED_CONFIGS, load_config
 from replicate.errors import KitError
 from replicate.io import atomic_write_text
 from replicate.train import launch
-from replicate.train.runs import check_no_live_writer, check_tracking, read_log
 from replicate.train.progress import progress_bar
+from replicate.train.runs import check_no_live_writer, check_tracking, read_log
 
 
 def train_command(command: str, config, sets, run_dir, seed, resume: bool, console) -> dict | None:
@@ -73,7 +74,8 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     grid = load_grid(grid_file)
     cfg = grid.load(*grid.cells()[0])[2]
     if not (Path(cfg.data.episodes_dir) / "val").exists():
-        console.print(f"[2/4] making the mini scenes and episodes in {cfg.data.scenes_dir}, {cfg.data.episodes_dir} ...")
+        console.print(f"[2/4] making the mini scenes and episodes in {cfg.data.scenes_dir}, "
+                      f"{cfg.data.episodes_dir} ...")
         if not (Path(cfg.data.scenes_dir) / "manifest.json").is_file():
             write_scene_set(cfg.data.scenes_dir, cfg.scenes.preset, cfg.scenes.count, cfg.scenes.seed,
                             tuple(cfg.scenes.splits), cfg.scenes.format)

@@ -510,7 +510,8 @@ def run_grid(grid: Grid, jobs: int = 1, backend: str = "local", console=None, po
             for cell in [c for c, st in states.items() if st == "pending"]:
                 r = ready(cell)
                 if r == "never":
-                    say(cell, "skipped", f"its encoder {grid.encoder_of(cell[0])} is not there (its cell failed, or no such file)")
+                    say(cell, "skipped",
+                        f"its encoder {grid.encoder_of(cell[0])} is not there (its cell failed, or no such file)")
                 elif r == "yes" and len(running) < (jobs if executor is None else len(states)):
                     running[cell] = _start(grid, cell, executor)
                     say(cell, "running")

@@ -100,7 +100,8 @@ def scale(results: Path) -> str:
         ev = R.load_evals(results)
     except R.Missing:
         return ""
-    agents = ev[ev["final"] & ~ev["experiment"].str.startswith("pretrain/") & ~ev["experiment"].str.endswith("odometry")]
+    agents = ev[ev["final"] & ~ev["experiment"].str.startswith("pretrain/")
+                & ~ev["experiment"].str.endswith("odometry")]
     if agents.empty:
         return ""
     row = agents.iloc[0]

@@ -2,8 +2,8 @@
 
 Random FORWARD / LEFT / RIGHT sequences with exact noise-free kinematics (0.25 m, 30 deg, no walls) give the GPS
 and compass targets; the policy of a config (its LSTM, aux heads and ego-motion head; the visual map held at zero)
-is trained on the aux losses of docs/agent.md §4 alone. Episodes of --episode-steps are cut into --chunk-step windows with
-the LSTM state carried over without gradient, as PPO's rollouts do (--chunk-steps = --episode-steps: full BPTT).
+is trained on the aux losses of docs/agent.md §4 alone. Episodes of --episode-steps are cut into --chunk-step windows
+with the LSTM state carried over without gradient, as PPO's rollouts do (--chunk-steps = --episode-steps: full BPTT).
 
   python scripts/dead_reckoning.py --episode-steps 64 --chunk-steps 64     # full backprop through time
   python scripts/dead_reckoning.py --episode-steps 256 --chunk-steps 32    # as a 32-step PPO rollout sees it

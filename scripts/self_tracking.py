@@ -47,8 +47,8 @@ def main():
     policy.load_state_dict(load_checkpoint(args.run / "checkpoint.pt")["policy"])
     policy.eval()
     n = args.envs
-    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, "train"), n, args.seed, World(cfg.sim, cfg.data.scenes_dir),
-                            privileged=True, goal_sensor=cfg.train.goal_sensor)
+    env = VectorPointNavEnv(cfg, split_episodes(cfg.data.episodes_dir, "train"), n, args.seed,
+                            World(cfg.sim, cfg.data.scenes_dir), privileged=True, goal_sensor=cfg.train.goal_sensor)
     keys = ["depth", "pointgoal", "pointgoal_with_gps", "backbone_features", "compass"]
     obs, _ = env.reset(seed=args.seed)
     state, prev, masks = policy.initial_state(n), torch.zeros(n, dtype=torch.long), torch.zeros(n)
@@ -90,7 +90,8 @@ def main():
     print("steps in episode | n | compass err rad (start pose) | GPS err m (|GPS|)")
     for b, (k, ce, cz, ge, gz) in enumerate(by_step):
         if k:
-            print(f"{b * 10:3d}-{b * 10 + 9:<3d} | {int(k):5d} | {ce / k:.3f} ({cz / k:.3f}) | {ge / k:.3f} ({gz / k:.3f})")
+            print(f"{b * 10:3d}-{b * 10 + 9:<3d} | {int(k):5d} | {ce / k:.3f} ({cz / k:.3f}) | "
+                  f"{ge / k:.3f} ({gz / k:.3f})")
     print("previous action | n | mean GPS error growth m")
     for key, v in sorted(growth.items()):
         if v:

@@ -1,9 +1,10 @@
 """Tiny data sets the tests train and evaluate on: 3 mini scenes and their episodes under a test's folder."""
 
+from test_train import TINY
+
 from replicate.config import load_config
 from replicate.sim.scenes import write_scene_set
 from replicate.task.episodes import make_episodes
-from test_train import TINY
 
 
 def tiny_data(root, extra=()) -> list[str]:

@@ -162,7 +162,8 @@ def test_sample_efficiency_weighs_every_curve_point_alike_on_shared_seeds_and_ep
 def test_softspl_rule_reads_the_intervals(monkeypatch, soft, succ, expected):
     """docs/grid.md §6: the SoftSPL gap's whole interval within half the Success gap's lower end; read only where the
     Success gap's interval is above 0 (the claim's premise: AUX+IB beats No Both on Success)."""
-    comps = [{"lo": soft[0], "hi": soft[1], "diff": sum(soft) / 2}, {"lo": succ[0], "hi": succ[1], "diff": sum(succ) / 2}]
+    comps = [{"lo": soft[0], "hi": soft[1], "diff": sum(soft) / 2},
+             {"lo": succ[0], "hi": succ[1], "diff": sum(succ) / 2}]
     claim = dict(C.CLAIMS[2], build=lambda r, s: comps if s == "semi_idealized" else [])
     assert C.check(None, claim)[0]["verdict"] == expected
 

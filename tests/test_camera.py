@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-
 from geometry import box, room_mesh
+
 from replicate.sim.camera import DepthCamera, camera_directions, postprocess_depth
 from replicate.sim.raycast import RayScene
 
@@ -162,7 +162,7 @@ def _wall_segment(x_lo=-0.5, x_hi=0.5, z=-2.0):
 
 def test_misses_read_zero():
     scene = RayScene()
-    gid = scene.add(_wall_segment())
+    scene.add(_wall_segment())
     cam = DepthCamera(scene, W, H, HFOV, CAM_H)
     for offset in (0.0, 1000.0):
         if offset:
@@ -171,7 +171,8 @@ def test_misses_read_zero():
         assert np.isfinite(depth).all()
         u = np.abs(np.arange(W) + 0.5 - W / 2) / F  # lateral x at 2 m is 2u; the wall spans |x| <= 0.5
         on, off = u < 0.25 - 2 / F, u > 0.25 + 2 / F
-        np.testing.assert_allclose(depth[:, on], 2.0, atol=1e-4)  # every row: y = 0.88 -+ 0.79 is on the wall (y in [0, 2])
+        np.testing.assert_allclose(depth[:, on], 2.0, atol=1e-4)  # every row: y = 0.88 -+ 0.79 is on the wall
+        #   (y in [0, 2])
         np.testing.assert_array_equal(depth[:, off], 0.0)
 
 

@@ -4,7 +4,6 @@ import gzip
 import json
 
 import pytest
-
 from cli_proc import cli
 
 
@@ -111,12 +110,24 @@ def test_bench_sim_times_agree_with_a_timing_made_here(tmp_path, monkeypatch):
     (["episodes", "--scenes", "/nonexistent-dir"], "manifest.json not found"),
     (["view", "--episodes", "/nonexistent.json.gz"], "episodes file not found"),
     (["scenes", "--config", "/nonexistent.yaml"], "config file /nonexistent.yaml not found"),
+    (["train", "--bogus"], "No such option: --bogus (`replicate train -h` lists the options)"),
+    (["trian"], "No such command 'trian'"),
+    (["eval", "x", "--episodes", "many"], "Invalid value for '--episodes'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle):
     r = run(*args, tmp_path=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.stderr
+
+
+def test_help_takes_h_shows_flags_as_flags_and_the_configs_default(tmp_path):
+    """`-h` is `--help`; a flag reads `--json`, not `--json <bool>`; --config says what it defaults to."""
+    r = run("eval", "-h", tmp_path=tmp_path)
+    assert r.returncode == 0 and "--json " in r.stdout and "<bool>" not in r.stdout, r.stdout
+    assert "[default: (none: the built-in defaults" in " ".join(r.stdout.split())
+    assert "--resume " in run("train", "-h", tmp_path=tmp_path).stdout
+    assert "--no-resume" not in run("train", "-h", tmp_path=tmp_path).stdout
 
 
 def test_progress_bar_counts_the_budget_that_ends_the_run():
@@ -148,8 +159,8 @@ def test_progress_on_a_pipe_is_a_plain_line_at_most_every_interval(monkeypatch):
 
     from rich.console import Console
 
-    from replicate.train import progress as experiments
     from replicate.config import load_config
+    from replicate.train import progress as experiments
 
     out = io.StringIO()
     cfg = load_config(None, ["train.total_frames=1024", "train.workers=1", "ppo.num_envs=4", "ppo.num_steps=32"])
@@ -175,12 +186,12 @@ def kit(tmp_path_factory):
 
     import numpy as np
     import torch
+    from test_train import TINY
 
-    from replicate.task.episodes import make_episodes
     from replicate.config import load_config
     from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
     from replicate.train.trainer import train
-    from test_train import TINY
 
     root = tmp_path_factory.mktemp("kit")
     cache = tmp_path_factory.mktemp("kit_cache")  # outside root: the snapshots below watch root only

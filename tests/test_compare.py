@@ -14,7 +14,8 @@ from replicate.errors import KitError
 def records(path, successes, scene="val/s.glb", start=0):
     path.parent.mkdir(parents=True, exist_ok=True)
     lines = [json.dumps({"success": float(s), "spl": 0.5 * s, "softspl": 0.25, "distance_to_goal": 1.0 - s,
-                         "episode_id": str(start + i), "scene_id": scene, "steps": 10}) for i, s in enumerate(successes)]
+                         "episode_id": str(start + i), "scene_id": scene, "steps": 10})
+             for i, s in enumerate(successes)]
     path.write_text("\n".join(lines) + "\n")
     return path
 

@@ -24,7 +24,8 @@ def write(path: Path, text: str) -> Path:
 
 # ---------------------------------------------------------------------------------------------- defaults
 def test_defaults_are_the_paper_and_habitat_numbers():
-    """docs/agent.md §1 / docs/simulator.md §4.5 (HC2020 embodiment; the paper's code for the slack, docs/simulator.md §4.2)."""
+    """docs/agent.md §1 / docs/simulator.md §4.5 (HC2020 embodiment; the paper's code for the slack,
+    docs/simulator.md §4.2)."""
     c = load_config(None)
     assert isinstance(c, Config)
     s, t = c.sim, c.task
@@ -281,7 +282,8 @@ def test_mini_twins_keep_the_task_semantics(path):
     assert mini.task.success_distance == paper.task.success_distance == 0.36
     assert (mini.task.success_cmp, mini.task.goal_coords) == (paper.task.success_cmp, paper.task.goal_coords)
     assert mini.task.reward == paper.task.reward
-    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # docs/simulator.md §3 (independent of the YAML)
+    assert (mini.sim.forward_step, mini.sim.turn_angle) == (0.25, 30.0)  # docs/simulator.md §3
+    #   (independent of the YAML)
 
 
 # What a mini twin may change from its paper-scale file: sizes and budgets (mini/base/sizes.yaml), nothing else.

@@ -8,10 +8,10 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from geometry import exact_shortest_path, room_mesh
 from gymnasium.utils.env_checker import check_env
 from scipy.spatial.transform import Rotation
 
-from geometry import exact_shortest_path, room_mesh
 from replicate.config import load_config
 from replicate.errors import KitError
 from replicate.sim import redwood as redwood_module
@@ -77,8 +77,8 @@ def ahead(dist, yaw=0.4, start=(3.0, 0.0, 3.0)):
 
 # ---------------------------------------------------------------------------------------------- Gymnasium API
 def test_check_env_on_a_mini_apartment(tmp_path):
-    from replicate.sim.scenes import generate_apartment
     from replicate.config import GeneratorConfig
+    from replicate.sim.scenes import generate_apartment
     from replicate.task.episodes import generate_episodes
 
     cfg = load_config(None, SMALL)
@@ -222,7 +222,8 @@ def test_stop_away_from_the_goal_fails(world, dist):
 
 def test_progress_reward_and_spl_of_an_overshoot(world):
     """Goal 1 m ahead: each forward step earns slack + 0.25; five steps overshoot to 0.25 m past it, so
-    SPL = d0 / L = 1 / 1.25 (docs/simulator.md §4.1-4.2). The grid's geodesic is good to ~cell/2 (0.0125 m at the goal)."""
+    SPL = d0 / L = 1 / 1.25 (docs/simulator.md §4.1-4.2). The grid's geodesic is good to ~cell/2
+    (0.0125 m at the goal)."""
     env = make(world, [ahead(1.0)])
     env.reset(seed=0)
     expect_d = [0.75, 0.5, 0.25, 0.0, 0.25]
@@ -526,8 +527,10 @@ def test_no_episodes_is_a_kit_error(world):
 def test_gps_compass_goal_sensor_is_the_goal_from_the_current_pose(tmp_path, monkeypatch):
     """Encoder pretraining feeds the GPS+Compass goal: after a left turn the goal rotates 30 deg to the right."""
     import math
+
     import numpy as np
     from geometry import room_mesh
+
     from replicate.config import load_config
     from replicate.sim.world import World
     from replicate.task.env import VectorPointNavEnv
@@ -608,9 +611,9 @@ def test_gym_make_gives_the_registered_env_with_an_rgb_render(tmp_path, monkeypa
     split (gymnasium's passive checker wraps it); render() is the depth frame (white = far) beside the top-down map,
     the goal's cell red, one blue cell per position visited."""
     import gymnasium as gym
+    from kits import tiny_data
 
     import replicate  # noqa: F401  (registers the id)
-    from kits import tiny_data
 
     monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
     sets = tiny_data(tmp_path)

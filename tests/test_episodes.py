@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from geometry import exact_shortest_path, mask_from_rects
 from scipy import stats
 from scipy.spatial.transform import Rotation
 
-from geometry import exact_shortest_path, mask_from_rects
+from replicate.config import GeneratorConfig
 from replicate.errors import KitError
 from replicate.sim.navgrid import NavGrid
-from replicate.config import GeneratorConfig
 from replicate.sim.scenes import resolve_scene
 from replicate.task.episodes import Episode, generate_episodes, load_episodes, save_episodes
 

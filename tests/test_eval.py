@@ -11,11 +11,11 @@ import os
 import numpy as np
 import pytest
 import torch
+from cli_proc import cli
+from kits import tiny_data
 
 from replicate.agent.policy import Policy
 from replicate.config import load_config
-from cli_proc import cli
-from kits import tiny_data
 from replicate.train.evaluate import evaluate
 from replicate.train.trainer import train
 

@@ -5,7 +5,6 @@ import math
 
 import pytest
 import torch
-
 from test_ppo import filled_buffer, tiny
 
 from replicate.config import PPOConfig

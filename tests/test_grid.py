@@ -12,11 +12,11 @@ import shutil
 from pathlib import Path
 
 import pytest
-
 from cli_proc import cli
+from test_train import TINY
+
 from replicate.config import load_config
 from replicate.grid import load_grid, run_cell, run_grid
-from test_train import TINY
 
 REPO = Path(__file__).resolve().parents[1]
 TIMING = ("train_s", "eval_s", "elapsed_train_s")  # done.json's wall-clock fields

@@ -127,6 +127,7 @@ def test_make_setup_installs_jupyterlab_and_the_readme_says_how_to_open_the_note
     """Issue 25 §4: the notebooks extra holds JupyterLab, `make setup` installs that extra, and the README's command
     opens the notebooks with the venv's Jupyter."""
     import re
+
     import tomllib
 
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]

@@ -5,8 +5,16 @@ import math
 import pytest
 import torch
 
-from replicate.agent.losses import (angdist, aux_losses, beta_at, delta_gps_target, ib_aux_loss, information_loss,
-                                    kl_standard_normal, subsampled_mean)
+from replicate.agent.losses import (
+    angdist,
+    aux_losses,
+    beta_at,
+    delta_gps_target,
+    ib_aux_loss,
+    information_loss,
+    kl_standard_normal,
+    subsampled_mean,
+)
 from replicate.config import AgentConfig
 from replicate.errors import KitError
 
@@ -185,7 +193,8 @@ def test_aux_losses_agent_frame_target():
     terms = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), cfg)
     assert terms["delta_gps"].item() == pytest.approx(0.0, abs=1e-10)  # perfect agent-frame prediction
     assert terms["delta_compass"].item() == pytest.approx(math.acos(0.99), abs=1e-6)  # the floor
-    code = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]), AgentConfig(aux_reduction="mean", delta_target="opposite_rotation"))
+    code = aux_losses(out, obs, torch.tensor([[0.0], [1.0]]),
+                      AgentConfig(aux_reduction="mean", delta_target="opposite_rotation"))
     assert code["delta_gps"].item() == pytest.approx(((0.25 - 0.2116) ** 2 + (0.10 + 0.1665) ** 2) / 2, abs=1e-3)
 
 

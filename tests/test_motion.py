@@ -305,8 +305,9 @@ def test_noisy_forward_mean_matches_habitat_monte_carlo_table():
         pos, new_yaw, _ = apply_action(g, P0, yaw, MOVE_FORWARD, noise=noise, rng=rng)
         d = pos - P0
         out[i] = (d @ fwd(yaw), d @ right(yaw), math.remainder(new_yaw - yaw, 2 * math.pi))
-    # docs/simulator.md §3.5: Proportional x 0.5 forward = 0.258 +- 0.041 m, right +0.020 +- 0.076 m, rot +0.96 +- 4.56 deg
-    # (4,000 draws there, n here: compare within 3.5 standard errors of the difference, plus the table's rounding)
+    # docs/simulator.md §3.5: Proportional x 0.5 forward = 0.258 +- 0.041 m, right +0.020 +- 0.076 m,
+    # rot +0.96 +- 4.56 deg (4,000 draws there, n here: compare within 3.5 standard errors of the difference, plus the
+    # table's rounding)
     for k, (mean, std, rnd) in enumerate([(0.258, 0.041, 5e-4), (0.020, 0.076, 5e-4),
                                           (math.radians(0.96), math.radians(4.56), math.radians(5e-3))]):
         se = std * math.sqrt(1 / 4000 + 1 / n)

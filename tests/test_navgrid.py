@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-
 from geometry import exact_shortest_path, mask_from_rects, room_mesh
+
 from replicate.errors import KitError
 from replicate.sim.navgrid import NavGrid, path_length
 

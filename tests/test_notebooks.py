@@ -9,10 +9,10 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from test_train import TINY
 
 from replicate.analysis.claims import CLAIMS
 from replicate.report import NOTEBOOK_DIR, NOTEBOOKS, report
-from test_train import TINY
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO / "results" / "mini"

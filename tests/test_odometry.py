@@ -53,6 +53,7 @@ def test_dead_reckoning_is_the_nominal_move_of_each_action():
 def gps_agent(tmp_path_factory):
     """A tiny GPS+Compass agent (16 frames of pretraining) on 3 mini scenes, in the semi-idealized setting."""
     from kits import tiny_data
+
     from replicate.config import load_config
     from replicate.train.trainer import train
 

@@ -442,7 +442,7 @@ def test_minibatches_leave_out_depth_only_where_the_frozen_map_is_stored():
     g = torch.Generator().manual_seed(0)
     shapes = {**OBS_SHAPES, "backbone_features": (64, 1, 1)}
     buf = RolloutBuffer(4, 4, shapes, policy.initial_state(4))
-    for k, v in buf.obs.items():
+    for v in buf.obs.values():
         v.copy_(torch.rand(v.shape, generator=g))
     mb = next(buf.minibatches(2, generator=torch.Generator().manual_seed(0)))
     assert "depth" not in mb["obs"] and "backbone_features" in mb["obs"]

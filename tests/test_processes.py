@@ -11,13 +11,12 @@ import textwrap
 import time
 
 import pytest
+from procs import alive, children, cleanup, cli_env, log_records, processes_with, run_cli, set_args, start_cli, wait_for
+from test_train import cfg_for, data  # noqa: F401  (the module-scoped scenes + episodes fixture)
 
-from procs import alive, children, cleanup, cli_env, log_records, processes_with, run_cli, set_args, start_cli, \
-    wait_for
 from replicate.errors import KitError
 from replicate.train import launch
 from replicate.train.runs import read_log
-from test_train import cfg_for, data  # noqa: F401  (the module-scoped scenes + episodes fixture)
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 GONE_S = 5.0  # a worker whose launcher was killed is gone within this

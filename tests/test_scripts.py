@@ -38,9 +38,9 @@ def test_oracle_goal_is_the_true_goal_in_the_agent_frame():
 def test_self_tracking_reports_exact_clean_steps(tmp_path, monkeypatch):
     """On a tiny trained run: every table is printed, and a clean forward step is exactly 0.25 m long
     (noise-free actuation, docs/simulator.md §3)."""
-    from replicate.task.episodes import make_episodes
     from replicate.config import dump_config, load_config
     from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
     from replicate.train.trainer import train
 
     monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))

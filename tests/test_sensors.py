@@ -8,7 +8,7 @@ import pytest
 from replicate.errors import KitError
 from replicate.task import sensors as S
 
-O = np.zeros(3)
+ORIGIN = np.zeros(3)
 
 
 def M(c):  # docs/simulator.md §4.4: start-frame displacement of an agent-frame move at heading c
@@ -21,14 +21,14 @@ def fwd_right(yaw):  # kit convention, written out independently of the module
 
 def test_yaw0_cartesian():
     # yaw 0 faces -z, +x is right: goal (1, 0, -2) is 2 m ahead and 1 m right.
-    np.testing.assert_allclose(S.pointgoal(O, 0.0, [1.0, 0.0, -2.0]), [2.0, 1.0])
-    np.testing.assert_allclose(S.to_start_frame(O, 0.0, [0.0, 5.0, 0.0]), [0.0, 0.0], atol=1e-12)  # height ignored
+    np.testing.assert_allclose(S.pointgoal(ORIGIN, 0.0, [1.0, 0.0, -2.0]), [2.0, 1.0])
+    np.testing.assert_allclose(S.to_start_frame(ORIGIN, 0.0, [0.0, 5.0, 0.0]), [0.0, 0.0], atol=1e-12)  # height ignored
 
 
 def test_yaw90_faces_minus_x():
     yaw = math.pi / 2  # turned left 90 deg: faces -x, right is -z
-    np.testing.assert_allclose(S.pointgoal(O, yaw, [-2.0, 0.0, 1.0]), [2.0, -1.0], atol=1e-12)
-    np.testing.assert_allclose(S.pointgoal(O, yaw, [0.0, 0.0, -3.0]), [0.0, 3.0], atol=1e-12)
+    np.testing.assert_allclose(S.pointgoal(ORIGIN, yaw, [-2.0, 0.0, 1.0]), [2.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(S.pointgoal(ORIGIN, yaw, [0.0, 0.0, -3.0]), [0.0, 3.0], atol=1e-12)
 
 
 def test_offset_start_and_yaw180():
@@ -39,13 +39,13 @@ def test_offset_start_and_yaw180():
 
 def test_polar_sign_convention():
     # Goal to the LEFT (yaw 0: -x) gives a POSITIVE angle; to the right, negative; ahead, zero.
-    left = S.pointgoal(O, 0.0, [-1.0, 0.0, -1.0], coords="polar")
+    left = S.pointgoal(ORIGIN, 0.0, [-1.0, 0.0, -1.0], coords="polar")
     np.testing.assert_allclose(left, [math.sqrt(2), math.pi / 4])
-    right = S.pointgoal(O, 0.0, [1.0, 0.0, -1.0], coords="polar")
+    right = S.pointgoal(ORIGIN, 0.0, [1.0, 0.0, -1.0], coords="polar")
     np.testing.assert_allclose(right, [math.sqrt(2), -math.pi / 4])
-    np.testing.assert_allclose(S.pointgoal(O, 0.0, [0.0, 0.0, -3.0], coords="polar"), [3.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(S.pointgoal(ORIGIN, 0.0, [0.0, 0.0, -3.0], coords="polar"), [3.0, 0.0], atol=1e-12)
     with pytest.raises(KitError):
-        S.pointgoal(O, 0.0, [0.0, 0.0, -3.0], coords="spherical")
+        S.pointgoal(ORIGIN, 0.0, [0.0, 0.0, -3.0], coords="spherical")
 
 
 def test_compass_ccw_positive_and_wrapped():
@@ -60,8 +60,8 @@ def test_compass_ccw_positive_and_wrapped():
 
 def test_gps_hand_case():
     # Start yaw 90 deg (faces -x): moving to (-1, 0, 0) is 1 m forward.
-    np.testing.assert_allclose(S.gps(O, math.pi / 2, [-1.0, 0.0, 0.0]), [1.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(S.gps(O, 0.0, O), [0.0, 0.0])
+    np.testing.assert_allclose(S.gps(ORIGIN, math.pi / 2, [-1.0, 0.0, 0.0]), [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(S.gps(ORIGIN, 0.0, ORIGIN), [0.0, 0.0])
 
 
 def test_delta_gps_identity():
@@ -91,7 +91,7 @@ def test_agent_frame_goal_identity():
 
 def test_pointgoal_with_gps_compass_polar():
     # Agent at (1, 0, 0) facing -x (yaw 90 deg); goal at the origin is 1 m straight ahead.
-    np.testing.assert_allclose(S.pointgoal_with_gps_compass([1.0, 0.0, 0.0], math.pi / 2, O, "polar"), [1.0, 0.0],
+    np.testing.assert_allclose(S.pointgoal_with_gps_compass([1.0, 0.0, 0.0], math.pi / 2, ORIGIN, "polar"), [1.0, 0.0],
                                atol=1e-12)
 
 
@@ -126,7 +126,7 @@ def test_quaternion_general_uses_forward_vector():
 
 def test_bad_position():
     with pytest.raises(KitError):
-        S.gps([0.0, 0.0], 0.0, O)
+        S.gps([0.0, 0.0], 0.0, ORIGIN)
 
 
 def test_from_start_frame_inverts_the_gps_by_hand():

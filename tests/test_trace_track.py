@@ -9,7 +9,6 @@ import types
 
 import numpy as np
 import pytest
-
 from test_train import TINY
 
 from replicate.config import load_config

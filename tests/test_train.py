@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import torch
 
-from replicate.task.episodes import make_episodes
 from replicate.config import load_config
 from replicate.errors import KitError
 from replicate.sim.scenes import write_scene_set
+from replicate.task.episodes import make_episodes
 from replicate.train.evaluate import evaluate
 from replicate.train.runs import read_log
 from replicate.train.trainer import train
@@ -302,8 +302,9 @@ def test_bench_train_reports_the_split_and_the_ratio(data):
 
 
 def test_curves_plot_a_png_and_reject_a_non_run(tmp_path):
-    from replicate.analysis.curves import plot_curves, smooth
     import numpy as np
+
+    from replicate.analysis.curves import plot_curves, smooth
 
     run = tmp_path / "run"
     run.mkdir()

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from test_trace_track import tiny  # noqa: F401  (the module fixture: 3 scenes, a 16-frame scratch run)
 
 from replicate.analysis import wall_probe as W
 from replicate.config import load_config
-from test_trace_track import tiny  # noqa: F401  (the module fixture: 3 scenes, a 16-frame scratch run)
 
 
 def _cfg(sets, *more):

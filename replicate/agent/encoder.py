@@ -111,7 +111,8 @@ class Backbone(nn.Module):
 
 
 class Compression(nn.Module):
-    """Two BasicBlocks with GroupNorm(1, C): cin -> cin, then cin -> cout via a 1x1 conv+bias (docs/agent.md §2 row 4)."""
+    """Two BasicBlocks with GroupNorm(1, C): cin -> cin, then cin -> cout via a 1x1 conv+bias
+    (docs/agent.md §2 row 4)."""
 
     def __init__(self, cin: int, cout: int):
         super().__init__()

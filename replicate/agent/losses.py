@@ -52,7 +52,8 @@ def angdist(a: torch.Tensor, b: torch.Tensor, clamp: float = 0.99) -> torch.Tens
 
 
 def kl_standard_normal(mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
-    """Element-wise KL(N(mu, sigma^2) || N(0, 1)) = 1/2 (sigma^2 + mu^2 - 1) - ln sigma (docs/agent.md §4 `information`)."""
+    """Element-wise KL(N(mu, sigma^2) || N(0, 1)) = 1/2 (sigma^2 + mu^2 - 1) - ln sigma
+    (docs/agent.md §4 `information`)."""
     return 0.5 * (sigma * sigma + mu * mu - 1.0) - torch.log(sigma)
 
 

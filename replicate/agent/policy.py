@@ -19,6 +19,7 @@ instead and recompresses them (docs/agent.md §2 "Pretrained, frozen encoder").
 from __future__ import annotations
 
 import math
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -35,7 +36,8 @@ SOFTPLUS_1 = math.log1p(math.e)  # softplus(1) = 1.3133: docs/agent.md §3 "No I
 
 # ---------------------------------------------------------------------------------------------- helpers
 def rotate(v: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-    """M(c)·v with M(c) = [[cos c, sin c], [-sin c, cos c]]; v (..., 2), c (...) or (..., 1) (docs/simulator.md §4.4)."""
+    """M(c)·v with M(c) = [[cos c, sin c], [-sin c, cos c]]; v (..., 2), c (...) or (..., 1)
+    (docs/simulator.md §4.4)."""
     if c.dim() == v.dim():
         c = c[..., 0]
     cos, sin = torch.cos(c), torch.sin(c)

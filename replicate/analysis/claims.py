@@ -25,6 +25,11 @@ the paper's scaled effect, and whether its interval excludes that effect (docs/g
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only: pandas is imported where a table is made
+    import pandas as pd
+
 import numpy as np
 
 from replicate.analysis import results as R
@@ -134,7 +139,7 @@ def ratio_trend(results, setting: str, target: float) -> dict | None:
             "frames": (late[0], late[-1]), "seeds": len(seeds), "episodes": len(keys)}
 
 
-def success_ratio(results) -> "pd.DataFrame":
+def success_ratio(results) -> pd.DataFrame:
     """Per setting: the kit's GPS+Compass ceiling (val Success), AUX+IB's and No Both's final val Success on the
     seeds both finished, and AUX+IB / No Both beside the paper's (Table 1 semi-idealized, Table 3 realistic): how
     near the mini comes to the paper's separation. A ratio of two means, without an interval; the difference with
@@ -337,7 +342,8 @@ def check(results, claim: dict) -> list[dict]:
             ends = [f"{k['metric']}: the interval's {'upper' if sign > 0 else 'lower'} end, "
                     f"{100 * (k['hi'] if sign > 0 else k['lo']):+.1f}, falls short of the paper's effect scaled to "
                     f"the kit, {100 * k['scaled']:+.1f}" for k in short]
-            why = "; ".join(ends) + " (an effect of the paper's size would have shown)" + (f"; also {why}" if why else "")
+            why = "; ".join(ends) + " (an effect of the paper's size would have shown)" + \
+                (f"; also {why}" if why else "")
         if v in ("inconclusive", "untestable at this scale") and sign:
             for k in comps:  # the end left it open: how the difference moves along the curve, and where it heads
                 if not k.get("curve", True):
@@ -400,8 +406,8 @@ def markdown(checked: list[dict]) -> str:
         lines += [f"### {c['claim']}", "", f"Paper: {c['paper']}." + (f" Rule: {c['note']}." if c["note"] else ""),
                   ""]
         for s in c["settings"]:
-            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**" + (f", {s['size']}" if "size" in s else "") \
-                + (f" ({s['why']})" if "why" in s else "")
+            head = f"- **{s['setting'].replace('_', '-')}: {s['verdict']}**" \
+                + (f", {s['size']}" if "size" in s else "") + (f" ({s['why']})" if "why" in s else "")
             if s["verdict"] == "missing":
                 lines.append(f"{head} — {s['missing']}")
                 continue

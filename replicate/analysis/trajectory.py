@@ -1,10 +1,15 @@
 """Fig. A8: one val episode seen from above, two agents' paths (blue) over the navigable map with the oracle
 shortest path (green); and the odometry baseline's drift, the distance between its VO estimate and its true
-position step by step (docs/odometry.md §6). The paths come from the grid's `trajectories.json.gz` (the final eval keeps the agent's
-positions in the val split's first episodes, docs/grid.md §3); the map and the oracle path from the scene itself,
-which `replicate scenes` rebuilds bit for bit from the run's config when it is not on disk."""
+position step by step (docs/odometry.md §6). The paths come from the grid's `trajectories.json.gz` (the final eval keeps
+the agent's positions in the val split's first episodes, docs/grid.md §3); the map and the oracle path from the scene
+itself, which `replicate scenes` rebuilds bit for bit from the run's config when it is not on disk."""
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only: pandas is imported where a table is made
+    import pandas as pd
 
 import gzip
 import json
@@ -14,7 +19,7 @@ import numpy as np
 
 from replicate.analysis import plots
 from replicate.analysis import results as R
-from replicate.config import from_dict, Config
+from replicate.config import Config, from_dict
 from replicate.io import cache_dir
 
 
@@ -28,7 +33,8 @@ def load(results, experiment: str, seed: int = 0) -> dict:
 def pick(a: dict, b: dict) -> tuple[dict, dict]:
     """The first episode both traced, preferring one that A solves and B does not (the paper shows such a case)."""
     eb = {(e["scene_id"], e["episode_id"]): e for e in b["episodes"]}
-    shared = [(e, eb[(e["scene_id"], e["episode_id"])]) for e in a["episodes"] if (e["scene_id"], e["episode_id"]) in eb]
+    shared = [(e, eb[(e["scene_id"], e["episode_id"])]) for e in a["episodes"]
+              if (e["scene_id"], e["episode_id"]) in eb]
     if not shared:
         raise R.Missing("the two runs traced no common episode")
     return next(((x, y) for x, y in shared if x["success"] > y["success"]), shared[0])
@@ -83,7 +89,7 @@ def _drift(episodes: list[dict], experiment: str, key: str) -> list[np.ndarray]:
     return out
 
 
-def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40)) -> "pd.DataFrame":
+def drift_table(results, experiments, key: str = "believed", at=(5, 10, 20, 40)) -> pd.DataFrame:
     """Per experiment (every seed's traced episodes pooled): the median and 90th percentile of the distance (m)
     between the estimate (`key`) and the true position at each step in `at` (over the episodes that lasted that
     long) and at each episode's last estimated step; then the mean length (m) of a step of the true path where the
@@ -126,7 +132,7 @@ def traced(results, experiment: str, key: str) -> list[dict]:
     return out
 
 
-def action_table(results, experiments) -> "pd.DataFrame":
+def action_table(results, experiments) -> pd.DataFrame:
     """Per experiment (every seed's traced episodes pooled, `replicate eval --trace`): how its steps split into
     forward moves and turns, the share of each that collided, how often a blocked forward move is followed by another
     forward move (pushing on into the wall rather than turning away), the mean distance (m) a free and a blocked
@@ -150,8 +156,11 @@ def action_table(results, experiments) -> "pd.DataFrame":
             b = (np.asarray(t["actions"]) == 1) & np.asarray(t["collided"], bool)
             edges = np.flatnonzero(np.diff(np.r_[0, b.astype(int), 0]))
             runs.append(int((edges[1::2] - edges[::2]).max()) if len(edges) else 0)
-        pct = lambda m, of: round(100 * float(m.sum()) / max(int(of.sum()), 1), 1)
-        mean = lambda v: round(float(v.mean()), 3) if len(v) else float("nan")
+        def pct(m, of):
+            return round(100 * float(m.sum()) / max(int(of.sum()), 1), 1)
+
+        def mean(v):
+            return round(float(v.mean()), 3) if len(v) else float("nan")
         rows.append({"agent": R.label(e), "episodes": len(eps), "steps": len(a),
                      "forward %": pct(fwd, a >= 0), "turn %": pct(turn, a >= 0),
                      "forward blocked %": pct(fwd & hit, fwd), "turn blocked %": pct(turn & hit, turn),

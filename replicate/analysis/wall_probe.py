@@ -12,6 +12,11 @@ for right (the frame as seen) says how far the goal steers it. Used by probe §6
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only: pandas is imported where a table is made
+    import pandas as pd
+
 import gzip
 import json
 from pathlib import Path
@@ -123,7 +128,7 @@ def summary(steps: list[dict]) -> dict:
     return row
 
 
-def table(root, experiments, by_seed: bool = False) -> "pd.DataFrame":
+def table(root, experiments, by_seed: bool = False) -> pd.DataFrame:
     """One summary row per experiment, pooling ROOT/EXPERIMENT/seed*/walls.json.gz (by_seed: one row per seed)."""
     import pandas as pd
 

@@ -58,8 +58,8 @@ def _sign(x: float) -> float:
 
 
 def _truncated_standard_normal(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, size) -> np.ndarray:
-    """Standard normal truncated to [a, b] by inverse CDF: the distribution of scipy's truncnorm (docs/simulator.md §3.3)
-    at a fraction of its per-call cost (the env draws one action at a time)."""
+    """Standard normal truncated to [a, b] by inverse CDF: the distribution of scipy's truncnorm
+    (docs/simulator.md §3.3) at a fraction of its per-call cost (the env draws one action at a time)."""
     lo, hi = ndtr(a), ndtr(b)
     return ndtri(lo + (hi - lo) * rng.random(size))
 

@@ -128,7 +128,8 @@ def _r2(x):  # centimetre grid keeps metadata readable and comparisons exact eno
 
 def _wall_rect(w, t):
     lo, hi = w["span"]
-    return (w["at"] - t / 2, lo, w["at"] + t / 2, hi) if w["normal"] == "x" else (lo, w["at"] - t / 2, hi, w["at"] + t / 2)
+    return ((w["at"] - t / 2, lo, w["at"] + t / 2, hi) if w["normal"] == "x" else
+            (lo, w["at"] - t / 2, hi, w["at"] + t / 2))
 
 
 def _door_keepout(d, spec):
@@ -136,7 +137,8 @@ def _door_keepout(d, spec):
     along = d["width"] / 2 + spec.corner_gap
     across = spec.wall_thickness / 2 + spec.door_clearance
     x, z = d["center"]
-    return (x - across, z - along, x + across, z + along) if d["normal"] == "x" else (x - along, z - across, x + along, z + across)
+    return ((x - across, z - along, x + across, z + along) if d["normal"] == "x" else
+            (x - along, z - across, x + along, z + across))
 
 
 def _sample_door(rng, wall, spec):
@@ -267,7 +269,8 @@ def _place_furniture(rng, room, room_id, doors, spec):
             cz = {2: z0 + sz / 2, 3: z1 - sz / 2}.get(side, cz)
             cx, cz = min(max(cx, x0 + sx / 2), x1 - sx / 2), min(max(cz, z0 + sz / 2), z1 - sz / 2)
             rect = (cx - sx / 2, cz - sz / 2, cx + sx / 2, cz + sz / 2)
-            if any(_overlap(rect, k) for k in keepouts) or any(_overlap(_grow(rect, spec.furniture_gap), o) for o in rects):
+            if any(_overlap(rect, k) for k in keepouts) or any(_overlap(_grow(rect, spec.furniture_gap), o)
+                                                               for o in rects):
                 continue
             if not _room_connected(room, rects + [rect], anchors, spec.agent_radius):
                 continue
@@ -316,7 +319,7 @@ def _apartment_boxes(W, D, walls, doors, furniture, spec):
             start = b
         piece(w, start, w["span"][1] + t / 2, 0.0, H)
     for f in furniture:
-        (cx, cy, cz), (sx, sy, sz) = f["center"], f["size"]
+        (cx, _, cz), (sx, sy, sz) = f["center"], f["size"]
         out.append(((cx - sx / 2, 0.0, cz - sz / 2), (cx + sx / 2, sy, cz + sz / 2)))
     return out
 
@@ -464,7 +467,8 @@ def export_scene(mesh: trimesh.Trimesh, path) -> Path:
     path = Path(path)
     fmt = _FORMATS.get(path.suffix.lower())
     if fmt is None:
-        raise KitError(f"cannot export scene to {path}: unknown extension {path.suffix!r}; use one of {sorted(_FORMATS)}")
+        raise KitError(f"cannot export scene to {path}: unknown extension {path.suffix!r}; use one of "
+                       f"{sorted(_FORMATS)}")
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise KitError(f"cannot export scene to {path}: expected a trimesh.Trimesh with triangles")
     out = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)  # geometry only, deterministic bytes

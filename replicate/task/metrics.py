@@ -25,7 +25,8 @@ class EpisodeMetrics:
     def __init__(self, success_distance: float = 0.36, success_cmp: str = "lt", softspl_clamp: bool = True):
         if success_cmp not in SUCCESS_CMPS:
             raise KitError(f"success_cmp must be one of {SUCCESS_CMPS}, got {success_cmp!r}")
-        if not (isinstance(success_distance, (int, float)) and math.isfinite(success_distance) and success_distance > 0):
+        if not (isinstance(success_distance, (int, float)) and math.isfinite(success_distance)
+                and success_distance > 0):
             raise KitError(f"success_distance must be a positive number of metres, got {success_distance!r}")
         self.success_distance = float(success_distance)
         self.success_cmp = success_cmp  # docs/agent.md §11 row 17
@@ -82,7 +83,8 @@ class EpisodeMetrics:
         return max(0.0, p) if self.softspl_clamp else p
 
     def update(self, position, distance_fn, stop_called: bool) -> dict:
-        """Update the measures after one action; distance_fn(position) -> geodesic distance (docs/simulator.md §4.1, §4.3)."""
+        """Update the measures after one action; distance_fn(position) -> geodesic distance
+        (docs/simulator.md §4.1, §4.3)."""
         assert self._d0 is not None, "EpisodeMetrics.update called before reset()"
         assert not self.stopped, "EpisodeMetrics.update called after STOP ended the episode; call reset() first"
         pos = np.asarray(position, dtype=np.float64)

@@ -22,7 +22,8 @@ def success_bonus(cfg: RewardConfig, success_distance: float, distance: float) -
 
 def step_reward(cfg: RewardConfig, success_distance: float, prev_distance: float, distance: float,
                 success: bool, stop_called: bool) -> float:
-    """r_t = slack + (D_{t-1} - D_t) + [bonus if success] (docs/simulator.md §4.2); stop_step="bonus_only": the STOP step gets only the success term (docs/agent.md §6)."""
+    """r_t = slack + (D_{t-1} - D_t) + [bonus if success] (docs/simulator.md §4.2);
+    stop_step="bonus_only": the STOP step gets only the success term (docs/agent.md §6)."""
     if success and not stop_called:
         raise KitError("success without STOP: habitat's Success needs STOP to be called (docs/simulator.md §4.1)")
     bonus = success_bonus(cfg, success_distance, distance) if success else 0.0

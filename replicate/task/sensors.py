@@ -55,7 +55,8 @@ def _forward_right(yaw: float):
 
 
 def to_start_frame(start_pos, start_yaw: float, point) -> np.ndarray:
-    """[forward0, right0] of point - start_pos in the start frame, = [-v_z, v_x] of R_start^-1 v (docs/simulator.md §4.4)."""
+    """[forward0, right0] of point - start_pos in the start frame, = [-v_z, v_x] of R_start^-1 v
+    (docs/simulator.md §4.4)."""
     v = _vec3(point, "point") - _vec3(start_pos, "start position")
     f, r = _forward_right(float(start_yaw))
     return np.array([v @ f, v @ r])
@@ -93,7 +94,8 @@ def pointgoal(start_pos, start_yaw: float, goal, coords: str = "cartesian") -> n
 
 
 def pointgoal_with_gps(start_pos, start_yaw: float, goal, pos) -> np.ndarray:
-    """pointgoal_with_gps (the paper's code): goal minus current position in the start frame = pointgoal - gps (docs/simulator.md §4.4)."""
+    """pointgoal_with_gps (the paper's code): goal minus current position in the start frame = pointgoal - gps
+    (docs/simulator.md §4.4)."""
     return to_start_frame(start_pos, start_yaw, goal) - to_start_frame(start_pos, start_yaw, pos)
 
 

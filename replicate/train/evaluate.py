@@ -26,7 +26,6 @@ from replicate.task.odometry import dead_reckoning
 from replicate.train.recorder import Recorder
 from replicate.train.rollouts import to_torch
 
-
 EVAL_SENSORS = ("depth", "pointgoal")  # all the policy sees at eval: no GPS, no compass (paper Sec. 3)
 
 

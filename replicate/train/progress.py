@@ -7,7 +7,7 @@ import contextlib
 import os
 import time
 
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from replicate.train.trainer import budget_progress
 
@@ -58,7 +58,7 @@ def progress_bar(cfg, label: str, console):
             console.print(header.pop(), markup=False, highlight=False, soft_wrap=True)
     if console.is_terminal:
         bar = _RunProgress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.fields[stats]}"),
-                           TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False)
+                           TimeElapsedColumn(), console=console, transient=False)  # the ETA: in the stats
         task = bar.add_task(label, total=1000, stats="", visible=False)
 
         def update(rec, *_):  # (record, buffer, steps, policy): the bar reads the record

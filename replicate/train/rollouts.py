@@ -195,8 +195,9 @@ def to_torch(obs: dict, device=None) -> dict:
 
 
 def observe(obs: dict, policy, device=None) -> dict:
-    """The env's observations as tensors for `policy` (an agent.policy.Policy); with a frozen backbone also its map, computed once per frame here so
-    the PPO epochs do not run the backbone again (docs/agent.md §2 "Pretrained, frozen encoder")."""
+    """The env's observations as tensors for `policy` (an agent.policy.Policy); with a frozen backbone also its map,
+    computed once per frame here so the PPO epochs do not run the backbone again
+    (docs/agent.md §2 "Pretrained, frozen encoder")."""
     out = to_torch(obs, device)
     if policy.encoder.frozen:
         with torch.inference_mode():

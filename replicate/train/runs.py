@@ -122,7 +122,8 @@ class RunLock:
             raise _busy(run_dir, holder, remedy) from None
         except OSError as e:  # a file system without flock: train unlocked, as before
             os.close(fd)
-            warnings.warn(f"{run_dir}: cannot lock {LOCK} ({e.strerror}); a second writer would not be refused")
+            warnings.warn(f"{run_dir}: cannot lock {LOCK} ({e.strerror}); a second writer would not be refused",
+                          stacklevel=2)
             return None
         line = f"{os.getpid()}\n".encode()
         os.pwrite(fd, line, 0)
@@ -307,7 +308,7 @@ def restore_rollouts(ckpt: dict, rank: int, world_size: int, env, buf, state: di
         gen.set_state(ckpt["generator"])
         if rank == 0:
             warnings.warn(f"resume: the envs start fresh episodes, the run will differ from an uninterrupted one: "
-                          f"{why}")
+                          f"{why}", stacklevel=2)
         return state, window
     gen.set_state(mine["generator"])
     return buf.load_first_step(mine["buffer"]), [dict(e) for e in mine["window"]]
