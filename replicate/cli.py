@@ -178,13 +178,24 @@ def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pr
     cfg, checkpoint = resolve_run(run, config, sets or [])
     if seed is not None:
         cfg.seed = seed
-    summary = evaluate(cfg, checkpoint, out or checkpoint.parent, split, episodes_n, trace=trace)
+    folder = out or checkpoint.parent
+    summary = evaluate(cfg, checkpoint, folder, split, episodes_n, trace=trace)
+    traced = summary.pop("trajectories", [])
     if trace:
-        write_trajectories(out or checkpoint.parent, summary.pop("trajectories"), summary["frames"])
+        write_trajectories(folder, traced, summary["frames"])
     if as_json:
         print(json.dumps(summary))
-    else:
-        console.print(summary)
+        return
+    print(f"eval of {checkpoint} ({summary['frames']:,} training frames) on {summary['episodes']} "
+          f"'{summary['split']}' episodes, without GPS+Compass:")
+    print(f"  {'metric':<18}{'mean':>8}  ± 95 % half-width")
+    for k in ("success", "spl", "softspl", "distance_to_goal"):
+        m = summary[k]
+        print(f"  {k:<18}{m['mean']:>8.4f}  ± {m['half95']:.4f}" if m["half95"] is not None else
+              f"  {k:<18}{m['mean']:>8.4f}")
+    split_name = summary["split"]
+    print(f"wrote {folder / f'eval_{split_name}.json'} and {folder / f'eval_{split_name}_episodes.jsonl'}"
+          + (f"; the paths of {len(traced)} episode(s) in {folder / 'trajectories.json.gz'}" if trace else ""))
 
 
 @app.command()

@@ -40,7 +40,7 @@ POLICY = "policy.pt"  # a pretrain cell's GPS+Compass agent (weights and config 
 DONE = "done.json"
 TABLE = "evals.csv"  # the tidy table: a row per cell and evaluated checkpoint
 TABLE_KEYS = ("experiment", "seed", "frames", "final", "split", "episodes", "success", "spl", "softspl",
-              "distance_to_goal", "success_ci95", "spl_ci95", "softspl_ci95", "records")
+              "distance_to_goal", "success_half95", "spl_half95", "softspl_half95", "records")
 
 
 @dataclass
@@ -422,7 +422,7 @@ def write_table(results: Path) -> Path:
         rows.append({"experiment": str(cell.parent.relative_to(results)), "seed": int(cell.name[4:]),
                      "frames": s["frames"], "final": s["final"], "split": s["split"], "episodes": s["episodes"],
                      **{k: s[k]["mean"] for k in ("success", "spl", "softspl", "distance_to_goal")},
-                     **{f"{k}_ci95": s[k]["ci95"] for k in ("success", "spl", "softspl")},
+                     **{f"{k}_half95": s[k].get("half95", s[k].get("ci95")) for k in ("success", "spl", "softspl")},
                      "records": str(summ.with_name(summ.stem + "_episodes.jsonl.gz").relative_to(results))})
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=TABLE_KEYS, lineterminator="\n")

@@ -27,8 +27,8 @@ def write_cell(root, experiment, seed, frames, scores: dict, final=True, order=N
     (cell / "eval" / f"frames_{frames:010d}_episodes.jsonl.gz").write_bytes(
         gzip.compress("".join(json.dumps(r) + "\n" for r in recs).encode()))
     summary = {"split": "val", "episodes": len(recs), "frames": frames, "final": final,
-               **{m: {"mean": float(np.mean(v)), "ci95": 0.0} for m, v in scores.items()},
-               "distance_to_goal": {"mean": 1.0, "ci95": 0.0}}
+               **{m: {"mean": float(np.mean(v)), "half95": 0.0} for m, v in scores.items()},
+               "distance_to_goal": {"mean": 1.0, "half95": 0.0}}
     (cell / "eval" / f"frames_{frames:010d}.json").write_text(json.dumps(summary))
     if log is not None:
         (cell / "log.jsonl.gz").write_bytes(gzip.compress("".join(json.dumps(r) + "\n" for r in log).encode()))

@@ -27,9 +27,23 @@ def test_paired_difference_by_hand(tmp_path):
     # d = (1, 0, 0, 1): mean 0.5, sd = sqrt(4 * 0.25 / 3) = 0.57735; one seed, one scene: the episodes are the
     # clusters, a t interval with 3 degrees of freedom: 3.182446 * 0.57735 / 2 = 0.9187 (the report's interval)
     assert (r["episodes"], r["a"], r["b"], r["diff"]) == (4, 0.75, 0.25, 0.5)
-    assert r["ci95"] == pytest.approx(3.182446 * math.sqrt(1 / 3) / 2, abs=1e-4)
+    assert r["half95"] == pytest.approx(3.182446 * math.sqrt(1 / 3) / 2, abs=1e-4)
     assert (r["only_a"], r["only_b"], r["unshared"]) == (2, 0, 0)
     assert paired(a, b, "spl")["diff"] == 0.25  # spl = success / 2 here
+
+
+def test_a_grid_cells_gzipped_records_read_as_the_plain_ones(tmp_path):
+    """A grid cell keeps its records as eval/frames_N_episodes.jsonl.gz; compare reads them as it reads .jsonl."""
+    import gzip
+
+    plain = records(tmp_path / "a.jsonl", [1, 0, 1, 1])
+    packed = tmp_path / "frames_0000716800_episodes.jsonl.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    assert load_records(packed) == load_records(plain)
+    bad = tmp_path / "bad.jsonl.gz"
+    bad.write_bytes(b"not gzip")
+    with pytest.raises(KitError, match="not an eval records file"):
+        load_records(bad)
 
 
 def test_episodes_are_matched_by_id_not_by_order(tmp_path):

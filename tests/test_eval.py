@@ -191,6 +191,13 @@ def test_eval_command_episodes_option(kit, tmp_path):
         split_ids(root)[:2]
     assert all(len(t["believed"]) == t["steps"] for t in traced["episodes"])  # an aux agent: its belief too
     assert "trajectories" not in json.loads((tmp_path / "eval_val.json").read_text())  # kept once, not twice
+    r = cli("eval", str(ckpt), *args, "--episodes", "3", "--out", str(tmp_path / "t"), "--trace", "2", timeout=240,
+            env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})  # without --json: a table, and the files
+    summary = json.loads((tmp_path / "t" / "eval_val.json").read_text())
+    row = [ln.split() for ln in r.stdout.splitlines() if ln.strip().startswith("success")][0]  # the table's row
+    assert row == ["success", f"{summary['success']['mean']:.4f}", "±", f"{summary['success']['half95']:.4f}"]
+    assert "± 95 % half-width" in r.stdout and str(tmp_path / "t" / "trajectories.json.gz") in r.stdout
+    assert "the paths of 2 episode(s)" in r.stdout and str(tmp_path / "t" / "eval_val_episodes.jsonl") in r.stdout
     r = cli("eval", str(ckpt), *args, "--trace", "-1", "--out", str(tmp_path / "neg"), timeout=240,
             env={**os.environ, "REPLICATE_CACHE": str(root / "cache")})
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--trace" in r.stderr, r.stderr

@@ -168,7 +168,7 @@ def test_evals_csv_has_a_row_per_cell_and_evaluated_checkpoint(finished):
         assert int(r["episodes"]) == s["episodes"] and r["split"] == "val"
         for k in ("success", "spl", "softspl", "distance_to_goal"):
             assert float(r[k]) == s[k]["mean"], (r["experiment"], r["frames"], k)
-        assert float(r["spl_ci95"]) == s["spl"]["ci95"]
+        assert float(r["spl_half95"]) == s["spl"]["half95"]
         assert (results / r["records"]).is_file()
 
 

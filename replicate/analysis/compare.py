@@ -9,6 +9,7 @@ seed-to-seed variance of training, which one pair cannot show, is in it.
 
 from __future__ import annotations
 
+import gzip
 import json
 import statistics
 from pathlib import Path
@@ -23,14 +24,19 @@ LOWER_IS_BETTER = {"distance_to_goal"}
 
 
 def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
-    """Per-episode records of `replicate eval`, keyed by (scene_id, episode_id); `path` is the .jsonl or its folder."""
+    """Per-episode records of `replicate eval`, keyed by (scene_id, episode_id); `path` is the .jsonl, a grid cell's
+    gzipped `eval/frames_N_episodes.jsonl.gz`, or the folder of an eval_SPLIT_episodes.jsonl."""
     path = Path(path)
     if path.is_dir():
         path = path / f"eval_{split}_episodes.jsonl"
     if not path.is_file():
         raise KitError(f"{path}: no eval records; run `replicate eval RUN/checkpoint.pt --out DIR` first")
+    try:
+        text = gzip.decompress(path.read_bytes()).decode() if path.suffix == ".gz" else path.read_text()
+    except (OSError, EOFError, UnicodeDecodeError) as e:
+        raise KitError(f"{path}: not an eval records file ({type(e).__name__}: {e})") from None
     out = {}
-    for k, line in enumerate(path.read_text().splitlines(), 1):
+    for k, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
         try:
@@ -54,7 +60,7 @@ def paired(a: dict, b: dict, metric: str = "success") -> dict:
     gap = interval(d[None, :], scenes_of(keys))
     return {"episodes": len(keys), "unshared": len(set(a) ^ set(b)),
             "a": float(np.mean([a[k][metric] for k in keys])), "b": float(np.mean([b[k][metric] for k in keys])),
-            "diff": gap["mean"], "ci95": gap["hi"] - gap["mean"],
+            "diff": gap["mean"], "half95": gap["hi"] - gap["mean"],
             "only_a": int((d > 0).sum()), "only_b": int((d < 0).sum()), "keys": keys}
 
 
@@ -96,5 +102,5 @@ def compare_table(result: dict):
     short = lambda p: "/".join(Path(p).parts[-2:])  # noqa: E731  (RUN/eval folder)
     for r in result["pairs"]:
         table.add_row(short(r["a_path"]), short(r["b_path"]), str(r["episodes"]), f"{r['a']:.3f}", f"{r['b']:.3f}",
-                      f"{r['diff']:+.3f} ± {r['ci95']:.3f}", str(r["only_a"]), str(r["only_b"]))
+                      f"{r['diff']:+.3f} ± {r['half95']:.3f}", str(r["only_a"]), str(r["only_b"]))
     return table
