@@ -84,7 +84,8 @@ def episodes(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = Set
     from replicate.task.episodes import make_episodes
 
     t0 = time.time()
-    counts = make_episodes(cfg, scenes_dir, out, split=split)
+    counts = make_episodes(cfg, scenes_dir, out, split=split,
+                           log=lambda m: console.print(m, markup=False, highlight=False, soft_wrap=True))
     console.print(f"wrote episodes {counts} to {out} in {time.time() - t0:.1f} s")
 
 

@@ -49,13 +49,51 @@ def train_command(command: str, config, sets, run_dir, seed, resume: bool, conso
 # ---------------------------------------------------------------------------------------------- demo
 REFERENCE = Path("results/mini")  # the committed reference runs (a clone's results/)
 DEMO_GRID = SHIPPED_CONFIGS / "grids" / "demo.yaml"
+DEMO_PAIR = ("semi_idealized/aux_ib", "semi_idealized/no_both")  # the headline pair (paper Table 1)
+DEMO_MINUTES = 30  # the whole demo on an idle 2-core machine
+DEMO_FPS = 1300  # training frames/s of one mini agent alone on that machine (issue 38's measurement)
+DEMO_OVERHEAD_MIN = 6  # the report, the episodes, the evals and the processes' start, in minutes
+
+
+def separation(reference, pair=DEMO_PAIR, metric: str = "success") -> tuple[list[int], int | None, dict]:
+    """The rule that stops the demo's live pair, read from the reference runs: (every frame count both agents were
+    evaluated at on every seed, the first at which the reference's paired 95 % interval A - B over all its seeds,
+    val scenes and episodes excludes 0, or None; {frames: that interval}). The interval is the report's
+    (intervals.interval, docs/grid.md §4)."""
+    from replicate.analysis import results as R
+
+    ev = R.load_evals(reference)
+    seeds = sorted(set(ev[ev["experiment"] == pair[0]]["seed"]) & set(ev[ev["experiment"] == pair[1]]["seed"]))
+    rows = ev[ev["experiment"].isin(pair) & ev["seed"].isin(seeds)]
+    per = rows.groupby("frames")["seed"].count()
+    frames = sorted(int(f) for f in per.index if per[f] == 2 * len(seeds))
+    intervals, first = {}, None
+    for f in frames:
+        diff, _, keys = R.paired_matrix(reference, *pair, metric, f, ev)
+        intervals[f] = R.interval(diff, R.scenes_of(keys))
+        if first is None and intervals[f]["lo"] > 0:
+            first = f
+    return frames, first, intervals
+
+
+def demo_stop(reference) -> tuple[int, int | None, dict]:
+    """(the live pair's stop, the reference's first separating snapshot or None, the reference's intervals): the
+    separating snapshot when two agents trained to it fit DEMO_MINUTES at DEMO_FPS, else the last snapshot that
+    does."""
+    frames, first, intervals = separation(reference)
+    fits = [f for f in frames if 2 * f / DEMO_FPS / 60 + DEMO_OVERHEAD_MIN <= DEMO_MINUTES]
+    if not fits:
+        raise KitError(f"{reference}: no snapshot of {', '.join(DEMO_PAIR)} fits the demo's {DEMO_MINUTES} min")
+    stop = first if first is not None and first in fits else fits[-1]
+    return stop, first, intervals
 
 
 def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("runs/demo/report")) -> dict:
     """[1/4] the report from the committed reference runs -> [2/4] the mini scenes and episodes -> [3/4] AUX+IB and
-    No Both (seed 0, the reference's encoder and budget, stopped at the grid file's train.stop_frames) -> [4/4] their
-    val numbers beside the reference's at the same frame counts, and the reference's headline verdict. Every stage
-    is skipped or resumed when rerun."""
+    No Both (seed 0, the reference's encoder and budget), stopped at the first snapshot where the reference's 5-seed
+    interval separates them (`demo_stop`; a grid file that sets train.stop_frames keeps its own) -> [4/4] their val
+    numbers beside the reference's at the same frame counts, the live pair's difference beside the reference's, and
+    the reference's headline verdict. Every stage is skipped or resumed when rerun."""
     import pandas as pd
 
     from replicate.analysis import results as R
@@ -72,6 +110,10 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     path = report(reference, report_out, log=lambda m: console.print(f"      {m}"))
     console.print(f"[1/4] {path} ({time.time() - t0:.0f} s)")
     grid = load_grid(grid_file)
+    stop, first, intervals = demo_stop(reference)
+    if not any(s.startswith("train.stop_frames=") for s in grid.sets):  # the rule, read from the reference now
+        grid.sets = [*grid.sets, f"train.stop_frames={stop}"]
+        grid.run_root, grid.results = grid.run_root / f"stop_{stop}", grid.run_root / f"stop_{stop}" / "results"
     cfg = grid.load(*grid.cells()[0])[2]
     if not (Path(cfg.data.episodes_dir) / "val").exists():
         console.print(f"[2/4] making the mini scenes and episodes in {cfg.data.scenes_dir}, "
@@ -83,8 +125,13 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         console.print(f"[2/4] episodes {counts} ({time.time() - t0:.0f} s)")
     else:
         console.print(f"[2/4] scenes and episodes already in {cfg.data.scenes_dir}, {cfg.data.episodes_dir}")
-    console.print(f"[3/4] AUX+IB and No Both, {cfg.train.end_frames():,} frames each (of the reference's "
-                  f"{cfg.train.total_frames:,}-frame budget), on the reference encoder ...")
+    why = (f"the first snapshot at which the reference's {len(set(R.load_evals(reference)['seed']))}-seed interval "
+           f"excludes 0" if first == cfg.train.end_frames() else
+           f"the last snapshot that fits {DEMO_MINUTES} min; the reference separates at "
+           f"{first:,} frames" if first else "the last snapshot that fits; the reference's interval never excludes 0")
+    console.print(f"[3/4] AUX+IB and No Both, {cfg.train.end_frames():,} frames each ({why}; of the reference's "
+                  f"{cfg.train.total_frames:,}-frame budget), on the reference encoder, about "
+                  f"{2 * cfg.train.end_frames() / DEMO_FPS / 60:.0f} min at {DEMO_FPS:,} frames/s ...")
     states = run_grid(grid, 1, "local", console, progress_s=60.0)
     if any(st != "done" for st in states.values()):
         raise KitError(f"demo: cells did not finish: {states} (their output is under {grid.run_root})")
@@ -115,6 +162,15 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         console.print(table.title, highlight=False)
         console.print(text, soft_wrap=True, markup=False, highlight=False)
     atomic_write_text(grid.run_root / "table.md", text)
+    end = cfg.train.end_frames()
+    gap = _live_gap(grid.results, end)
+    if gap is not None and end in intervals:
+        ref = intervals[end]
+        console.print(f"AUX+IB − No Both val Success at {end:,} frames: your seed-0 pair {_pp(gap)} over "
+                      f"{gap['episodes']} val episodes; the reference's {ref['seeds']} seeds {_pp(ref)}. One seed's "
+                      f"interval holds only the spread of val scenes and episodes: it says how sure this one pair is, "
+                      f"not how the two agents compare over training seeds, which the reference's interval does "
+                      f"and the claims read.", markup=False, highlight=False, soft_wrap=True)
     verdict = headline(report_out / "claims.md")
     if verdict:
         console.print("the reference's headline verdict, at its whole budget and all its seeds:\n" + verdict,
@@ -122,6 +178,22 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     console.print(f"demo done in {(time.time() - t0) / 60:.1f} min; the report is {path}, your runs are in "
                   f"{grid.run_root} (table.md); the reference's claims: {report_out / 'claims.md'}")
     return {"rows": rows, "report": str(path), "headline": verdict}
+
+
+def _pp(est: dict) -> str:
+    return f"{100 * est['mean']:+.1f} [{100 * est['lo']:+.1f}, {100 * est['hi']:+.1f}]"
+
+
+def _live_gap(results, frames: int) -> dict | None:
+    """The live pair's AUX+IB - No Both val Success at `frames`: one seed, its interval over val scenes and
+    episodes (intervals.interval), with the episode count; None when either eval is not there."""
+    from replicate.analysis import results as R
+
+    try:
+        diff, _, keys = R.paired_matrix(results, *DEMO_PAIR, "success", frames)
+    except R.Missing:
+        return None
+    return {**R.interval(diff, R.scenes_of(keys)), "episodes": len(keys)}
 
 
 def headline(claims_md: Path) -> str:

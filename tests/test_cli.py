@@ -34,6 +34,8 @@ def test_scenes_and_episodes_commands_write_habitat_files(pipeline):
     e = data["episodes"][0]
     assert set(e) >= {"episode_id", "scene_id", "start_position", "start_rotation", "info", "goals"}
     assert (scenes / e["scene_id"]).is_file()
+    progress = [ln for ln in r2.stderr.splitlines() if ln.startswith("episodes: scene ")]  # on a pipe too
+    assert [ln.split(" (")[0] for ln in progress] == [f"episodes: scene {k}/3" for k in (1, 2, 3)], r2.stderr
 
 
 def test_version_prints_the_packages_version(tmp_path):

@@ -606,40 +606,58 @@ def test_the_goal_field_memory_cache_is_bounded_in_bytes_and_changes_nothing(wor
     np.testing.assert_array_equal(runs[1e-6][0], runs[1024][0])
 
 
+def _near(img, rgb, tol=40) -> bool:
+    """Some pixel of img within tol of the colour rgb on each channel."""
+    return bool((np.abs(img.astype(int) - np.array(rgb)).max(-1) <= tol).any())
+
+
 def test_gym_make_gives_the_registered_env_with_an_rgb_render(tmp_path, monkeypatch):
-    """`gym.make("replicate/PointNav-v0", sets=..., render_mode="rgb_array")` on the config's train
-    split (gymnasium's passive checker wraps it); render() is the depth frame (white = far) beside the top-down map,
-    the goal's cell red, one blue cell per position visited."""
+    """`gym.make("replicate/PointNav-v0", sets=..., render_mode="rgb_array")` on the config's train split (gymnasium's
+    passive checker wraps it); render() is a 320 x 720 picture: the depth colour-mapped over its own range (both ends
+    of viridis appear, (68, 1, 84) and (253, 231, 37)), the goal a red star on the map, the agent dark blue."""
     import gymnasium as gym
     from kits import tiny_data
 
     import replicate  # noqa: F401  (registers the id)
+    from replicate.task.env import RENDER_SIZE
 
     monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
     sets = tiny_data(tmp_path)
     env = gym.make("replicate/PointNav-v0", sets=sets, render_mode="rgb_array")
-    obs, _ = env.reset(seed=0)
+    env.reset(seed=0)
     img = env.render()
-    inner = env.unwrapped
-    grid = inner.vec.scene[0].grid
-    h, w = obs["depth"].shape[:2]
-    assert img.dtype == np.uint8 and img.shape == (grid.shape[0], grid.shape[0] * w // h + grid.shape[1], 3)
-    assert img[0, 0, 0] == int(255 * obs["depth"][0, 0, 0] / inner.observation_space["depth"].high.max())
-    goal = np.asarray(inner.vec.ep[0].goal_position)
-    col = int((goal[0] - grid.origin[0]) // grid.cell) + grid.shape[0] * w // h
-    row = int((goal[2] - grid.origin[1]) // grid.cell)
-    assert tuple(img[row, col]) == (220, 30, 30)
+    assert img.dtype == np.uint8 and img.shape == (*RENDER_SIZE, 3) == (320, 720, 3)
+    left, right = img[:, : RENDER_SIZE[1] // 3], img[:, RENDER_SIZE[1] // 2:]
+    assert _near(left, (68, 1, 84)) and _near(left, (253, 231, 37))  # the depth over its own range
+    assert _near(right, (214, 39, 40), 20) and _near(right, (0, 0, 128), 20)  # the goal, the agent
     for _ in range(3):
-        obs, *_ = env.step(1)  # MOVE_FORWARD
-    img = env.render()
-    assert len(inner._path) == 4 and tuple(img[row, col]) == (220, 30, 30)
-    off = grid.shape[0] * w // h  # the map's first column
-    for p in inner._path[:-1]:  # each position visited: path blue, unless the goal or the agent marker covers it
-        r, c = int((p[2] - grid.origin[1]) // grid.cell), int((p[0] - grid.origin[0]) // grid.cell) + off
-        assert tuple(img[r, c]) in {(70, 120, 230), (20, 40, 160), (220, 30, 30)}
-    p = inner._path[-1]
-    r, c = int((p[2] - grid.origin[1]) // grid.cell), int((p[0] - grid.origin[0]) // grid.cell) + off
-    assert tuple(img[r, c]) in {(20, 40, 160), (220, 30, 30)}  # where it is now: dark blue
+        env.step(1)  # MOVE_FORWARD
+    assert len(env.unwrapped._path) == 4 and not np.array_equal(env.render(), img)
     plain = gym.make("replicate/PointNav-v0", sets=sets)
     plain.reset(seed=0)
     assert plain.render() is None  # no render_mode: nothing drawn
+
+
+def test_gym_make_without_a_config_is_the_shipped_mini_semi_idealized_setting(tmp_path, monkeypatch):
+    """No config=: the mini semi-idealized config (64 x 64 depth, 100 steps, sliding) and its data folders; with
+    no data there, one line naming the two commands that make it."""
+    import gymnasium as gym
+
+    import replicate  # noqa: F401
+    from replicate.config import load_config
+    from replicate.errors import KitError
+    from replicate.sim.scenes import write_scene_set
+    from replicate.task.episodes import make_episodes
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(KitError, match=r"run `replicate scenes --config paper_configs/mini/semi_idealized/aux_ib.yaml` "
+                                       r"and `replicate episodes --config paper_configs/mini/semi_idealized/"):
+        gym.make("replicate/PointNav-v0")
+    write_scene_set(tmp_path / "data/scenes/mini_v2", "mini", 3, 0)  # where the mini config looks, 3 scenes
+    make_episodes(load_config(None, ["episodes.per_scene={train: 2, val: 1, test: 1}"]),
+                  tmp_path / "data/scenes/mini_v2", tmp_path / "data/episodes/mini_v2")
+    env = gym.make("replicate/PointNav-v0")
+    obs, _ = env.reset(seed=0)
+    cfg = env.unwrapped.vec.cfg
+    assert obs["depth"].shape == (64, 64, 1) and cfg.task.max_episode_steps == 100 and cfg.sim.allow_sliding

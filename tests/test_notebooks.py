@@ -156,8 +156,35 @@ def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tm
     assert out["headline"].splitlines() == [f"  {CLAIMS[0]['claim']}: {claims[at][2:].replace('**', '')}",
                                             f"    {claims[at + 1].strip()[2:]}"]
     assert "the reference's headline verdict" in log and out["headline"].splitlines()[1] in log
+    gap = next(ln for ln in log.splitlines() if ln.startswith("AUX+IB − No Both val Success at 32 frames"))
+    assert "your seed-0 pair" in gap and "the reference's 2 seeds" in gap  # the live pair beside the reference's
+    assert "One seed's interval holds only the spread of val scenes and episodes" in log
     header = [line for line in log.splitlines() if line.startswith("| agent")]
     assert len(header) == 1 and header[0].rstrip().endswith("softspl (reference) |"), header  # a row is one line
+
+
+def test_the_demo_stops_where_the_references_interval_first_excludes_0_if_that_fits(tmp_path, monkeypatch):
+    """demo_stop on hand-made reference cells, 2 seeds x 4 episodes: at 100 frames A = B, at 200 A solves every
+    episode and B none in each seed (the interval is [+100, +100]), at 300 A - B = +75. The rule stops at 200;
+    when only 100 frames fit the demo's minutes it stops there and still names 200 as where the reference
+    separates."""
+    from test_analysis import scores, write_cell
+
+    from replicate import experiments as X
+    from replicate.grid import write_table
+
+    for seed in (0, 1):
+        for frames, a, b in ((100, [1, 0, 0, 0], [1, 0, 0, 0]), (200, [1, 1, 1, 1], [0, 0, 0, 0]),
+                             (300, [1, 1, 1, 1], [0, 1, 0, 0])):
+            write_cell(tmp_path, "semi_idealized/aux_ib", seed, frames, scores(a), final=frames == 300)
+            write_cell(tmp_path, "semi_idealized/no_both", seed, frames, scores(b), final=frames == 300)
+    write_table(tmp_path)
+    frames, first, intervals = X.separation(tmp_path)
+    assert (frames, first) == ([100, 200, 300], 200)
+    assert intervals[100]["mean"] == 0.0 and intervals[200]["lo"] == 1.0 and intervals[300]["mean"] == 0.75
+    assert X.demo_stop(tmp_path)[:2] == (200, 200)
+    monkeypatch.setattr(X, "DEMO_FPS", 150 * 2 / 60 / (X.DEMO_MINUTES - X.DEMO_OVERHEAD_MIN))  # 150 frames fit
+    assert X.demo_stop(tmp_path)[:2] == (100, 200)
 
 
 def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root(tmp_path):

@@ -21,7 +21,7 @@ import numpy as np
 from replicate.errors import KitError
 from replicate.sim.actuation import make_actuation
 from replicate.sim.camera import DepthCamera, postprocess_depth
-from replicate.sim.motion import STOP, apply_action
+from replicate.sim.motion import STOP, apply_action, forward_axis
 from replicate.sim.redwood import make_redwood
 from replicate.sim.world import World
 from replicate.task import sensors
@@ -287,23 +287,38 @@ class VectorPointNavEnv(gym.vector.VectorEnv):
         return {"episode": ep, "_episode": mask}
 
 
+DEFAULT_CONFIG = "mini/semi_idealized/aux_ib.yaml"  # gym.make without config=: the shipped mini semi-idealized setting
+
+
 class PointNavEnv(gym.Env):
     """One PointNav agent (the vector env with N = 1 and no autoreset); passes gymnasium's env checker. Registered
     as "replicate/PointNav-v0": `gym.make("replicate/PointNav-v0", config="paper_configs/mini/...yaml")` takes a
     config file (or a Config) with `sets` overrides, and the config's `split` episodes unless `episodes` are given.
-    render_mode="rgb_array": the depth frame beside a top-down map with the path so far and the goal."""
+    Without a config it is the shipped mini semi-idealized one (DEFAULT_CONFIG), whose data the README's `replicate
+    scenes` / `replicate episodes` lines make. render_mode="rgb_array": the depth frame beside a top-down map."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(self, cfg=None, episodes=None, world: World | None = None, privileged: bool = True, seed: int = 0,
                  config=None, sets=(), split: str = "train", render_mode: str | None = None):
-        from replicate.config import Config, load_config
+        from replicate.config import SHIPPED_CONFIGS, Config, load_config
         from replicate.task.episodes import split_episodes
 
+        default = config is None and cfg is None
+        if default:
+            config = SHIPPED_CONFIGS / DEFAULT_CONFIG
         cfg = cfg if cfg is not None else config if isinstance(config, Config) else load_config(config, list(sets))
         if render_mode not in (None, "rgb_array"):
             raise KitError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        episodes = episodes if episodes is not None else split_episodes(cfg.data.episodes_dir, split)
+        if episodes is None:
+            try:
+                episodes = split_episodes(cfg.data.episodes_dir, split)
+            except KitError as e:
+                if not default:
+                    raise
+                made = f"--config paper_configs/{DEFAULT_CONFIG}"
+                raise KitError(f"{e}; the default env (no config=) needs the mini data: run `replicate scenes {made}` "
+                               f"and `replicate episodes {made}` in this folder, or pass config=") from None
         self.vec = VectorPointNavEnv(cfg, episodes, 1, seed, world, privileged, shuffle=True, autoreset=False)
         self.observation_space = self.vec.single_observation_space
         self.action_space = self.vec.single_action_space
@@ -322,29 +337,57 @@ class PointNavEnv(gym.Env):
         return _first(obs), float(r[0]), bool(term[0]), bool(trunc[0]), _first(info)
 
     def render(self):
-        """rgb_array: (H, H + map width, 3) uint8; left the depth (white = far), right the navigable map (light),
-        the agent's path (blue), where it is now (dark blue) and the goal (red), one pixel per grid cell."""
+        """rgb_array, RENDER_SIZE pixels: left the depth the agent sees, colour-mapped over its own range with a
+        colour bar; right the top-down map (navigable light), the path so far, the agent with its heading, the goal,
+        a legend. None without render_mode="rgb_array" or before reset()."""
         if self.render_mode != "rgb_array" or self._depth is None:
             return None
-        grid, ep = self.vec.scene[0].grid, self.vec.ep[0]
-        top = np.repeat(np.where(grid.navigable, 235, 90).astype(np.uint8)[..., None], 3, axis=2)
+        return render_frame(self._depth[..., 0], self.vec.scene[0].grid, np.array(self._path), float(self.vec.yaw[0]),
+                            np.asarray(self.vec.ep[0].goal_position), self.vec.sim.normalize_depth)
 
-        def cell(p):
-            col = int(np.clip((p[0] - grid.origin[0]) // grid.cell, 0, grid.shape[1] - 1))
-            row = int(np.clip((p[2] - grid.origin[1]) // grid.cell, 0, grid.shape[0] - 1))
-            return row, col
-        for p in self._path:
-            top[cell(p)] = (70, 120, 230)
-        r, c = cell(self._path[-1])
-        top[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] = (20, 40, 160)
-        r, c = cell(np.asarray(ep.goal_position))
-        top[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] = (220, 30, 30)
-        d = self._depth[..., 0] / max(float(self.observation_space["depth"].high.max()), 1e-6)
-        h = top.shape[0]
-        rows = (np.arange(h) * d.shape[0] // h).clip(0, d.shape[0] - 1)
-        cols = (np.arange(h * d.shape[1] // d.shape[0]) * d.shape[0] // h).clip(0, d.shape[1] - 1)
-        depth = np.repeat((255 * d[rows][:, cols]).clip(0, 255).astype(np.uint8)[..., None], 3, axis=2)
-        return np.concatenate([depth, top], axis=1)
+
+RENDER_SIZE = (320, 720)  # (height, width) of render()'s frame in pixels
+
+
+def render_frame(depth, grid, path, yaw: float, goal, normalized: bool) -> np.ndarray:
+    """The picture of PointNavEnv.render: the depth over its own range, the map with the path, heading and goal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h, w = RENDER_SIZE
+    fig, (a, b) = plt.subplots(1, 2, figsize=(w / 80, h / 80), dpi=80, gridspec_kw={"width_ratios": [1, 1.25]})
+    lo, hi = float(depth.min()), float(depth.max())
+    im = a.imshow(depth, cmap="viridis", vmin=lo, vmax=hi if hi > lo else lo + 1e-6)
+    fig.colorbar(im, ax=a, fraction=0.046, pad=0.03).set_label("depth / sim.max_depth" if normalized else
+                                                                "depth (m)", fontsize=7)
+    a.set_title("the agent's depth frame", fontsize=8)
+    a.set_xticks([])
+    a.set_yticks([])
+    x0, z0 = grid.origin
+    extent = (x0, x0 + grid.shape[1] * grid.cell, z0 + grid.shape[0] * grid.cell, z0)
+    b.imshow(np.where(grid.navigable, 0.93, 0.4), cmap="gray", vmin=0, vmax=1, extent=extent)
+    b.plot(path[:, 0], path[:, 2], "-", color="tab:blue", lw=1.5, label="path")
+    here, ahead = path[-1], forward_axis(yaw)[[0, 2]] * 0.35  # the heading: 0.35 m ahead
+    b.plot(here[0], here[2], "o", color="navy", ms=5, label="agent")
+    b.annotate("", xy=(here[0] + ahead[0], here[2] + ahead[1]), xytext=(here[0], here[2]),
+               arrowprops={"arrowstyle": "->", "color": "navy", "lw": 1.5})
+    b.plot(goal[0], goal[2], "*", color="tab:red", ms=11, label="goal")
+    span = np.concatenate([path[:, [0, 2]], goal[None, [0, 2]]])
+    lo_xz, hi_xz = span.min(0) - 1.5, span.max(0) + 1.5
+    b.set_xlim(lo_xz[0], hi_xz[0])
+    b.set_ylim(hi_xz[1], lo_xz[1])
+    b.set_xlabel("x (m)", fontsize=7)
+    b.set_ylabel("z (m)", fontsize=7)
+    b.tick_params(labelsize=6)
+    b.legend(fontsize=6, loc="upper right")
+    b.set_title("top-down, heading as an arrow", fontsize=8)
+    fig.tight_layout()
+    fig.canvas.draw()
+    out = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return out
 
 
 def _first(d: dict) -> dict:

@@ -172,10 +172,11 @@ def spread_over_scenes(episodes: list[Episode], n: int) -> list[Episode]:
     return out[:n]
 
 
-def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "test"), split: str | None = None
-                  ) -> dict:
+def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "test"), split: str | None = None,
+                  log=None) -> dict:
     """Episodes for every scene of a scene set (its manifest.json), one habitat json.gz per split. A folder of
-    meshes without a manifest gets one first (`scene_set_from_folder`; `split`: every mesh in that split)."""
+    meshes without a manifest gets one first (`scene_set_from_folder`; `split`: every mesh in that split). log(text):
+    called once a scene's episodes are made (the CLI's progress, a line each, also on a pipe)."""
     from replicate.sim.scenes import load_scene_mesh, scene_set_from_folder
     from replicate.sim.world import navgrid_for
 
@@ -191,7 +192,7 @@ def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "tes
     except (json.JSONDecodeError, KeyError, TypeError) as e:
         raise KitError(f"{manifest_path}: not a scene-set manifest ({e}); make the scene set with "
                        f"`replicate scenes --out {scenes_dir}`") from None
-    made = {}
+    made, done, total = {}, 0, sum(e["split"] in splits for e in entries)
     for split in splits:
         n = cfg.episodes.per_scene.get(split, 0)
         eps = []
@@ -202,6 +203,9 @@ def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "tes
             rng = np.random.default_rng([cfg.episodes.seed, int(s.get("seed", k)), splits.index(split)])
             eps += generate_episodes(grid, s["file"], n, rng, cfg.episodes.generator, id_offset=len(eps),
                                      upsample=cfg.sim.geodesic_upsample, field_cache=cfg.sim.goal_field_cache)
+            done += 1
+            if log is not None:
+                log(f"episodes: scene {done}/{total} ({s['file']}, {split}): {n} episodes")
         made[split] = eps
     for split, eps in made.items():  # written once every split is made: a failed split leaves no other one behind
         if eps:
