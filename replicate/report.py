@@ -144,10 +144,15 @@ def grid_hours(results: Path, done: list[dict]) -> list[str]:
 def write_report(results: Path, out: Path) -> Path:
     """OUT/REPORT.md: where the runs come from, the tables, the claims, the figures."""
     commits = sorted({json.loads(p.read_text()).get("git_commit", "?")[:10] for p in results.glob("**/meta.json")})
+    from replicate.train.runs import git_commit
+
+    head = git_commit()[:10]
+    code = (", ".join(f"{c} (HEAD)" if c == head else c for c in commits) or "?") + \
+        ("" if head in commits or head == "unknown" else f"; none of them is HEAD, {head}")
     shown = results.relative_to(Path.cwd()) if results.is_relative_to(Path.cwd()) else results  # no machine path
     lines = ["# Report: the paper's tables, figures and claims from logged runs", "",
              f"Results: `{shown}` ({len(list(results.glob('**/done.json')))} finished cells; code "
-             f"{', '.join(commits) or '?'}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
+             f"{code}). Written by `replicate report`; the notebooks in `notebooks/` hold the "
              "narrative, `replicate.analysis` the maths. Numbers in %, intervals 95 % (a t interval over seeds, val "
              "scenes and episodes, cut at the metric's range in Tables 1-3; docs/grid.md §4).", ""]
     titles = {"table1": "Table 1: ablation, semi-idealized", "table2": "Table 2: semi-idealized baselines",
@@ -182,9 +187,10 @@ def write_report(results: Path, out: Path) -> Path:
     except R.Missing:
         pass
     figs = sorted(out.glob("*.png"))
-    lines += ["## Figures", "", "Val curves: the mean over seeds, the band between the seeds' min and max at each "
-              "evaluated frame count (the last point is the final eval on the whole val split). Training-log curves "
-              "(KL, aux losses): a 20-update moving average, the same band.", ""]
+    lines += ["## Figures", "", "Val curves: the mean over seeds; the band is its 95 % interval over seeds, val "
+              "scenes and episodes at each evaluated frame count, the interval the tables give (the last point is "
+              "the final eval on the whole val split). Training-log curves (KL, aux losses, gradients): a moving "
+              "average over updates, the band its 95 % t interval over the seeds (none for one seed).", ""]
     for p in figs:
-        lines += [f"![{caption(p.stem)}]({p.name})", "", f"*{p.stem}: {caption(p.stem)}*", ""]
+        lines += [f"![{p.stem}]({p.name})", "", f"*{caption(p.stem)}*", ""]  # the caption once, under it
     return atomic_write_text(out / "REPORT.md", "\n".join(lines))

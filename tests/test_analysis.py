@@ -73,11 +73,32 @@ def test_paired_difference_per_seed_and_overall(results):
 
 
 def test_val_curves_mean_min_max_over_seeds_at_each_frame_count(results):
+    """The band is the tables' interval (intervals.interval on the seeds x episodes scores), cut at [0, 1]."""
+    from replicate.analysis.intervals import interval
+
     df = R.val_curves(results, ["semi_idealized/aux_ib"], "success")
     assert df["frames"].tolist() == [100, 200]
     assert df["mean"].tolist() == [pytest.approx(0.25), pytest.approx(0.625)]
     assert (df["min"].tolist(), df["max"].tolist()) == ([0.25, 0.5], [0.25, 0.75])
     assert df["final"].tolist() == [False, True]
+    est = interval(np.array([[1, 1, 0, 0], [1, 1, 1, 0]], float), [e[0] for e in EPISODES])  # at 200 frames
+    assert (df["lo"][1], df["hi"][1]) == (pytest.approx(max(est["lo"], 0)), pytest.approx(min(est["hi"], 1)))
+    assert 0 <= df["lo"][1] < 0.625 < df["hi"][1] <= 1
+
+
+def test_a_log_curves_band_is_a_t_interval_over_the_seeds(tmp_path):
+    """Two seeds whose KL is 1.0 and 3.0 at every update: mean 2, sd sqrt(2), t(0.975, 1) = 12.706, so the band is
+    2 -+ 12.706 (one seed: no band)."""
+    for seed, v in ((0, 1.0), (1, 3.0)):
+        write_cell(tmp_path, "semi_idealized/aux_ib", seed, 64, scores([1, 0, 0, 0]),
+                   log=[{"update": u, "frames": 16 * u, "information": v} for u in range(1, 5)])
+    write_table(tmp_path)
+    d = R.log_curve(tmp_path, "semi_idealized/aux_ib", "information", window=2)
+    assert d["mean"].tolist() == [2.0] * 3
+    assert d["lo"].tolist() == pytest.approx([2 - 12.7062] * 3, abs=1e-3)
+    assert d["hi"].tolist() == pytest.approx([2 + 12.7062] * 3, abs=1e-3)
+    one = R.log_curve(tmp_path, "semi_idealized/aux_ib", "information", seeds=[0], window=2)
+    assert one["lo"].tolist() == one["hi"].tolist() == [1.0] * 3
 
 
 def test_log_curve_aux_loss_is_the_sum_of_the_four_terms(tmp_path):
@@ -109,6 +130,11 @@ def test_paper_table_puts_the_kit_beside_the_paper(results):
     assert odo["success (kit)"].startswith("50.0 [") and odo["success (paper)"] == 53.50
     assert list(t2["agent"]) == ["GPS+Compass agent (true sensor)", "Baseline", "Odometry baseline", "AUX+IB",
                                  "AUX+IB+DSR"]
+    # each row says its budget: the paper's (Table 2 at 300M, its Baseline row Table 1's No Both at 120M, the
+    # odometry row Datta et al.'s numbers), the kit's beside it (its cells' final eval: 200 frames here)
+    assert list(t2["paper's frames"]) == ["", "120M", "Datta et al.'s", "300M", "300M"]
+    assert list(t2["kit's frames"]) == ["200", "200", "200", "200", ""]
+    assert set(R.paper_table("table1", results)["paper's frames"]) == {"120M"}
 
 
 def test_missing_runs_name_the_experiments_and_the_command(results):

@@ -110,10 +110,14 @@ def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
     assert scale and scale[1] == " / ".join(f"{f:,}" for f in sorted(
         {int(r["frames"]) for r in pd.read_csv(results / "evals.csv").to_dict("records")
          if r["final"] and not r["experiment"].startswith("pretrain/") and not r["experiment"].endswith("odometry")}))
-    assert "the band between the seeds' min and max" in text
+    assert "the band is its 95 % interval over seeds, val scenes and episodes" in text
     lines = text.splitlines()
     figures = [i for i, ln in enumerate(lines) if ln.startswith("![")]
     assert figures and all(lines[i + 2].startswith("*") and lines[i + 2].endswith("*") for i in figures)
+    alt = [lines[i][2:lines[i].index("]")] for i in figures]  # the alt text is the file's name, not the caption
+    assert all(a not in lines[i + 2] and a == lines[i].split("(")[1][:-5] for a, i in zip(alt, figures))
+    head = re.search(r"finished cells; code ([^)]*)\)", text)[1]  # HEAD named, or said to be none of them
+    assert "(HEAD" in head or "none of them is HEAD" in head, head
     runs = text.split("## The runs")[1]
     assert "in %" in runs.split("\n\n")[1] and "| pretrain/semi_idealized | 0 | 1228800 | 63.2 | 3.1 | 95.4 |" in runs
     ev = pd.read_csv(results / "evals.csv")

@@ -14,8 +14,8 @@ import matplotlib.ticker  # noqa: E402
 
 from replicate.analysis import results as R  # noqa: E402
 
-YLABEL = {"success": "Success", "spl": "SPL", "softspl": "SoftSPL", "information": "KL(p(z|s,g) || N(0, I))",
-          "aux_loss": "aux losses (sum)"}
+YLABEL = {"success": "Success", "spl": "SPL", "softspl": "SoftSPL",
+          "information": "KL(p(z|s,g) || N(0, I)), nats per element", "aux_loss": "aux losses (sum)"}
 
 
 def _frames_axis(ax):
@@ -50,8 +50,8 @@ def save(fig, out) -> list[Path]:
 
 
 def val_curves(results, experiments, metrics, out, title: str = "", xmax: float | None = None) -> list[Path]:
-    """Val metric vs frames, one panel per metric: the mean over seeds, the band between the seeds' min and max
-    (the paper's Figs. 3, A1-A5 show one run per agent)."""
+    """Val metric vs frames, one panel per metric: the mean over seeds, the band its 95 % interval over seeds, val
+    scenes and episodes, as the tables give it (the paper's Figs. 3, A1-A5 show one run per agent)."""
     fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6), squeeze=False)
     for ax, m in zip(axes[0], metrics):
         df = R.val_curves(results, experiments, m)
@@ -60,7 +60,7 @@ def val_curves(results, experiments, metrics, out, title: str = "", xmax: float 
             if xmax is not None:
                 d = d[d["frames"] <= xmax]
             line, = ax.plot(d["frames"], 100 * d["mean"], marker="o", ms=3, label=R.label(exp))
-            ax.fill_between(d["frames"], 100 * d["min"], 100 * d["max"], color=line.get_color(), alpha=0.15)
+            ax.fill_between(d["frames"], 100 * d["lo"], 100 * d["hi"], color=line.get_color(), alpha=0.15)
         _frames_axis(ax)
         ax.set_ylabel(f"val {YLABEL.get(m, m)} (%)")
         ax.grid(alpha=0.3)
@@ -72,7 +72,8 @@ def val_curves(results, experiments, metrics, out, title: str = "", xmax: float 
 
 def log_curves(results, panels: list[tuple[str, list[str]]], key: str, out, title: str = "", window: int = 20,
                logy: bool = False, xmax: float | None = None) -> list[Path]:
-    """A training-log key vs frames: one panel per (panel title, experiments), mean over seeds with min / max."""
+    """A training-log key vs frames: one panel per (panel title, experiments), mean over seeds with its 95 % t
+    interval over the seeds (no band for one seed)."""
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
     for ax, (name, experiments) in zip(axes[0], panels):
         for exp in experiments:
@@ -80,7 +81,7 @@ def log_curves(results, panels: list[tuple[str, list[str]]], key: str, out, titl
             if xmax is not None:
                 d = d[d["frames"] <= xmax]
             line, = ax.plot(d["frames"], d["mean"], label=R.label(exp))
-            ax.fill_between(d["frames"], d["min"], d["max"], color=line.get_color(), alpha=0.15)
+            ax.fill_between(d["frames"], d["lo"], d["hi"], color=line.get_color(), alpha=0.15)
         _frames_axis(ax)
         _panel(ax, name, None, YLABEL.get(key, key), logy)
     if title:
@@ -95,7 +96,8 @@ def gradients(results, experiments: list[str], out, title: str = "", max_grad_no
               window: int = 5) -> list[Path]:
     """Where the gradient goes (docs/agent.md §14), one column per experiment: above, each loss group's gradient norm
     before the clip, with the clip's threshold; below, each group's share of the gradient at the LSTM and the clip
-    factor. Mean over seeds of a `window`-point moving average of the measured updates, the band min / max."""
+    factor. Mean over seeds of a `window`-point moving average of the measured updates, the band its 95 % t interval
+    over the seeds (none for one seed)."""
     runs = {}
     for exp in experiments:
         try:
@@ -113,7 +115,7 @@ def gradients(results, experiments: list[str], out, title: str = "", max_grad_no
             for ax, key in ((top, f"grad_{g}"), (bottom, f"share_lstm_{g}")):
                 d = c[key]
                 line, = ax.plot(d["frames"], d["mean"], label=name)
-                ax.fill_between(d["frames"], d["min"], d["max"], color=line.get_color(), alpha=0.15)
+                ax.fill_between(d["frames"], d["lo"], d["hi"], color=line.get_color(), alpha=0.15)
         top.axhline(max_grad_norm, color="k", ls=":", lw=1, label=f"clip at {max_grad_norm:g}")
         d = c["clip_coef"]
         bottom.plot(d["frames"], d["mean"], "k--", lw=1, label="clip factor")

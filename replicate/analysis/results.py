@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from replicate.analysis.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 from replicate.analysis.paper_numbers import NAMES
@@ -174,15 +175,21 @@ def paired(results, a: str, b: str, metric: str) -> dict:
 
 
 def val_curves(results, experiments, metric: str) -> pd.DataFrame:
-    """Val curves: for each experiment and evaluated frame count, the mean over seeds and its min / max (the
-    snapshots are evaluated on the split's first episodes, the end on all of them: docs/grid.md §2)."""
+    """Val curves: for each experiment and evaluated frame count, the mean over seeds, its 95 % interval over seeds,
+    val scenes and episodes as the tables give it (`interval`, cut at the metric's range: lo, hi) and the seeds'
+    min / max (the snapshots are evaluated on the split's first episodes, the end on all of them: docs/grid.md §2)."""
     evals = load_evals(results)
     require(evals, experiments)
     rows = []
     for exp in experiments:
         sub = evals[evals["experiment"] == exp]
         for frames, g in sub.groupby("frames"):
-            rows.append({"experiment": exp, "frames": int(frames), "mean": g[metric].mean(), "min": g[metric].min(),
+            m, _, keys = episode_matrix(results, exp, metric, evals, frames)
+            est = interval(m, scenes_of(keys))
+            top = 1.0 if metric in ("success", "spl", "softspl") else np.inf
+            lo, hi = (est["lo"], est["hi"]) if est["lo"] == est["lo"] else (est["mean"], est["mean"])  # one score
+            rows.append({"experiment": exp, "frames": int(frames), "mean": g[metric].mean(),
+                         "lo": float(np.clip(lo, 0, top)), "hi": float(np.clip(hi, 0, top)), "min": g[metric].min(),
                          "max": g[metric].max(), "seeds": g["seed"].nunique(), "final": bool(g["final"].all())})
     return pd.DataFrame(rows).sort_values(["experiment", "frames"]).reset_index(drop=True)
 
@@ -196,7 +203,8 @@ def _parts(key: str) -> tuple[str, ...]:
 
 def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) -> pd.DataFrame:
     """A training-log key against frames, each seed smoothed by a moving average of `window` updates, then the
-    mean over seeds at the frames every seed logged (updates are aligned by index: same frames per update)."""
+    mean over seeds at the frames every seed logged (updates are aligned by index: same frames per update), its 95 %
+    t interval over the seeds (lo, hi; the mean itself for one seed) and the seeds' min / max."""
     evals = load_evals(results)
     seeds = seeds if seeds is not None else sorted(evals[evals["experiment"] == experiment]["seed"].unique())
     if not len(seeds):
@@ -212,7 +220,9 @@ def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) 
         curves.append((np.array([r["frames"] for r in recs])[k - 1:], smooth))
     n = min(len(c[1]) for c in curves)
     ys = np.stack([c[1][:n] for c in curves])
-    return pd.DataFrame({"frames": curves[0][0][:n], "mean": ys.mean(0), "min": ys.min(0), "max": ys.max(0)})
+    half = stats.t.ppf(0.975, len(ys) - 1) * ys.std(0, ddof=1) / np.sqrt(len(ys)) if len(ys) > 1 else 0.0
+    return pd.DataFrame({"frames": curves[0][0][:n], "mean": ys.mean(0), "lo": ys.mean(0) - half,
+                         "hi": ys.mean(0) + half, "min": ys.min(0), "max": ys.max(0)})
 
 
 def window_mean(results, experiment: str, key: str, lo: float, hi: float) -> float:
@@ -302,10 +312,23 @@ def failure_modes(results) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------------------- the paper's tables
+ROW_FRAMES = {("table2", "baseline"): 120_000_000}  # paper_numbers.yaml table2's note: Table 1's No Both, at 120M
+
+
+def _paper_frames(name: str, table: dict, agent: str) -> str:
+    """The budget the paper's value of a row was trained for, as the tables print it (120M)."""
+    if "frames" not in table or agent == "gps_compass":
+        return ""
+    if agent == "odometry_baseline":
+        return "Datta et al.'s"  # the paper quotes that work's numbers (docs/odometry.md §6)
+    return f"{ROW_FRAMES.get((name, agent), table['frames']) / 1e6:g}M"
+
+
 def paper_table(name: str, results=None) -> pd.DataFrame:
     """One of the paper's Tables 1-4: a row per agent with the paper's value of each metric (%), and for Tables 1-3
-    the kit's mean with its 95 % interval (%) from `results` (rows the kit has no run for say so); Tables 2-3 start
-    with the kit's GPS+Compass agent evaluated with its true sensor (`TOP_ROW`), for which the paper has no values."""
+    the kit's mean with its 95 % interval (%) from `results` (rows the kit has no run for say so), and the frames the
+    paper's row was trained for; Tables 2-3 start with the kit's GPS+Compass agent evaluated with its true sensor
+    (`TOP_ROW`), for which the paper has no values."""
     table = paper()["tables"][name]
     metrics = [m for m in ("success", "spl", "softspl", "distance_to_goal") if any(m in r for r in
                                                                                    table["rows"].values())]
@@ -335,6 +358,11 @@ def paper_table(name: str, results=None) -> pd.DataFrame:
             elif kit:
                 row[f"{m} (kit)"] = "no run" if exp is None else "missing"
             row[f"{m} (paper)"] = values.get(m)
+        if "frames" in table:
+            row["paper's frames"] = _paper_frames(name, table, agent)
+            if kit:  # the kit's own budget beside it; an odometry row's is its GPS+Compass policy's (docs/odometry.md)
+                final = ev[ev["final"] & (ev["experiment"] == exp)]["frames"] if exp in have else []
+                row["kit's frames"] = f"{int(max(final)):,}" if len(final) else ""
         rows.append(row)
     return pd.DataFrame(rows)
 
