@@ -255,10 +255,6 @@ class AgentConfig:
         if not self.eps > 0:
             raise KitError(f"agent.eps must be > 0, got {self.eps!r}")
 
-    @property
-    def frozen_encoder(self) -> bool:
-        return self.encoder != "scratch"
-
 
 @dataclass
 class PPOConfig:

@@ -66,10 +66,8 @@ def test_config_defaults():
     assert (c.kl_reduction, c.aux_reduction, c.subsample_frac) == ("mean", "subsampled", 0.2)
     assert (c.beta_schedule, c.beta, c.beta_start, c.beta_final, c.beta_decay_start, c.beta_decay_steps) == \
         ("constant", 10.0, 0.01, 10.0, 2.5e7, 2.5e7)
-    assert (c.eval_z, c.encoder, c.frozen_encoder) == ("prior", "pretrained", True)
+    assert (c.eval_z, c.encoder) == ("prior", "pretrained")
     assert AgentConfig(compression_channels=85).compression_channels == "85"
-    assert AgentConfig(encoder="file:ckpt/backbone.pt").frozen_encoder
-    assert not AgentConfig(encoder="scratch").frozen_encoder
 
 
 @pytest.mark.parametrize("kw", [dict(no_ib="mean"), dict(delta_target="world"), dict(eval_z="mean"),

@@ -17,9 +17,17 @@ from replicate.agent.policy import Policy
 from replicate.config import AgentConfig
 from replicate.errors import KitError
 from replicate.train import ddppo
-from replicate.train.launch import free_port
 
 torch.set_num_threads(1)
+
+
+def free_port() -> int:
+    """A free TCP port on the loopback for a test's own process group."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 H = W = 32
 TINY = dict(backbone_planes=8, hidden=32, visual_dim=32, flow_hidden=16, flow_dim=16, compression_channels="8",

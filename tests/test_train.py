@@ -225,7 +225,8 @@ def test_train_with_the_pretrained_encoder_then_eval(data, tmp_path, monkeypatch
         mean = sum(values) / 3
         sd = math.sqrt(sum((v - mean) ** 2 for v in values) / 2)  # sample sd, n - 1 = 2
         assert summary[k]["mean"] == pytest.approx(mean, abs=1e-4), k
-        assert summary[k]["half95"] == pytest.approx(1.96 * sd / math.sqrt(3), abs=1e-4), k
+        # one seed, one val scene: a t interval over the 3 episodes, t(0.975, 2) = 4.302653 (docs/grid.md §4)
+        assert summary[k]["half95"] == pytest.approx(4.302653 * sd / math.sqrt(3), abs=1e-4), k
     assert json.loads((tmp_path / "t" / "eval_val.json").read_text()) == summary
 
 

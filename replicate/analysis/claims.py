@@ -82,7 +82,6 @@ def trend(results, a, b, metric, target: float) -> dict | None:
     slope over the frame counts (on the curve's shared seeds and episodes) per 100k frames, with a t interval over
     the seeds' own slopes, and where the straight line through the seed-mean points reaches `target` (the
     comparison's minimum detectable effect, in the paper's direction): None below 3 frame counts or 2 seeds."""
-    from scipy import stats
 
     frames, per_frames, _ = _curve(results, a, b, metric)
     if len(frames) < 3 or per_frames[0].shape[0] < 2:
@@ -90,10 +89,10 @@ def trend(results, a, b, metric, target: float) -> dict | None:
     x = np.asarray(frames, float) / PER
     y = np.stack([d.mean(axis=1) for d in per_frames], axis=1)  # seeds x frame counts
     slopes = np.array([np.polyfit(x, row, 1)[0] for row in y])
-    half = stats.t.ppf(0.975, len(slopes) - 1) * slopes.std(ddof=1) / np.sqrt(len(slopes))
+    over = R.interval(slopes[:, None])  # one slope per seed: the kit's interval is a t interval over the seeds
     slope, icept = np.polyfit(x, y.mean(axis=0), 1)
     reach = (target - icept) / slope * PER if slope * target > 0 else None  # the line heads for the target
-    return {"slope": float(slope), "lo": float(slopes.mean() - half), "hi": float(slopes.mean() + half),
+    return {"slope": float(slope), "lo": float(over["lo"]), "hi": float(over["hi"]),
             "frames": frames[-1], "reach": None if reach is None else float(max(reach, frames[-1])),
             "seeds": len(slopes)}
 

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from replicate.analysis.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 from replicate.analysis.paper_numbers import NAMES
@@ -135,19 +134,6 @@ def cells(results, rows: list[dict] | None = None) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------------------- statistics
-def interval_table(results, experiments, metrics=METRICS) -> pd.DataFrame:
-    """A row per experiment and metric: the mean over seeds x episodes and its 95 % interval (in [0, 1])."""
-    evals = load_evals(results)
-    require(evals, experiments)
-    rows = []
-    for exp in experiments:
-        frames = int(evals[(evals["experiment"] == exp) & evals["final"]]["frames"].median())
-        for m in metrics:
-            scores, _, keys = episode_matrix(results, exp, m, evals)
-            rows.append({"experiment": exp, "metric": m, "frames": frames, **interval(scores, scenes_of(keys))})
-    return pd.DataFrame(rows)
-
-
 def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None, seeds=None, keys=None
                   ) -> tuple[np.ndarray, list[int], list[tuple]]:
     """(A - B per seed (rows) and shared episode (columns), the seeds, the episode keys), at the final evals or at
@@ -220,9 +206,12 @@ def log_curve(results, experiment: str, key: str, seeds=None, window: int = 20) 
         curves.append((np.array([r["frames"] for r in recs])[k - 1:], smooth))
     n = min(len(c[1]) for c in curves)
     ys = np.stack([c[1][:n] for c in curves])
-    half = stats.t.ppf(0.975, len(ys) - 1) * ys.std(0, ddof=1) / np.sqrt(len(ys)) if len(ys) > 1 else 0.0
-    return pd.DataFrame({"frames": curves[0][0][:n], "mean": ys.mean(0), "lo": ys.mean(0) - half,
-                         "hi": ys.mean(0) + half, "min": ys.min(0), "max": ys.max(0)})
+    if len(ys) > 1:  # the kit's interval on one value per seed at each update: a t interval over the seeds
+        band = np.array([[(e := interval(ys[:, [j]]))["lo"], e["hi"]] for j in range(n)]).T
+    else:
+        band = np.stack([ys[0], ys[0]])
+    return pd.DataFrame({"frames": curves[0][0][:n], "mean": ys.mean(0), "lo": band[0], "hi": band[1],
+                         "min": ys.min(0), "max": ys.max(0)})
 
 
 def window_mean(results, experiment: str, key: str, lo: float, hi: float) -> float:

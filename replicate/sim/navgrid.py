@@ -138,13 +138,6 @@ class NavGrid:
         row = np.floor((p[..., 2] - self.origin[1]) / self.cell).astype(np.int64)
         return row, col
 
-    def cell_center(self, row, col, y=None) -> np.ndarray:
-        x = self.origin[0] + (np.asarray(col) + 0.5) * self.cell
-        z = self.origin[1] + (np.asarray(row) + 0.5) * self.cell
-        if y is None:
-            y = self.floor_height[row, col]
-        return np.stack(np.broadcast_arrays(x, y, z), -1).astype(np.float64)
-
     def _inside(self, row, col):
         return (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
 

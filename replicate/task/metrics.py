@@ -108,12 +108,3 @@ class EpisodeMetrics:
             "softspl": self._progress(d) * eff,
             "path_length": self.path_length,
         }
-
-
-def mean_ci(values) -> dict:
-    """Mean and the half-width of its normal-approximation 95 % interval, `half95` = 1.96 sd / sqrt(n), of
-    per-episode values (the interval is mean ± half95)."""
-    v = np.asarray(values, dtype=np.float64)
-    n = len(v)
-    half = 1.96 * v.std(ddof=1) / math.sqrt(n) if n > 1 else float("nan")
-    return {"mean": round(float(v.mean()), 4) if n else None, "half95": round(float(half), 4) if n > 1 else None}

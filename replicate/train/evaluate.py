@@ -15,13 +15,14 @@ import numpy as np
 import torch
 
 from replicate.agent.policy import Policy
+from replicate.analysis.intervals import interval
 from replicate.config import AgentConfig, from_dict
 from replicate.errors import KitError
 from replicate.io import RUN_CHECKPOINT, atomic_write_json, atomic_write_text, load_checkpoint, load_error
 from replicate.sim.world import World
 from replicate.task.env import PRIVILEGED, VectorPointNavEnv
 from replicate.task.episodes import split_episodes, spread_over_scenes
-from replicate.task.metrics import EPISODE_KEYS, mean_ci
+from replicate.task.metrics import EPISODE_KEYS
 from replicate.task.odometry import dead_reckoning
 from replicate.train.recorder import Recorder
 from replicate.train.rollouts import to_torch
@@ -137,6 +138,14 @@ def _odometry_goal(obs: dict, tracker, cfg) -> dict:
     return {**obs, "pointgoal": tracker.pointgoal(obs["pointgoal"], cfg.task.goal_coords)} if tracker else obs
 
 
+def mean_half95(values, scenes) -> dict:
+    """A metric over one run's episodes: its mean and the half-width of its 95 % interval, the kit's one interval
+    (analysis/intervals.py, docs/grid.md §4: one seed, the episodes clustered by val scene); None for one episode."""
+    est = interval(np.asarray(values, float)[None, :], scenes)
+    half = est["hi"] - est["mean"]
+    return {"mean": round(float(est["mean"]), 4), "half95": round(float(half), 4) if half == half else None}
+
+
 def _summary(cfg, checkpoint, ckpt, split, episodes, rec, trace, out_dir) -> dict:
     """The split's summary (mean and 95 % CI per metric) with the traced trajectories; written to out_dir if given."""
     records = rec.records
@@ -149,7 +158,7 @@ def _summary(cfg, checkpoint, ckpt, split, episodes, rec, trace, out_dir) -> dic
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},
                **({"odometry": cfg.eval.odometry} if cfg.eval.odometry else {}),
-               **{k: mean_ci([r[k] for r in records]) for k in EPISODE_KEYS}}
+               **{k: mean_half95([r[k] for r in records], [r["scene_id"] for r in records]) for k in EPISODE_KEYS}}
     if trace:
         summary["trajectories"] = sorted(rec.trajectories, key=lambda r: order[(r["scene_id"], r["episode_id"])])
     if out_dir is not None:

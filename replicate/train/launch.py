@@ -24,7 +24,6 @@ import ctypes
 import os
 import shutil
 import signal
-import socket
 import sys
 import tempfile
 import threading
@@ -37,12 +36,6 @@ LAUNCHER_PID = "REPLICATE_LAUNCHER_PID"  # set by run_workers in each worker's e
 SAID = "REPLICATE_RANK0_SAID"  # set by run_workers: the file rank 0 touches before it prints its one error line
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 POLL_PARENT_S = 1.0  # the fallback's poll interval where prctl is not available
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def under_launcher() -> bool:
