@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from replicate.analysis.learning import paired_t, same_learning, window_mean
+from replicate.analysis.intervals import interval
+from replicate.analysis.learning import same_learning, window_mean
 from replicate.errors import KitError
 
 
@@ -25,11 +26,13 @@ def test_window_mean_weights_each_update_by_its_episodes():
     assert window_mean(kl, 100, 400, "information") == pytest.approx((0.2 + 0.1 + 0.05) / 3)
 
 
-def test_paired_t_by_hand():
-    mean, half = paired_t([0.01, -0.02, 0.04])
+def test_one_value_per_seed_gets_a_t_interval_over_the_seeds_by_hand():
+    """What same_learning and the claims' trends call: the kit's interval on one value per seed."""
+    est = interval([[0.01], [-0.02], [0.04]])
     sd = math.sqrt(((0.01 - 0.01) ** 2 + (-0.02 - 0.01) ** 2 + (0.04 - 0.01) ** 2) / 2)  # 0.03
-    assert mean == pytest.approx(0.01) and half == pytest.approx(4.302653 * sd / math.sqrt(3), rel=1e-6)
-    assert math.isnan(paired_t([0.5])[1])
+    assert est["mean"] == pytest.approx(0.01)
+    assert est["hi"] - est["mean"] == pytest.approx(4.302653 * sd / math.sqrt(3), rel=1e-6)
+    assert math.isnan(interval([[0.5]])["hi"])
 
 
 def test_same_learning_table(tmp_path):

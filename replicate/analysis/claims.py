@@ -203,9 +203,9 @@ def late_slope(results, experiment: str) -> float | None:
 def _cmp(results, a, b, metric, paper=None, frames=None) -> dict:
     if frames == "curve":
         diff, keys = _curve_diff(results, a, b, metric)
-    else:
-        diff, _, keys = R.paired_matrix(results, a, b, metric)
-    est = R.interval(diff, R.scenes_of(keys))
+        est = R.interval(diff, R.scenes_of(keys))
+    else:  # the end of the budget: results.paired, the one paired comparison of two cells' final evals
+        est = {**(p := R.paired(results, a, b, metric)), "mean": p["diff"], "seeds": len(p["seeds"])}
     top = ceiling(results, a.partition("/")[0], metric) if paper is not None else None
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
             "seeds": est["seeds"], "scenes": est["scenes"], "mde": est["mde"], "paper": paper,

@@ -61,14 +61,6 @@ def flat_point(frames, values, budget: float | None = None, window: int = FLAT_W
     return None
 
 
-def paired_t(diffs: list[float]) -> tuple[float, float]:
-    """Mean of the per-seed paired differences and the half-width of its 95 % interval: the kit's one interval
-    (`intervals.interval`, docs/grid.md §4) on one value per seed, a t interval with n - 1 degrees of freedom
-    (nan for one pair)."""
-    est = interval(np.asarray(diffs, dtype=float)[:, None])
-    return est["mean"], est["hi"] - est["mean"]
-
-
 def same_learning(out_dir, seeds, windows: int = 3, metrics=("success", "spl", "softspl")) -> str:
     """A Markdown table: per frame window (equal thirds of the shortest run) and metric, the mean over seeds of
     old-s<seed> and new-s<seed> under out_dir, and the paired difference new - old with its 95 % interval."""
@@ -85,7 +77,8 @@ def same_learning(out_dir, seeds, windows: int = 3, metrics=("success", "spl", "
         for m in metrics:
             old = [window_mean(logs["old", s], lo, hi, f"train_{m}") for s in seeds]
             new = [window_mean(logs["new", s], lo, hi, f"train_{m}") for s in seeds]
-            diff, half = paired_t([b - a for a, b in zip(old, new)])
+            est = interval(np.array([b - a for a, b in zip(old, new)], dtype=float)[:, None])  # t over the seeds
+            diff, half = est["mean"], est["hi"] - est["mean"]
             rows.append(f"| {lo:,.0f}-{hi:,.0f} | {m} | {statistics.fmean(old):.4f} | {statistics.fmean(new):.4f} | "
                         f"{diff:+.4f} ± {half:.4f} |")
     return "\n".join([f"{len(seeds)} seeds ({', '.join(seeds)}), {total:,} frames each", "", *rows])
