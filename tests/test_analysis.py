@@ -74,7 +74,7 @@ def test_paired_difference_per_seed_and_overall(results):
 
 def test_val_curves_mean_min_max_over_seeds_at_each_frame_count(results):
     """The band is the tables' interval (intervals.interval on the seeds x episodes scores), cut at [0, 1]."""
-    from replicate.analysis.intervals import interval
+    from replicate.intervals import interval
 
     df = R.val_curves(results, ["semi_idealized/aux_ib"], "success")
     assert df["frames"].tolist() == [100, 200]

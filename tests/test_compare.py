@@ -60,7 +60,7 @@ def test_across_pairs_the_interval_is_the_reports_over_seeds_and_scenes(tmp_path
     """Three pairs (seeds) over 4 shared episodes in 2 scenes: the across-pairs interval is results.interval's on
     the [pairs x episodes] matrix of A - B, the estimator of the report's tables and claims."""
     from replicate.analysis.compare import compare
-    from replicate.analysis.intervals import interval
+    from replicate.intervals import interval
 
     paths, rows = [], [([1, 1, 0, 1], [0, 1, 0, 0]), ([1, 0, 1, 1], [1, 0, 0, 0]), ([0, 1, 1, 1], [0, 0, 0, 1])]
     for i, (a, b) in enumerate(rows):

@@ -1,11 +1,11 @@
-"""The interval estimate of docs/grid.md §4 (replicate/analysis/intervals.py): hand-computed terms, and its coverage
+"""The interval estimate of docs/grid.md §4 (replicate/replicate/intervals.py): hand-computed terms, and its coverage
 on simulated grids at the committed runs' variance."""
 
 import numpy as np
 import pytest
 from scipy.stats import norm
 
-from replicate.analysis.intervals import components, interval, mde
+from replicate.intervals import components, interval, mde
 
 # Probit grids: a score is Bernoulli(Phi(mu + seed + scene + episode + agent x scene + agent x episode)); the
 # scene and episode effects are shared by the two agents (the same val episodes), each agent has its own seeds.

@@ -16,7 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "replicate"
-LAYERS = {"errors": 0, "io": 0, "config": 0, "sim": 1, "task": 2, "agent": 3, "train": 4, "analysis": 5,
+LAYERS = {"errors": 0, "io": 0, "config": 0, "intervals": 0, "sim": 1, "task": 2, "agent": 3, "train": 4, "analysis": 5,
           "experiments": 6, "bench": 6, "grid": 6, "report": 6, "cli": 7}
 
 

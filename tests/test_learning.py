@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-from replicate.analysis.intervals import interval
 from replicate.analysis.learning import same_learning, window_mean
 from replicate.errors import KitError
+from replicate.intervals import interval
 
 
 def _log(rows):

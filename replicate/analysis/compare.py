@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.analysis.intervals import interval, scenes_of
 from replicate.errors import KitError
+from replicate.intervals import interval, scenes_of
 from replicate.task.metrics import EPISODE_KEYS as METRICS
 
 LOWER_IS_BETTER = {"distance_to_goal"}

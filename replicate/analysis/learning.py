@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.analysis.intervals import interval
 from replicate.errors import KitError
+from replicate.intervals import interval
 from replicate.train.runs import read_log
 
 

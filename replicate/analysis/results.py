@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replicate.analysis.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 from replicate.analysis.paper_numbers import NAMES
 from replicate.analysis.paper_numbers import load as paper
+from replicate.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 
 METRICS = ("success", "spl", "softspl")
 GRID_HINT = "replicate ablate paper_configs/grids/mini.yaml"  # what makes every experiment the notebooks read

@@ -193,6 +193,10 @@ def make_episodes(cfg, scenes_dir: Path, out: Path, splits=("train", "val", "tes
         raise KitError(f"{manifest_path}: not a scene-set manifest ({e}); make the scene set with "
                        f"`replicate scenes --out {scenes_dir}`") from None
     made, done, total = {}, 0, sum(e["split"] in splits for e in entries)
+    for s in entries:  # every scene file is there before any work (and any progress line) starts
+        if s["split"] in splits and not (Path(scenes_dir) / s["file"]).is_file():
+            raise KitError(f"scene file {Path(scenes_dir) / s['file']} does not exist; check the path or generate "
+                           f"scenes first")
     for split in splits:
         n = cfg.episodes.per_scene.get(split, 0)
         eps = []

@@ -15,9 +15,9 @@ import numpy as np
 import torch
 
 from replicate.agent.policy import Policy
-from replicate.analysis.intervals import interval
 from replicate.config import AgentConfig, from_dict
 from replicate.errors import KitError
+from replicate.intervals import interval
 from replicate.io import RUN_CHECKPOINT, atomic_write_json, atomic_write_text, load_checkpoint, load_error
 from replicate.sim.world import World
 from replicate.task.env import PRIVILEGED, VectorPointNavEnv
@@ -140,7 +140,7 @@ def _odometry_goal(obs: dict, tracker, cfg) -> dict:
 
 def mean_half95(values, scenes) -> dict:
     """A metric over one run's episodes: its mean and the half-width of its 95 % interval, the kit's one interval
-    (analysis/intervals.py, docs/grid.md §4: one seed, the episodes clustered by val scene); None for one episode."""
+    (replicate/intervals.py, docs/grid.md §4: one seed, the episodes clustered by val scene); None for one episode."""
     est = interval(np.asarray(values, float)[None, :], scenes)
     half = est["hi"] - est["mean"]
     return {"mean": round(float(est["mean"]), 4), "half95": round(float(half), 4) if half == half else None}

@@ -67,7 +67,8 @@ def git_dirty(package: Path | None = None) -> bool | None:
         return None
 
 
-CODE_PARTS = ("sim", "task", "agent", "train", "config.py", "io.py", "errors.py")  # what a cell runs (docs/grid.md §3)
+# what a cell runs (docs/grid.md §3)
+CODE_PARTS = ("sim", "task", "agent", "train", "config.py", "io.py", "errors.py", "intervals.py")
 
 
 def code_hash(package: Path | None = None) -> str:
