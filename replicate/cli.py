@@ -30,6 +30,10 @@ app.add_typer(bench_app, name="bench")
 vo_app = typer.Typer(no_args_is_help=True, help="The odometry baseline's visual odometry (docs/odometry.md).",
                      context_settings=HELP, rich_markup_mode=None)
 app.add_typer(vo_app, name="vo")
+probe_app = typer.Typer(no_args_is_help=True, context_settings=HELP, rich_markup_mode=None,
+                        help="The probes of results/probes/README.md: each writes or prints what a section there "
+                             "cites.")
+app.add_typer(probe_app, name="probe")
 console = Console(stderr=True)
 
 ConfigOpt = typer.Option(None, "--config", "-c", show_default="none: the built-in defaults, paper scale "
@@ -220,6 +224,55 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
     written = [write_video(images, out)] + ([write_video(images, out.with_suffix(".gif"))] if gif else [])
     console.print(f"video: {', '.join(map(str, written))} ({len(images)} frames; Success {rec['success']:.0f}, "
                   f"SPL {rec['spl']:.2f})")
+
+
+PROBE_TABLES = ("walls", "drift", "actions")  # `replicate probe table KIND`: results/probes/README.md §6, §4, §5
+
+
+@probe_app.command("walls")
+def probe_walls(run: Path = typer.Argument(..., help="a run folder of `replicate train` (or its checkpoint.pt)"),
+                out: Path = typer.Argument(..., help="folder for steps.jsonl.gz and meta.json"),
+                config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
+                episodes_n: int = typer.Option(50, "--episodes", help="val episodes, round-robin over the scenes")):
+    """The wall probe (results/probes/README.md §6): each step of the run's eval, its action probabilities on its own
+    frame and on walls at 0.2, 0.5, 1 and 2 m, the goal mirrored, and how far each moves its belief."""
+    from replicate.analysis import wall_probe as W
+    from replicate.train.runs import resolve_run, run_meta
+
+    cfg, ckpt = resolve_run(run, config, sets or [])
+    path = W.write(_folder(out, "OUT"), W.wall_response(cfg, ckpt, episodes_n), {"run": str(run),
+                                                                                **run_meta(cfg, "wall_probe")})
+    console.print(f"probe walls: {path}", markup=False, highlight=False)
+
+
+@probe_app.command("table")
+def probe_table(kind: str = typer.Argument(..., help="walls (§6), drift (§4: the belief's error by step) or actions "
+                                                     "(§5: blocked moves and what follows)"),
+                root: Path = typer.Argument(..., help="the probe's folder, e.g. results/probes/walls"),
+                experiments: List[str] = typer.Argument(..., help="SETTING/AGENT folders under ROOT"),
+                by_seed: bool = typer.Option(False, "--by-seed", help="walls: a row per seed")):
+    """A probe's table as Markdown, from the files its probe wrote (one row per agent)."""
+    from replicate.analysis import results as R
+    from replicate.analysis import trajectory as T
+    from replicate.analysis import wall_probe as W
+
+    if kind not in PROBE_TABLES:
+        raise KitError(f"probe table: unknown kind {kind!r}; use one of {', '.join(PROBE_TABLES)}")
+    if not Path(root).is_dir():
+        raise KitError(f"probe table: {root} is not a folder (the probe's output, e.g. results/probes/{kind})")
+    df = W.table(root, experiments, by_seed) if kind == "walls" else T.drift_table(root, experiments) \
+        if kind == "drift" else T.action_table(root, experiments)
+    print(R.markdown(df))
+
+
+@probe_app.command("map-change")
+def probe_map_change(config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt):
+    """How far the frozen backbone's map moves between walls at 0.5, 1 and 2 m and the 0.2 m wall, in % of the
+    latter (results/probes/README.md §6), on the config's encoder and noise."""
+    from replicate.analysis.wall_probe import map_change
+
+    change = map_change(_cfg(config, sets))
+    print(json.dumps({d: round(100 * x, 2) for d, x in change.items()}))
 
 
 @vo_app.command("collect")

@@ -420,3 +420,23 @@ def test_the_readme_says_which_commands_take_config_and_set():
     assert "--set" in options(root.commands["ablate"]) and "--config" not in options(root.commands["ablate"])
     for name in neither:
         assert not {"--config", "--set"} & options(root.commands[name]), name
+
+
+def test_the_probe_tables_rebuild_the_probes_readme_from_its_committed_files(tmp_path):
+    """`replicate probe table KIND ROOT EXP...` on the committed probe files gives the rows results/probes/README.md
+    shows (§6: AUX+IB's 4375 steps, P(forward) 43.2 %, 5.2 % total variation at the 0.2 m wall; §5: realistic AUX+IB,
+    100 episodes, 79.6 % of its forward moves blocked); a wrong kind or folder is one line."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "results" / "probes"
+    r = run("probe", "table", "walls", str(root / "walls"), "semi_idealized/aux_ib", tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr
+    row = [c.strip() for c in r.stdout.splitlines()[2].split("|")[1:-1]]
+    assert row[:5] == ["semi_idealized/aux_ib", "2", "4375", "50", "43.2"] and row[8] == "5.2", row
+    r = run("probe", "table", "actions", str(root / "actions"), "realistic/aux_ib", tmp_path=tmp_path)
+    row = [c.strip() for c in r.stdout.splitlines()[2].split("|")[1:-1]]
+    assert row[:3] == ["AUX+IB (realistic)", "100", "6224"] and row[5] == "79.6", row
+    for args, needle in ((["nope", str(root), "x"], "unknown kind 'nope'"),
+                         (["walls", str(tmp_path / "none"), "x"], "is not a folder")):
+        bad = run("probe", "table", *args, tmp_path=tmp_path)
+        assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and needle in bad.stderr

@@ -13,10 +13,11 @@ import torch
 from replicate.errors import KitError
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+LAB = SCRIPTS.parent / "docs" / "history" / "scripts"  # the lab scripts behind docs/history/, beside what they made
 
 
 def load(name):
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, LAB / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -55,7 +56,7 @@ def test_self_tracking_reports_exact_clean_steps(tmp_path, monkeypatch):
     make_episodes(cfg, tmp_path / "scenes", tmp_path / "episodes")
     train(cfg, tmp_path / "run")
     assert (tmp_path / "run" / "config.yaml").read_text() == dump_config(cfg)
-    r = subprocess.run([sys.executable, str(SCRIPTS / "self_tracking.py"), str(tmp_path / "run"), "--steps", "40",
+    r = subprocess.run([sys.executable, str(LAB / "self_tracking.py"), str(tmp_path / "run"), "--steps", "40",
                         "--envs", "2"], capture_output=True, text=True, timeout=240)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "steps in episode" in r.stdout and "previous action" in r.stdout

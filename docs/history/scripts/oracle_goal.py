@@ -6,7 +6,7 @@ privileged training observations. The training-episode metrics in log.jsonl then
 navigate if its self-tracking were exact. `replicate eval` cannot run such a checkpoint honestly (eval has no
 privileged input), so compare the `window_success` curves with an ordinary run instead.
 
-  .venv/bin/python scripts/oracle_goal.py --config paper_configs/mini/semi_idealized/no_both.yaml \\
+  .venv/bin/python docs/history/scripts/oracle_goal.py --config paper_configs/mini/semi_idealized/no_both.yaml \\
       --set train.encoder_path=runs/pre/encoder.pt --set ppo.num_envs=16 --run-dir runs/oracle_goal
 
 The arguments are those of `replicate train`. It always runs one process (`train.workers=1` is appended: DD-PPO
@@ -34,8 +34,8 @@ def forward(self, obs, *args, **kwargs):
 def true_goal(self, pointgoal, gps_pred, compass_pred):
     obs = _last_obs["obs"]
     if "pointgoal_with_gps" not in obs or "compass" not in obs:
-        raise KitError("scripts/oracle_goal.py needs the privileged pointgoal_with_gps and compass in every forward "
-                       "call: train only, with agent.privileged=gps_compass")
+        raise KitError("docs/history/scripts/oracle_goal.py needs the privileged pointgoal_with_gps and compass in "
+                       "every forward call: train only, with agent.privileged=gps_compass")
     return P.rotate(obs["pointgoal_with_gps"].float(), -obs["compass"].float())  # docs/simulator.md §4.4 agent frame
 
 

@@ -8,8 +8,8 @@ reports, against the true pose:
   - the length of forward steps: true, as the ego-motion head (from E_f) reads it, and as the GPS head's
     prediction moves. A GPS head that moves less than 0.25 m on clean steps under-counts distance travelled.
 
-  python scripts/self_tracking.py runs/aux_ib                      # the run's own config.yaml
-  python scripts/self_tracking.py runs/aux_ib --set data.episodes_dir=data/episodes/mini --steps 400
+  python docs/history/scripts/self_tracking.py runs/aux_ib                      # the run's own config.yaml
+  python docs/history/scripts/self_tracking.py runs/aux_ib --set data.episodes_dir=data/episodes/mini --steps 400
 """
 
 from __future__ import annotations

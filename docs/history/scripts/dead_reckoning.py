@@ -5,8 +5,8 @@ and compass targets; the policy of a config (its LSTM, aux heads and ego-motion 
 is trained on the aux losses of docs/agent.md §4 alone. Episodes of --episode-steps are cut into --chunk-step windows
 with the LSTM state carried over without gradient, as PPO's rollouts do (--chunk-steps = --episode-steps: full BPTT).
 
-  python scripts/dead_reckoning.py --episode-steps 64 --chunk-steps 64     # full backprop through time
-  python scripts/dead_reckoning.py --episode-steps 256 --chunk-steps 32    # as a 32-step PPO rollout sees it
+  python docs/history/scripts/dead_reckoning.py --episode-steps 64 --chunk-steps 64     # full backprop through time
+  python docs/history/scripts/dead_reckoning.py --episode-steps 256 --chunk-steps 32    # as a 32-step rollout sees it
 
 Prints, every --every updates, the mean GPS error of the last chunk next to |GPS| (what predicting 0 gives) and
 the compass error in radians.
