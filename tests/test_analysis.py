@@ -589,3 +589,21 @@ def test_the_gradient_figure_draws_the_logged_groups_and_says_when_no_cell_logge
     assert png.is_file() and pdf.is_file()
     with pytest.raises(R.Missing, match="no gradient log in semi_idealized/no_both"):
         plots.gradients(tmp_path, ["semi_idealized/no_both"], tmp_path / "h")
+
+
+def test_the_report_refuses_to_pair_cells_that_ran_different_code(results):
+    """docs/grid.md §3: two cells whose meta.json code_hash differ are not paired (the claim reads missing, naming
+    them); cells of one hash, or without one (made before the kit recorded it), are."""
+    def meta(experiment, seed, h):
+        (results / experiment / f"seed{seed}" / "meta.json").write_text(json.dumps({"code_hash": h}))
+
+    a, b = "semi_idealized/aux_ib", "semi_idealized/no_both"
+    assert R.paired_matrix(results, a, b, "success")[0].shape == (2, 4)  # no hashes: paired
+    for e in (a, b):
+        for s in (0, 1):
+            meta(e, s, "1" * 64)
+    assert R.paired_matrix(results, a, b, "success")[0].shape == (2, 4)  # one hash: paired
+    meta(b, 1, "2" * 64)
+    with pytest.raises(R.Missing, match=r"cells that ran different code are not paired \(1111111111: .*; "
+                                         r"2222222222: semi_idealized/no_both/seed1\)"):
+        R.paired_matrix(results, a, b, "success")

@@ -134,16 +134,39 @@ def cells(results, rows: list[dict] | None = None) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------------------------- statistics
+def code_hash(results, experiment: str, seed: int) -> str | None:
+    """The code_hash in a cell's meta.json (docs/grid.md §3), or None for a cell made before the kit recorded it."""
+    meta = Path(results) / experiment / f"seed{seed}" / "meta.json"
+    return json.loads(meta.read_text()).get("code_hash") if meta.is_file() else None
+
+
+def same_code(results, experiments, seeds) -> None:
+    """Refuse to pair cells that ran different code (docs/grid.md §3): Missing naming the hashes and the cells. Cells
+    without a hash (made before the kit recorded it) are not checked."""
+    hashes = {}
+    for e in experiments:
+        for s in seeds:
+            h = code_hash(results, e, int(s))
+            if h is not None:
+                hashes.setdefault(h, []).append(f"{e}/seed{s}")
+    if len(hashes) > 1:
+        which = "; ".join(f"{h[:10]}: {', '.join(cells)}" for h, cells in sorted(hashes.items()))
+        raise Missing(f"cells that ran different code are not paired ({which}): rerun them from one commit "
+                      f"(replicate ablate on a clean worktree)")
+
+
 def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None, seeds=None, keys=None
                   ) -> tuple[np.ndarray, list[int], list[tuple]]:
     """(A - B per seed (rows) and shared episode (columns), the seeds, the episode keys), at the final evals or at
-    `frames`; `seeds` / `keys` restrict it to those seeds and episodes."""
+    `frames`; `seeds` / `keys` restrict it to those seeds and episodes. Cells of different code are refused
+    (`same_code`)."""
     evals = load_evals(results) if evals is None else evals
     sa, seeds_a, ka = episode_matrix(results, a, metric, evals, frames)
     sb, seeds_b, kb = episode_matrix(results, b, metric, evals, frames)
     seeds = sorted(set(seeds_a) & set(seeds_b) & (set(seeds) if seeds is not None else set(seeds_a)))
     if not seeds:
         raise Missing(f"missing runs: {a} and {b} share no seed ({GRID_HINT})")
+    same_code(results, (a, b), seeds)
     keys = sorted(set(ka) & set(kb) & (set(keys) if keys is not None else set(ka)))
     ia, ib = [ka.index(k) for k in keys], [kb.index(k) for k in keys]
     return np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds]), seeds, keys
