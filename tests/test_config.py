@@ -269,7 +269,7 @@ def test_every_shipped_config_loads(path):
 
 def test_every_paper_scale_experiment_has_a_mini_twin_and_back():
     """docs/grid.md §1: every experiment is one file at paper scale and one mini twin, under the same name."""
-    assert sorted(_rel(_paper_twin(p)) for p in MINI) == sorted(_rel(p) for p in PAPER) and len(PAPER) == 19
+    assert sorted(_rel(_paper_twin(p)) for p in MINI) == sorted(_rel(p) for p in PAPER) and len(PAPER) == 20
 
 
 @pytest.mark.parametrize("path", MINI, ids=_rel)
@@ -345,7 +345,7 @@ def test_mini_beta_decay_covers_the_paper_share_of_its_budget():
 def _budget(rel: str) -> int:
     """The paper's frame budget of an experiment (docs/agent.md §8, "Budgets in the paper"; pretrain: the ablation's,
     and the odometry baseline's agent is its setting's pretraining)."""
-    if rel.endswith("odometry.yaml"):
+    if "odometry" in rel:  # odometry.yaml, odometry_clean_depth.yaml
         return 120_000_000
     if rel.startswith("realistic/"):
         return 350_000_000
@@ -370,7 +370,9 @@ def test_realistic_experiments_have_the_realistic_noise(path):
     c = load_config(path).sim
     assert (c.allow_sliding, c.actuation, c.noise_robot, c.noise_controller, c.noise_multiplier) == \
         (False, "pyrobot", "LoCoBot", "Proportional", 0.5)
-    assert (c.redwood, c.redwood_multiplier) == ("v017_cuda", 1.0)
+    # the clean-depth odometry baseline is Datta et al.'s "noisy actuations but perfect sensing" (docs/odometry.md §6)
+    want = "off" if path.stem == "odometry_clean_depth" else "v017_cuda"
+    assert (c.redwood, c.redwood_multiplier) == (want, 1.0)
 
 
 @pytest.mark.parametrize("path", EXPERIMENTS, ids=_rel)
@@ -432,7 +434,8 @@ def test_mini_sizes_are_the_measured_mini_setting():
         assert (p.total_frames, p.snapshot_every) == (1_228_800, 204_800) == (3 * 409_600, 1_228_800 // 6), name
     for path in MINI:  # every agent twin, in both settings, at the one agent budget; the odometry baseline's
         frames = load_config(path).train.total_frames  # agent is its setting's pretrained GPS+Compass agent
-        want = 1_228_800 if "pretrain" in path.name or path.stem == "odometry" else AGENT_FRAMES[path.parent.name]
+        want = 1_228_800 if "pretrain" in path.name or path.stem.startswith("odometry") else \
+            AGENT_FRAMES[path.parent.name]
         assert frames == want, _rel(path)
 
 

@@ -278,7 +278,10 @@ CLAIMS = [
                               _p(TABLE2 if s == "semi_idealized" else TABLE3, "aux_ib", "odometry_baseline", m))
                          for m in ("success", "spl")],
            note="the kit's baseline is not fine-tuned on the estimate (docs/odometry.md §4); the paper's text "
-                "quotes AUX+IB+DSR against it (+21.55 Success semi-idealized, +20.66 realistic)"),
+                "quotes AUX+IB+DSR against it (+21.55 Success semi-idealized, +20.66 realistic); the line reads the "
+                "baseline in the agents' own setting (in Table 3 the noisy-depth row, not the clean-depth one, "
+                "docs/odometry.md §6); the baseline's seeds share one GPS+Compass policy, so its interval holds the "
+                "VO's variance only"),
     _claim("The pretrained encoder beats training it from scratch",
            "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78)] if s == "semi_idealized"

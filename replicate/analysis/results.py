@@ -33,6 +33,10 @@ TABLE_EXPERIMENTS = {
 }
 # Tables 2-3's top row: the GPS+Compass agent with its true sensor, the kit's only (the paper gives no number for it)
 TOP_ROW = {"table2": "pretrain/semi_idealized", "table3": "pretrain/realistic"}
+# kit rows after a paper row, beside that row's paper values: Table 3's odometry baseline with clean depth, as the
+# paper's Datta et al. numbers were made ("noisy actuations but perfect sensing"; docs/odometry.md §6)
+AFTER_ROW = {"table3": {"odometry_baseline": ("odometry_clean_depth", "realistic/odometry_clean_depth")}}
+ROW_NAMES = {"odometry_clean_depth": "Odometry baseline, clean depth (as Datta et al.'s)"}
 
 
 ROOT = Path(__file__).resolve().parents[2]  # the clone's root: what the notebooks' relative paths mean
@@ -54,6 +58,7 @@ def label(experiment: str) -> str:
     extra = {"aux_ib_scratch": "AUX+IB, scratch encoder", "no_info_bot_dsr": "No Info Bot+DSR",
              "beta1": "AUX+IB+DSR, β = 1", "beta_decay": "AUX+IB+DSR, β decay",
              "odometry": "Odometry baseline (GPS+Compass agent on VO)",
+             "odometry_clean_depth": "Odometry baseline, clean depth",
              "semi_idealized": "GPS+Compass agent", "realistic": "GPS+Compass agent"}
     name = NAMES.get(agent) or extra.get(agent, agent)
     return f"{name} ({setting.replace('_', '-')})"
@@ -331,7 +336,7 @@ def _paper_frames(name: str, table: dict, agent: str) -> str:
     """The budget the paper's value of a row was trained for, as the tables print it (120M)."""
     if "frames" not in table or agent == "gps_compass":
         return ""
-    if agent == "odometry_baseline":
+    if agent in ("odometry_baseline", "odometry_clean_depth"):
         return "Datta et al.'s"  # the paper quotes that work's numbers (docs/odometry.md §6)
     return f"{ROW_FRAMES.get((name, agent), table['frames']) / 1e6:g}M"
 
@@ -350,8 +355,15 @@ def paper_table(name: str, results=None) -> pd.DataFrame:
     rows = []
     top = {"gps_compass": {}} if kit and name in TOP_ROW else {}  # the paper has no values for it
     kit = {"gps_compass": TOP_ROW[name], **kit} if top else kit
-    for agent, values in {**top, **table["rows"]}.items():
-        row = {"agent": NAMES.get(agent, agent)}
+    paper_rows = dict(table["rows"])
+    if kit:
+        for after, (extra, experiment) in AFTER_ROW.get(name, {}).items():
+            at = list(paper_rows).index(after) + 1
+            paper_rows = dict([*list(paper_rows.items())[:at], (extra, paper_rows[after]),
+                               *list(paper_rows.items())[at:]])
+            kit = {**kit, extra: experiment}
+    for agent, values in {**top, **paper_rows}.items():
+        row = {"agent": NAMES.get(agent) or ROW_NAMES.get(agent, agent)}
         exp = kit.get(agent)
         est = {}
         if exp in have:

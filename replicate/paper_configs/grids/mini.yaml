@@ -30,3 +30,5 @@ experiments:
   semi_idealized/aux_ib_scratch: {config: paper_configs/mini/semi_idealized/aux_ib_scratch.yaml, seeds: [0, 1, 2]}
   semi_idealized/odometry: {config: paper_configs/mini/semi_idealized/odometry.yaml, kind: odometry, encoder: pretrain/semi_idealized, seeds: [0, 1, 2]}
   realistic/odometry: {config: paper_configs/mini/realistic/odometry.yaml, kind: odometry, encoder: pretrain/realistic, seeds: [0, 1, 2]}
+  # Table 3's clean-depth row: the odometry baseline as Datta et al.'s realistic numbers were made (docs/odometry.md §6)
+  realistic/odometry_clean_depth: {config: paper_configs/mini/realistic/odometry_clean_depth.yaml, kind: odometry, encoder: pretrain/realistic, seeds: [0, 1, 2]}

@@ -25,3 +25,4 @@ experiments:
   realistic/beta_decay: {config: paper_configs/realistic/beta_decay.yaml, encoder: pretrain/realistic}
   semi_idealized/aux_ib_scratch: {config: paper_configs/semi_idealized/aux_ib_scratch.yaml}
   realistic/odometry: {config: paper_configs/realistic/odometry.yaml, kind: odometry, encoder: pretrain/realistic}
+  realistic/odometry_clean_depth: {config: paper_configs/realistic/odometry_clean_depth.yaml, kind: odometry, encoder: pretrain/realistic}
