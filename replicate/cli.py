@@ -226,7 +226,7 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
                   f"SPL {rec['spl']:.2f})")
 
 
-PROBE_TABLES = ("walls", "drift", "actions")  # `replicate probe table KIND`: results/probes/README.md §6, §4, §5
+PROBE_TABLES = ("walls", "drift", "actions", "belief")  # `replicate probe table KIND`: probes README §6, §4, §5, §7
 
 
 @probe_app.command("walls")
@@ -246,8 +246,10 @@ def probe_walls(run: Path = typer.Argument(..., help="a run folder of `replicate
 
 
 @probe_app.command("table")
-def probe_table(kind: str = typer.Argument(..., help="walls (§6), drift (§4: the belief's error by step) or actions "
-                                                     "(§5: blocked moves and what follows)"),
+def probe_table(kind: str = typer.Argument(..., help="walls (§6), drift (§4: the belief's error by step), actions "
+                                                     "(§5: blocked moves and what follows) or belief (§7: where the "
+                                                     "agent believes it is at a blocked move; the scenes of the "
+                                                     "setting's mini config)"),
                 root: Path = typer.Argument(..., help="the probe's folder, e.g. results/probes/walls"),
                 experiments: List[str] = typer.Argument(..., help="SETTING/AGENT folders under ROOT"),
                 by_seed: bool = typer.Option(False, "--by-seed", help="walls: a row per seed")):
@@ -260,8 +262,21 @@ def probe_table(kind: str = typer.Argument(..., help="walls (§6), drift (§4: t
         raise KitError(f"probe table: unknown kind {kind!r}; use one of {', '.join(PROBE_TABLES)}")
     if not Path(root).is_dir():
         raise KitError(f"probe table: {root} is not a folder (the probe's output, e.g. results/probes/{kind})")
-    df = W.table(root, experiments, by_seed) if kind == "walls" else T.drift_table(root, experiments) \
-        if kind == "drift" else T.action_table(root, experiments)
+    if kind == "belief":
+        from replicate.config import SHIPPED_CONFIGS, load_config
+        from replicate.sim.world import World
+
+        rows = []
+        for e in experiments:  # each setting's scenes, from its shipped mini config (where the probes were made)
+            cfg = load_config(SHIPPED_CONFIGS / "mini" / e.split("/")[0] / "aux_ib.yaml")
+            world = World(cfg.sim, cfg.data.scenes_dir)
+            rows.append(T.belief_table(root, [e], lambda sid, w=world: w.get(sid).grid, cfg.sim.forward_step))
+        import pandas as pd
+
+        df = pd.concat(rows, ignore_index=True)
+    else:
+        df = W.table(root, experiments, by_seed) if kind == "walls" else T.drift_table(root, experiments) \
+            if kind == "drift" else T.action_table(root, experiments)
     print(R.markdown(df))
 
 

@@ -607,3 +607,26 @@ def test_the_report_refuses_to_pair_cells_that_ran_different_code(results):
     with pytest.raises(R.Missing, match=r"cells that ran different code are not paired \(1111111111: .*; "
                                          r"2222222222: semi_idealized/no_both/seed1\)"):
         R.paired_matrix(results, a, b, "success")
+
+
+def test_belief_at_blocked_moves_by_hand():
+    """A corridor 5 cells (0.25 m) wide on a 0.05 m grid: cells' clearance is 0.05-0.15 m; a room of 20 x 20 cells
+    beside it has 0.5 m at its centre. Two blocked forward moves: one believed in the room's centre (calls it free),
+    one believed off the map; one free forward move believed in the corridor. Shares 50 % and 50 %, 0 % on free
+    moves."""
+    from replicate.analysis import trajectory as T
+    from replicate.sim.navgrid import NavGrid
+
+    mask = np.zeros((30, 50), bool)
+    mask[10:15, 0:25] = True  # corridor: rows 10-14
+    mask[5:25, 25:45] = True  # room: rows 5-24, cols 25-44
+    grid = NavGrid.from_mask(mask, cell=0.05)
+    c = T.clearance(grid)
+    assert c[12, 5] == pytest.approx(0.15) and c[15, 35] == pytest.approx(0.5)
+    centre_room, corridor, off = [35 * 0.05 + 0.025, 15 * 0.05 + 0.025], [0.275, 0.625], [2.45, 1.45]
+    ep = {"scene_id": "s", "actions": [1, 1, 1], "collided": [True, True, False],
+          "agent": [corridor, corridor, corridor, corridor], "believed": [centre_room, off, corridor]}
+    got = T.belief_at_blocked([ep], lambda sid: grid, 0.25)
+    assert got["blocked"] == 2 and got["belief calls it free %"] == 50.0
+    assert got["belief off the navigable map %"] == 50.0 and got["the same on free forward moves %"] == 0.0
+    assert got["true clearance: median (m)"] == pytest.approx(0.15)

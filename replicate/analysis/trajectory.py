@@ -168,3 +168,58 @@ def action_table(results, experiments) -> pd.DataFrame:
                      "free forward (m)": mean(moved[fwd & ~hit]), "blocked forward (m)": mean(moved[fwd & hit]),
                      "longest blocked run: median": float(np.median(runs))})
     return pd.DataFrame(rows)
+
+
+def clearance(grid) -> np.ndarray:
+    """Metres from each cell of a navigable grid to the nearest cell the agent's centre cannot stand on (the map is
+    eroded by the body's radius, docs/simulator.md §6, so a forward step of that length or more from a cell can hit)."""
+    from scipy.ndimage import distance_transform_edt
+
+    return distance_transform_edt(grid.navigable) * grid.cell
+
+
+def _clearance_at(grid, c: np.ndarray, xz) -> float:
+    """`clearance` map c at a world (x, z); a point off the grid reads its nearest edge cell."""
+    row, col = grid.to_cell(np.array([float(xz[0]), 0.0, float(xz[1])]))
+    return float(c[np.clip(row, 0, c.shape[0] - 1), np.clip(col, 0, c.shape[1] - 1)])
+
+
+def belief_at_blocked(episodes: list[dict], grid_of, step: float) -> dict:
+    """At each blocked forward move of traced episodes with a belief (an aux agent's GPS head): where the agent is and
+    where it believes it is, each as clearance on the map (`clearance`). "Calls it free": the believed position has
+    room for a full forward step in every direction (clearance >= step) while the true one has not, so the belief
+    calls the wall away; "off the map": the belief puts the agent where it cannot stand (clearance 0), beside the
+    same share on the free forward moves.
+    grid_of(scene_id) -> NavGrid."""
+    true_c, believed_c, free_c, maps = [], [], [], {}
+    for t in episodes:
+        if t["scene_id"] not in maps:
+            g = grid_of(t["scene_id"])
+            maps[t["scene_id"]] = (g, clearance(g))
+        g, c = maps[t["scene_id"]]
+        for k, (a, hit) in enumerate(zip(t["actions"][:len(t["believed"])], t["collided"])):
+            if a == 1 and hit:
+                true_c.append(_clearance_at(g, c, t["agent"][k]))
+                believed_c.append(_clearance_at(g, c, t["believed"][k]))
+            elif a == 1:
+                free_c.append(_clearance_at(g, c, t["believed"][k]))
+    tc, bc, fc = np.array(true_c), np.array(believed_c), np.array(free_c)
+    return {"blocked": len(tc), "true clearance: median (m)": round(float(np.median(tc)), 3) if len(tc) else None,
+            "believed clearance: median (m)": round(float(np.median(bc)), 3) if len(bc) else None,
+            "belief calls it free %": round(100 * float(((bc >= step) & (tc < step)).mean()), 1) if len(tc) else None,
+            "belief off the navigable map %": round(100 * float((bc == 0).mean()), 1) if len(bc) else None,
+            "the same on free forward moves %": round(100 * float((fc == 0).mean()), 1) if len(fc) else None}
+
+
+def belief_table(results, experiments, grid_of, step: float = 0.25) -> pd.DataFrame:
+    """`belief_at_blocked` per experiment (every seed's traced episodes pooled): why an aux agent pushes into walls
+    that No Both turns from (results/probes/README.md §7)."""
+    import pandas as pd
+
+    rows = []
+    for e in experiments:
+        eps = traced(results, e, "believed")
+        if not eps:
+            raise R.Missing(f"missing trajectories with a belief ('believed'): {e} (an aux agent's `eval --trace`)")
+        rows.append({"agent": R.label(e), "episodes": len(eps), **belief_at_blocked(eps, grid_of, step)})
+    return pd.DataFrame(rows)
