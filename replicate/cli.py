@@ -191,8 +191,11 @@ def eval_cmd(run: Path = typer.Argument(..., help="a run folder of `replicate pr
     if as_json:
         print(json.dumps(summary))
         return
+    sensing = f"on the VO estimate ({cfg.eval.odometry})" if cfg.eval.odometry else \
+        "with its GPS+Compass sensor" if summary["goal_sensor"] == "pointgoal_with_gps_compass" else \
+        "without GPS+Compass"
     print(f"eval of {checkpoint} ({summary['frames']:,} training frames) on {summary['episodes']} "
-          f"'{summary['split']}' episodes, without GPS+Compass:")
+          f"'{summary['split']}' episodes, {sensing}:")
     print(f"  {'metric':<18}{'mean':>8}  ± 95 % half-width")
     for k in ("success", "spl", "softspl", "distance_to_goal"):
         m = summary[k]
@@ -231,7 +234,7 @@ PROBE_TABLES = ("walls", "drift", "actions", "belief")  # `replicate probe table
 
 @probe_app.command("walls")
 def probe_walls(run: Path = typer.Argument(..., help="a run folder of `replicate train` (or its checkpoint.pt)"),
-                out: Path = typer.Argument(..., help="folder for steps.jsonl.gz and meta.json"),
+                out: Path = typer.Argument(..., help="folder for walls.json.gz (its steps, with the run's meta)"),
                 config: Optional[Path] = ConfigOpt, sets: Optional[List[str]] = SetOpt,
                 episodes_n: int = typer.Option(50, "--episodes", help="val episodes, round-robin over the scenes")):
     """The wall probe (results/probes/README.md §6): each step of the run's eval, its action probabilities on its own
@@ -418,9 +421,9 @@ def report(results: Path = typer.Option(Path("results/mini"), help="a grid's res
 
 @app.command()
 def demo():
-    """The main job (~15 min on 2 cores: 12.4 min from a fresh clone, setup included): the report from the committed
-    reference runs, then AUX+IB and No Both trained live on the reference's encoder for the first 204,800 frames of
-    its budget, their val numbers beside the reference's at the same frame counts.
+    """The main job (~20 min on 2 cores): the report from the committed reference runs, then AUX+IB and No Both
+    trained live on the reference's encoder up to the first snapshot at which the reference's interval over all its
+    seeds separates them (512,000 frames today), their val numbers and Success difference beside the reference's.
     Resumable: rerun the same command to continue."""
     from replicate.experiments import demo as run_demo
 
@@ -456,8 +459,11 @@ def main():
             print(e.format_message())
             sys.exit(0)
         except UsageError as e:  # a mistyped command or option, a bad value: one line
-            where = f"replicate {e.ctx.command_path.split(' ', 1)[1]}" if e.ctx and " " in e.ctx.command_path \
-                else "replicate"
+            names, ctx = [], e.ctx
+            while ctx is not None and ctx.parent is not None:  # the subcommands' names, not how the kit was started
+                names.insert(0, ctx.info_name)
+                ctx = ctx.parent
+            where = " ".join(["replicate", *names])
             print(f"error: {e.format_message()} (`{where} -h` lists the options)", file=sys.stderr)
             sys.exit(2)
         except typer.Abort:  # Ctrl-C at a prompt or while a command runs
@@ -471,6 +477,15 @@ def main():
         sys.exit(rc if isinstance(rc, int) and not isinstance(rc, bool) else 0)  # no command returns a value
     except SystemExit as e:
         exit_worker(e.code)
+        raise
+    except BaseException:  # a crash in a DD-PPO worker: its traceback, then out without the interpreter's teardown
+        import traceback
+
+        from replicate.train.launch import under_launcher
+
+        if under_launcher():
+            traceback.print_exc()
+            exit_worker(1)
         raise
 
 

@@ -110,8 +110,10 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     path = report(reference, report_out, log=lambda m: console.print(f"      {m}"))
     console.print(f"[1/4] {path} ({time.time() - t0:.0f} s)")
     grid = load_grid(grid_file)
-    stop, first, intervals = demo_stop(reference)
-    if not any(s.startswith("train.stop_frames=") for s in grid.sets):  # the rule, read from the reference now
+    own_stop = any(s.startswith("train.stop_frames=") for s in grid.sets)  # a grid file's own stop is kept
+    _, first, intervals = separation(reference)
+    if not own_stop:  # the rule, read from the reference now
+        stop = demo_stop(reference)[0]
         grid.sets = [*grid.sets, f"train.stop_frames={stop}"]
         grid.run_root, grid.results = grid.run_root / f"stop_{stop}", grid.run_root / f"stop_{stop}" / "results"
     cfg = grid.load(*grid.cells()[0])[2]
@@ -125,10 +127,12 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         console.print(f"[2/4] episodes {counts} ({time.time() - t0:.0f} s)")
     else:
         console.print(f"[2/4] scenes and episodes already in {cfg.data.scenes_dir}, {cfg.data.episodes_dir}")
-    why = (f"the first snapshot at which the reference's {len(set(R.load_evals(reference)['seed']))}-seed interval "
-           f"excludes 0" if first == cfg.train.end_frames() else
-           f"the last snapshot that fits {DEMO_MINUTES} min; the reference separates at "
-           f"{first:,} frames" if first else "the last snapshot that fits; the reference's interval never excludes 0")
+    seeds = intervals[first]["seeds"] if first in intervals else 0
+    why = ("the grid file's train.stop_frames" if own_stop else
+           f"the first snapshot at which the reference's {seeds}-seed interval excludes 0"
+           if first == cfg.train.end_frames() else
+           f"the last snapshot that fits {DEMO_MINUTES} min; the reference separates at {first:,} frames"
+           if first else "the last snapshot that fits; the reference's interval never excludes 0")
     console.print(f"[3/4] AUX+IB and No Both, {cfg.train.end_frames():,} frames each ({why}; of the reference's "
                   f"{cfg.train.total_frames:,}-frame budget), on the reference encoder, about "
                   f"{2 * cfg.train.end_frames() / DEMO_FPS / 60:.0f} min at {DEMO_FPS:,} frames/s ...")

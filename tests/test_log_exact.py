@@ -17,8 +17,9 @@ TIMING = {"fps", "time_sim", "time_forward", "time_update", "time_comm", "elapse
 # gradients (docs/agent.md §14); the rest of each line is unchanged by them
 ADDED = {"clip_coef", "grad_ppo", "grad_aux", "grad_kl", *(f"share_{m}_{g}" for m in ("visual", "flow", "lstm")
                                                           for g in ("ppo", "aux", "kl"))}
-CASES = {"one_worker": ["train.workers=1"],
-         "two_workers": ["train.workers=2", "ppo.num_envs=2", "ppo.num_minibatches=1",
+# grad_log_every=1: every update measures the loss groups' gradients, and the log is still the one written before
+CASES = {"one_worker": ["train.workers=1", "train.grad_log_every=1"],
+         "two_workers": ["train.workers=2", "ppo.num_envs=2", "ppo.num_minibatches=1", "train.grad_log_every=1",
                          "train.sync_frac=1.0"]}  # no preemption: it follows the clock
 
 

@@ -195,6 +195,8 @@ def late_slope(results, experiment: str) -> float | None:
     at = [R.episode_matrix(results, experiment, "success", ev, f) for f in frames]
     seeds = set.intersection(*(set(s) for _, s, _ in at))
     keys = set.intersection(*(set(k) for _, _, k in at))
+    if not seeds or not keys:  # no seed or episode every one of them has: no curve to tell
+        return None
     means = [100 * m[[s.index(x) for x in sorted(seeds)]][:, [k.index(x) for x in sorted(keys)]].mean()
              for m, s, k in at]
     return slope_per_100k(frames, means)
@@ -318,7 +320,7 @@ def check(results, claim: dict) -> list[dict]:
         if v == "contradicted" and claim["sign"]:  # contradicted only by agents that have stopped learning
             against = [k for k in comps if (k["hi"] < 0 if claim["sign"] > 0 else k["lo"] > 0)]
             rising = {e: x for k in against for e, x in (k.get("slopes") or {k.get("a", "?"): None}).items()
-                      if x is None or x >= FLAT_SLOPE}
+                      if x is None or not x < FLAT_SLOPE}  # a NaN slope tells nothing: not flat
             if rising:
                 v = "reversed at this budget, still learning"
                 why = "not flat: " + "; ".join(
@@ -445,16 +447,18 @@ def trend_text(t: dict) -> str:
                   f"({t['reach'] / t['frames']:.1f}x this budget)")
 
 
-SHORT = ["AUX+IB beats No Both", "The aux losses drive Success and SPL", "SoftSPL stays comparable",
-         "The IB improves sample efficiency", "DSR improves SPL", "β = 1 over-uses the privileged information",
-         "AUX+IB beats the odometry baseline", "The pretrained encoder beats scratch"]  # CLAIMS' short names
+SHORT = dict(zip((c["claim"] for c in CLAIMS), (  # a claim's short name in the summary, by its title (else the title)
+    "AUX+IB beats No Both", "The aux losses drive Success and SPL", "SoftSPL stays comparable",
+    "The IB improves sample efficiency", "DSR improves SPL", "β = 1 over-uses the privileged information",
+    "AUX+IB beats the odometry baseline", "The pretrained encoder beats scratch")))
 
 
 def summary(checked: list[dict]) -> str:
     """One paragraph, REPORT.md's first: every claim's verdict in every setting, with its size, and the minimum
     detectable effect defined where it is first used."""
     parts = []
-    for name, c in zip(SHORT, checked):
+    for c in checked:
+        name = SHORT.get(c.get("claim"), c.get("claim", "?"))
         said = [f"{s['setting'].replace('_', '-')} {s['verdict']}" + (f", {s['size']}" if "size" in s else "")
                 for s in c["settings"]]
         parts.append(f"{name}: {'; '.join(said)}.")

@@ -19,6 +19,7 @@ import pandas as pd
 
 from replicate.analysis.paper_numbers import NAMES
 from replicate.analysis.paper_numbers import load as paper
+from replicate.errors import KitError
 from replicate.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 
 METRICS = ("success", "spl", "softspl")
@@ -47,9 +48,9 @@ def from_root(path) -> Path:
     return Path(path) if Path(path).is_absolute() else ROOT / path
 
 
-class Missing(Exception):
+class Missing(KitError):
     """Runs a table, figure or claim needs are not in the results folder: the message names them and the command
-    that makes them."""
+    that makes them (a KitError: from the CLI, one line and exit 2)."""
 
 
 def label(experiment: str) -> str:
@@ -110,6 +111,9 @@ def episode_matrix(results, experiment: str, metric: str, evals: pd.DataFrame | 
     per_seed = [{(r["scene_id"], r["episode_id"]): r[metric] for r in records(results, row)}
                 for _, row in rows.iterrows()]
     keys = sorted(set.intersection(*(set(d) for d in per_seed)))
+    if not keys:
+        raise Missing(f"{experiment}: its seeds' evals{'' if frames is None else f' at {frames:,} frames'} share no "
+                      f"episode (evaluate them on the same split)")
     return np.array([[d[k] for k in keys] for d in per_seed], dtype=float), list(rows["seed"]), keys
 
 
@@ -142,18 +146,20 @@ def cells(results, rows: list[dict] | None = None) -> pd.DataFrame:
 def code_hash(results, experiment: str, seed: int) -> str | None:
     """The code_hash in a cell's meta.json (docs/grid.md §3), or None for a cell made before the kit recorded it."""
     meta = Path(results) / experiment / f"seed{seed}" / "meta.json"
-    return json.loads(meta.read_text()).get("code_hash") if meta.is_file() else None
+    m = json.loads(meta.read_text()) if meta.is_file() else {}
+    if m.get("resumed_code_hash"):  # a run resumed under other code ran two codes: it pairs with none
+        return " + ".join([m["code_hash"], *m["resumed_code_hash"]])
+    return m.get("code_hash")
 
 
 def same_code(results, experiments, seeds) -> None:
-    """Refuse to pair cells that ran different code (docs/grid.md §3): Missing naming the hashes and the cells. Cells
-    without a hash (made before the kit recorded it) are not checked."""
+    """Refuse to pair cells that ran different code (docs/grid.md §3): Missing naming the hashes and the cells. A cell
+    without a hash ran code from before the kit recorded it: it pairs only with other such cells."""
     hashes = {}
     for e in experiments:
         for s in seeds:
             h = code_hash(results, e, int(s))
-            if h is not None:
-                hashes.setdefault(h, []).append(f"{e}/seed{s}")
+            hashes.setdefault(h or "no hash", []).append(f"{e}/seed{s}")
     if len(hashes) > 1:
         which = "; ".join(f"{h[:10]}: {', '.join(cells)}" for h, cells in sorted(hashes.items()))
         raise Missing(f"cells that ran different code are not paired ({which}): rerun them from one commit "

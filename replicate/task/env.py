@@ -351,13 +351,13 @@ RENDER_SIZE = (320, 720)  # (height, width) of render()'s frame in pixels
 
 def render_frame(depth, grid, path, yaw: float, goal, normalized: bool) -> np.ndarray:
     """The picture of PointNavEnv.render: the depth over its own range, the map with the path, heading and goal."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend (a notebook's inline one) stays as it is
 
     h, w = RENDER_SIZE
-    fig, (a, b) = plt.subplots(1, 2, figsize=(w / 80, h / 80), dpi=80, gridspec_kw={"width_ratios": [1, 1.25]})
+    fig = Figure(figsize=(w / 80, h / 80), dpi=80)
+    FigureCanvasAgg(fig)
+    a, b = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.25]})
     lo, hi = float(depth.min()), float(depth.max())
     im = a.imshow(depth, cmap="viridis", vmin=lo, vmax=hi if hi > lo else lo + 1e-6)
     fig.colorbar(im, ax=a, fraction=0.046, pad=0.03).set_label("depth / sim.max_depth" if normalized else
@@ -385,9 +385,7 @@ def render_frame(depth, grid, path, yaw: float, goal, normalized: bool) -> np.nd
     b.set_title("top-down, heading as an arrow", fontsize=8)
     fig.tight_layout()
     fig.canvas.draw()
-    out = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return out
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
 
 def _first(d: dict) -> dict:

@@ -157,6 +157,7 @@ def _summary(cfg, checkpoint, ckpt, split, episodes, rec, trace, out_dir) -> dic
                "episodes": len(records),
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},
+               "goal_sensor": rec.env.goal_sensor,  # pointgoal_with_gps_compass: a GPS+Compass agent with its sensor
                **({"odometry": cfg.eval.odometry} if cfg.eval.odometry else {}),
                **{k: mean_half95([r[k] for r in records], [r["scene_id"] for r in records]) for k in EPISODE_KEYS}}
     if trace:

@@ -13,6 +13,7 @@ same directory, in another process, stops with one line naming the writer's pid.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import io
@@ -71,17 +72,30 @@ def git_dirty(package: Path | None = None) -> bool | None:
 CODE_PARTS = ("sim", "task", "agent", "train", "config.py", "io.py", "errors.py", "intervals.py")
 
 
+def code_text(source: str) -> str:
+    """What a module's code is, without its docstrings, comments and layout: ast.dump of the parse, each docstring
+    left out (a rewrapped comment or docstring runs the same code)."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body and \
+                isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) and \
+                isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
 def code_hash(package: Path | None = None) -> str:
-    """SHA-256 over the source a run executes (CODE_PARTS of the package: simulator, task, agent, training and eval):
-    each .py file's path relative to the package and its bytes, in sorted order. Two cells with the same hash ran the
-    same code whatever their commits; the report pairs only those (docs/grid.md §3)."""
+    """SHA-256 over the code a run executes (CODE_PARTS of the package: simulator, task, agent, training and eval):
+    each .py file's path relative to the package and its `code_text`, in sorted order. Two cells with the same hash
+    ran the same code whatever their commits; the report pairs only those (docs/grid.md §3)."""
     package = package or Path(replicate.__file__).resolve().parent
     h = hashlib.sha256()
     for part in CODE_PARTS:
         path = package / part
         files = sorted(path.rglob("*.py")) if path.is_dir() else [path] if path.is_file() else []
         for f in files:
-            h.update(f.relative_to(package).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+            h.update(f.relative_to(package).as_posix().encode() + b"\0" + code_text(f.read_text()).encode() + b"\0")
     return h.hexdigest()
 
 
@@ -235,8 +249,13 @@ class RunDir:
         self.lock = RunLock.acquire(self.path)  # before anything is written (config, meta, the log's cut on resume)
         self._check_checkpoint()  # again under the lock: another writer may have changed the folder meanwhile
         atomic_write_text(self.path / "config.yaml", dump_config(cfg))
-        if not self.resume:
-            atomic_write_json(self.path / "meta.json", run_meta(cfg, self.command))
+        meta = self.path / "meta.json"
+        if not self.resume or not meta.is_file():
+            atomic_write_json(meta, run_meta(cfg, self.command))
+        else:  # a piece resumed under other code says so: the report pairs such a run with none (docs/grid.md §3)
+            old, now = json.loads(meta.read_text()), code_hash()
+            if "code_hash" in old and now != old["code_hash"] and now not in old.get("resumed_code_hash", []):
+                atomic_write_json(meta, {**old, "resumed_code_hash": [*old.get("resumed_code_hash", []), now]})
 
     # ------------------------------------------------------------------ log
     def truncate_log(self, last_update: int):
