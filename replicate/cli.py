@@ -229,9 +229,6 @@ def video(run: Path = typer.Argument(..., help="a run folder of `replicate train
                   f"SPL {rec['spl']:.2f})")
 
 
-PROBE_TABLES = ("walls", "drift", "actions", "belief")  # `replicate probe table KIND`: probes README §6, §4, §5, §7
-
-
 @probe_app.command("walls")
 def probe_walls(run: Path = typer.Argument(..., help="a run folder of `replicate train` (or its checkpoint.pt)"),
                 out: Path = typer.Argument(..., help="folder for walls.json.gz (its steps, with the run's meta)"),
@@ -261,26 +258,13 @@ def probe_table(kind: str = typer.Argument(..., help="walls (§6), drift (§4: t
     from replicate.analysis import trajectory as T
     from replicate.analysis import wall_probe as W
 
-    if kind not in PROBE_TABLES:
-        raise KitError(f"probe table: unknown kind {kind!r}; use one of {', '.join(PROBE_TABLES)}")
+    tables = {"walls": lambda: W.table(root, experiments, by_seed), "drift": lambda: T.drift_table(root, experiments),
+              "actions": lambda: T.action_table(root, experiments), "belief": lambda: T.belief_table(root, experiments)}
+    if kind not in tables:  # probes README §6, §4, §5, §7
+        raise KitError(f"probe table: unknown kind {kind!r}; use one of {', '.join(tables)}")
     if not Path(root).is_dir():
         raise KitError(f"probe table: {root} is not a folder (the probe's output, e.g. results/probes/{kind})")
-    if kind == "belief":
-        from replicate.config import SHIPPED_CONFIGS, load_config
-        from replicate.sim.world import World
-
-        rows = []
-        for e in experiments:  # each setting's scenes, from its shipped mini config (where the probes were made)
-            cfg = load_config(SHIPPED_CONFIGS / "mini" / e.split("/")[0] / "aux_ib.yaml")
-            world = World(cfg.sim, cfg.data.scenes_dir)
-            rows.append(T.belief_table(root, [e], lambda sid, w=world: w.get(sid).grid, cfg.sim.forward_step))
-        import pandas as pd
-
-        df = pd.concat(rows, ignore_index=True)
-    else:
-        df = W.table(root, experiments, by_seed) if kind == "walls" else T.drift_table(root, experiments) \
-            if kind == "drift" else T.action_table(root, experiments)
-    print(R.markdown(df))
+    print(R.markdown(tables[kind]()))
 
 
 @probe_app.command("map-change")

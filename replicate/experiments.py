@@ -67,25 +67,18 @@ def separation(reference, pair=DEMO_PAIR, metric: str = "success") -> tuple[list
     rows = ev[ev["experiment"].isin(pair) & ev["seed"].isin(seeds)]
     per = rows.groupby("frames")["seed"].count()
     frames = sorted(int(f) for f in per.index if per[f] == 2 * len(seeds))
-    intervals, first = {}, None
-    for f in frames:
-        diff, _, keys = R.paired_matrix(reference, *pair, metric, f, ev)
-        intervals[f] = R.interval(diff, R.scenes_of(keys))
-        if first is None and intervals[f]["lo"] > 0:
-            first = f
+    intervals = {f: R.paired(reference, *pair, metric, f, ev) for f in frames}  # the report's paired comparison
+    first = next((f for f in frames if intervals[f]["lo"] > 0), None)
     return frames, first, intervals
 
 
-def demo_stop(reference) -> tuple[int, int | None, dict]:
-    """(the live pair's stop, the reference's first separating snapshot or None, the reference's intervals): the
-    separating snapshot when two agents trained to it fit DEMO_MINUTES at DEMO_FPS, else the last snapshot that
-    does."""
-    frames, first, intervals = separation(reference)
+def demo_stop(frames: list[int], first: int | None) -> int:
+    """The live pair's stop, from `separation`'s frame counts and first separating one: that one when two agents
+    trained to it fit DEMO_MINUTES at DEMO_FPS, else the last frame count that does."""
     fits = [f for f in frames if 2 * f / DEMO_FPS / 60 + DEMO_OVERHEAD_MIN <= DEMO_MINUTES]
     if not fits:
-        raise KitError(f"{reference}: no snapshot of {', '.join(DEMO_PAIR)} fits the demo's {DEMO_MINUTES} min")
-    stop = first if first is not None and first in fits else fits[-1]
-    return stop, first, intervals
+        raise KitError(f"no snapshot of {', '.join(DEMO_PAIR)} in the reference fits the demo's {DEMO_MINUTES} min")
+    return first if first in fits else fits[-1]
 
 
 def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("runs/demo/report")) -> dict:
@@ -111,9 +104,9 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     console.print(f"[1/4] {path} ({time.time() - t0:.0f} s)")
     grid = load_grid(grid_file)
     own_stop = any(s.startswith("train.stop_frames=") for s in grid.sets)  # a grid file's own stop is kept
-    _, first, intervals = separation(reference)
+    frames, first, intervals = separation(reference)
     if not own_stop:  # the rule, read from the reference now
-        stop = demo_stop(reference)[0]
+        stop = demo_stop(frames, first)
         grid.sets = [*grid.sets, f"train.stop_frames={stop}"]
         grid.run_root, grid.results = grid.run_root / f"stop_{stop}", grid.run_root / f"stop_{stop}" / "results"
     cfg = grid.load(*grid.cells()[0])[2]
@@ -127,7 +120,7 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
         console.print(f"[2/4] episodes {counts} ({time.time() - t0:.0f} s)")
     else:
         console.print(f"[2/4] scenes and episodes already in {cfg.data.scenes_dir}, {cfg.data.episodes_dir}")
-    seeds = intervals[first]["seeds"] if first in intervals else 0
+    seeds = len(intervals[first]["seeds"]) if first in intervals else 0
     why = ("the grid file's train.stop_frames" if own_stop else
            f"the first snapshot at which the reference's {seeds}-seed interval excludes 0"
            if first == cfg.train.end_frames() else
@@ -171,10 +164,10 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     if gap is not None and end in intervals:
         ref = intervals[end]
         console.print(f"AUX+IB − No Both val Success at {end:,} frames: your seed-0 pair {_pp(gap)} over "
-                      f"{gap['episodes']} val episodes; the reference's {ref['seeds']} seeds {_pp(ref)}. One seed's "
-                      f"interval holds only the spread of val scenes and episodes: it says how sure this one pair is, "
-                      f"not how the two agents compare over training seeds, which the reference's interval does "
-                      f"and the claims read.", markup=False, highlight=False, soft_wrap=True)
+                      f"{gap['episodes']} val episodes; the reference's {len(ref['seeds'])} seeds {_pp(ref)}. "
+                      f"One seed's interval holds only the spread of val scenes and episodes: it says how sure "
+                      f"this one pair is, not how the two agents compare over training seeds, which the "
+                      f"reference's interval does and the claims read.", markup=False, highlight=False, soft_wrap=True)
     verdict = headline(report_out / "claims.md")
     if verdict:
         console.print("the reference's headline verdict, at its whole budget and all its seeds:\n" + verdict,
@@ -185,19 +178,18 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
 
 
 def _pp(est: dict) -> str:
-    return f"{100 * est['mean']:+.1f} [{100 * est['lo']:+.1f}, {100 * est['hi']:+.1f}]"
+    return f"{100 * est['diff']:+.1f} [{100 * est['lo']:+.1f}, {100 * est['hi']:+.1f}]"
 
 
 def _live_gap(results, frames: int) -> dict | None:
-    """The live pair's AUX+IB - No Both val Success at `frames`: one seed, its interval over val scenes and
-    episodes (intervals.interval), with the episode count; None when either eval is not there."""
+    """The live pair's AUX+IB - No Both val Success at `frames` (results.paired: one seed, its interval over val
+    scenes and episodes); None when either eval is not there."""
     from replicate.analysis import results as R
 
     try:
-        diff, _, keys = R.paired_matrix(results, *DEMO_PAIR, "success", frames)
+        return R.paired(results, *DEMO_PAIR, "success", frames)
     except R.Missing:
         return None
-    return {**R.interval(diff, R.scenes_of(keys)), "episodes": len(keys)}
 
 
 def headline(claims_md: Path) -> str:

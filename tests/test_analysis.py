@@ -552,8 +552,9 @@ def test_a_supported_verdict_says_its_size_and_the_summary_says_every_verdict():
                                                           "excluded)")
     comps[0]["hi"] = 0.60
     assert C.check(None, claim)[0]["size"].endswith("(the paper's size within the interval)")
-    checked = [{"settings": [dict(row, setting="semi_idealized")]} for _ in C.CLAIMS]
+    checked = [{"short": c["short"], "settings": [dict(row, setting="semi_idealized")]} for c in C.CLAIMS]
     text = C.summary(checked)
+    assert "AUX+IB beats No Both: semi-idealized supported, at 25 %" in text  # each claim by its own short name
     assert text.count("semi-idealized supported, at 25 %") == len(C.CLAIMS) and "minimum detectable effect (" in text
     assert "\n" not in text  # one paragraph
 

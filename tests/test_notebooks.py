@@ -185,10 +185,10 @@ def test_the_demo_stops_where_the_references_interval_first_excludes_0_if_that_f
     write_table(tmp_path)
     frames, first, intervals = X.separation(tmp_path)
     assert (frames, first) == ([100, 200, 300], 200)
-    assert intervals[100]["mean"] == 0.0 and intervals[200]["lo"] == 1.0 and intervals[300]["mean"] == 0.75
-    assert X.demo_stop(tmp_path)[:2] == (200, 200)
+    assert intervals[100]["diff"] == 0.0 and intervals[200]["lo"] == 1.0 and intervals[300]["diff"] == 0.75
+    assert X.demo_stop(frames, first) == 200
     monkeypatch.setattr(X, "DEMO_FPS", 150 * 2 / 60 / (X.DEMO_MINUTES - X.DEMO_OVERHEAD_MIN))  # 150 frames fit
-    assert X.demo_stop(tmp_path)[:2] == (100, 200)
+    assert X.demo_stop(frames, first) == 100  # and separation still names 200 as where the reference separates
 
 
 def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root(tmp_path):

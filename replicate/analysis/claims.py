@@ -234,30 +234,35 @@ KL_SHUT = 1e-3  # KL per element (nats) below which the bottleneck's channel cou
 # logged KL is per element under the default agent.kl_reduction "mean" (32x that under "sum")
 
 
-def _claim(title, paper, build, sign=+1, note="", kl=(), needs_open=None):
-    """kl: experiments whose mean KL per element (the bottleneck's, Eq. 3) in each of KL_WINDOWS of training is
-    shown beside the verdict; needs_open: the one of them whose channel the claim needs open early in training
-    (its KL at 5-15 % >= KL_SHUT), else an inconclusive verdict is untestable at this scale."""
-    return {"claim": title, "paper": paper, "build": build, "sign": sign, "note": note, "kl": kl,
+def _claim(short, title, paper, build, sign=+1, note="", kl=(), needs_open=None):
+    """short: the claim's name in REPORT.md's summary. kl: experiments whose mean KL per element (the bottleneck's,
+    Eq. 3) in each of KL_WINDOWS of training is shown beside the verdict; needs_open: the one of them whose channel
+    the claim needs open early in training (its KL at 5-15 % >= KL_SHUT), else an inconclusive verdict is untestable
+    at this scale."""
+    return {"short": short, "claim": title, "paper": paper, "build": build, "sign": sign, "note": note, "kl": kl,
             "needs_open": needs_open}
 
 
 CLAIMS = [
-    _claim("Without GPS+Compass at test time, AUX+IB beats the No Both baseline",
+    _claim("AUX+IB beats No Both",
+           "Without GPS+Compass at test time, AUX+IB beats the No Both baseline",
            "Success 67.20 vs 11.47 (semi-idealized, Table 1); 23.14 vs 3.92 (realistic, Table 3)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m, _p(HEADLINE[s][0], "aux_ib", HEADLINE[s][1], m))
                          for m in ("success", "spl")]),
-    _claim("The auxiliary losses drive Success and SPL (with or without the IB)",
+    _claim("The aux losses drive Success and SPL",
+           "The auxiliary losses drive Success and SPL (with or without the IB)",
            "No Info Bot - No Both +51.61 Success, +47.34 SPL; AUX+IB - No AUX +52.01 Success, +45.51 SPL (Table 1)",
            lambda r, s: [_cmp(r, f"{s}/{a}", f"{s}/{b}", m, _p(TABLE1, a, b, m) if s == "semi_idealized" else None)
                          for a, b in (("no_info_bot", "no_both"), ("aux_ib", "no_aux")) for m in ("success", "spl")]),
-    _claim("SoftSPL stays comparable without the auxiliary losses",
+    _claim("SoftSPL stays comparable",
+           "SoftSPL stays comparable without the auxiliary losses",
            "SoftSPL 74.06 (AUX+IB) vs 68.30 (No Both): +5.76, against +55.73 Success (Table 1)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_both", m) for m in ("softspl", "success")],
            sign=0, note="supported when the Success gap's interval is above 0 and the whole SoftSPL interval lies "
                         "within half of the Success interval's lower end; contradicted when the whole SoftSPL "
                         "interval is farther from 0 than half its upper end"),
-    _claim("The information bottleneck improves sample efficiency (AUX+IB over No Info Bot along the curve)",
+    _claim("The IB improves sample efficiency",
+           "The information bottleneck improves sample efficiency (AUX+IB over No Info Bot along the curve)",
            "No Info Bot needs 10-20M more frames to reach AUX+IB's SPL and Success at 120M (Sec. 5, Fig. 3, A4-A5)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/no_info_bot", m, frames="curve") for m in ("spl", "success")],
            note="the paired difference averaged over every frame count both were evaluated at, on the same seeds "
@@ -265,15 +270,18 @@ CLAIMS = [
                 "together); AUX+IB's KL is reported beside (a shut channel leaves no bottleneck to measure)",
            kl=("aux_ib",), needs_open="aux_ib"),
     _claim("DSR improves SPL",
+           "DSR improves SPL",
            "AUX+IB+DSR - AUX+IB +3.28 SPL (semi-idealized, Table 2), +3.27 SPL (realistic, Table 3)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib_dsr", f"{s}/aux_ib", "spl", 3.28 if s == "semi_idealized" else 3.27,
                                 )]),
-    _claim("beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
+    _claim("β = 1 over-uses the privileged information",
+           "beta = 1 over-uses the privileged information (higher KL, lower SPL than beta = 10)",
            "Fig. A9: with beta = 1 the KL stays high and SPL falls behind (realistic, DSR)",
            lambda r, s: [_cmp(r, f"{s}/beta1", f"{s}/aux_ib_dsr", "spl")] if s == "realistic" else [],
            sign=-1, note="realistic only; the KL is reported beside",
            kl=("beta1", "aux_ib_dsr"), needs_open="beta1"),
-    _claim("AUX+IB beats the odometry baseline (Datta et al.: the GPS+Compass agent on a visual-odometry estimate)",
+    _claim("AUX+IB beats the odometry baseline",
+           "AUX+IB beats the odometry baseline (Datta et al.: the GPS+Compass agent on a visual-odometry estimate)",
            "Success 74.95 vs 53.50, SPL 65.59 vs 50.80 (semi-idealized, Table 2); Success 23.14 vs 6.00, SPL 16.59 "
            "vs 4.70 (realistic, Table 3)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/odometry", m,
@@ -284,7 +292,8 @@ CLAIMS = [
                 "baseline in the agents' own setting (in Table 3 the noisy-depth row, not the clean-depth one, "
                 "docs/odometry.md §6); the baseline's seeds share one GPS+Compass policy, so its interval holds the "
                 "VO's variance only"),
-    _claim("The pretrained encoder beats training it from scratch",
+    _claim("The pretrained encoder beats scratch",
+           "The pretrained encoder beats training it from scratch",
            "59.68 SPL pretrained vs 20.9 from scratch at 120M (semi-idealized, Sec. 5, Fig. A2)",
            lambda r, s: [_cmp(r, f"{s}/aux_ib", f"{s}/aux_ib_scratch", "spl", 38.78)] if s == "semi_idealized"
            else []),
@@ -398,8 +407,8 @@ def _falls_short(k: dict, sign: int) -> bool:
 
 def report(results) -> list[dict]:
     """Every claim with its per-setting verdicts."""
-    return [{"claim": c["claim"], "paper": c["paper"], "note": c["note"], "settings": check(results, c)}
-            for c in CLAIMS]
+    return [{"short": c["short"], "claim": c["claim"], "paper": c["paper"], "note": c["note"],
+             "settings": check(results, c)} for c in CLAIMS]
 
 
 def markdown(checked: list[dict]) -> str:
@@ -447,18 +456,12 @@ def trend_text(t: dict) -> str:
                   f"({t['reach'] / t['frames']:.1f}x this budget)")
 
 
-SHORT = dict(zip((c["claim"] for c in CLAIMS), (  # a claim's short name in the summary, by its title (else the title)
-    "AUX+IB beats No Both", "The aux losses drive Success and SPL", "SoftSPL stays comparable",
-    "The IB improves sample efficiency", "DSR improves SPL", "β = 1 over-uses the privileged information",
-    "AUX+IB beats the odometry baseline", "The pretrained encoder beats scratch")))
-
-
 def summary(checked: list[dict]) -> str:
     """One paragraph, REPORT.md's first: every claim's verdict in every setting, with its size, and the minimum
     detectable effect defined where it is first used."""
     parts = []
     for c in checked:
-        name = SHORT.get(c.get("claim"), c.get("claim", "?"))
+        name = c.get("short", c.get("claim", "?"))
         said = [f"{s['setting'].replace('_', '-')} {s['verdict']}" + (f", {s['size']}" if "size" in s else "")
                 for s in c["settings"]]
         parts.append(f"{name}: {'; '.join(said)}.")

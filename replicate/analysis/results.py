@@ -183,15 +183,25 @@ def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None,
     return np.stack([sa[seeds_a.index(s)][ia] - sb[seeds_b.index(s)][ib] for s in seeds]), seeds, keys
 
 
-def paired(results, a: str, b: str, metric: str) -> dict:
-    """A - B on the episodes both were evaluated on, seed paired with seed (the same seed gives both agents the
-    same first episodes): the mean difference with its 95 % interval (`interval`, docs/grid.md §4), its minimum
-    detectable effect, and each seed's mean."""
-    diff, seeds, keys = paired_matrix(results, a, b, metric)
+def paired(results, a: str, b: str, metric: str, frames=None, evals=None) -> dict:
+    """A - B on the episodes both were evaluated on (at their final evals, or at `frames`), seed paired with seed
+    (the same seed gives both agents the same first episodes): the mean difference with its 95 % interval
+    (`interval`, docs/grid.md §4), its minimum detectable effect, and each seed's mean."""
+    diff, seeds, keys = paired_matrix(results, a, b, metric, frames, evals)
     est = interval(diff, scenes_of(keys))
     return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
             "mde": est["mde"], "scenes": est["scenes"],
             "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": int(diff.shape[1])}
+
+
+RATES = ("success", "spl", "softspl")  # in [0, 1]; distance_to_goal is >= 0
+
+
+def cut(est: dict, metric: str) -> tuple[float, float]:
+    """An interval cut at its metric's range (docs/grid.md §4): a rate's at 0 and 1, a distance's at 0; the point
+    itself where one score leaves no interval."""
+    lo, hi = (est["lo"], est["hi"]) if est["lo"] == est["lo"] else (est["mean"], est["mean"])
+    return max(lo, 0.0), (min(hi, 1.0) if metric in RATES else hi)
 
 
 def val_curves(results, experiments, metric: str) -> pd.DataFrame:
@@ -205,11 +215,9 @@ def val_curves(results, experiments, metric: str) -> pd.DataFrame:
         sub = evals[evals["experiment"] == exp]
         for frames, g in sub.groupby("frames"):
             m, _, keys = episode_matrix(results, exp, metric, evals, frames)
-            est = interval(m, scenes_of(keys))
-            top = 1.0 if metric in ("success", "spl", "softspl") else np.inf
-            lo, hi = (est["lo"], est["hi"]) if est["lo"] == est["lo"] else (est["mean"], est["mean"])  # one score
+            lo, hi = cut(interval(m, scenes_of(keys)), metric)
             rows.append({"experiment": exp, "frames": int(frames), "mean": g[metric].mean(),
-                         "lo": float(np.clip(lo, 0, top)), "hi": float(np.clip(hi, 0, top)), "min": g[metric].min(),
+                         "lo": float(lo), "hi": float(hi), "min": g[metric].min(),
                          "max": g[metric].max(), "seeds": g["seed"].nunique(), "final": bool(g["final"].all())})
     return pd.DataFrame(rows).sort_values(["experiment", "frames"]).reset_index(drop=True)
 
@@ -381,8 +389,8 @@ def paper_table(name: str, results=None) -> pd.DataFrame:
         for m in metrics:
             scale = 1.0 if m == "distance_to_goal" else 100.0
             if exp in have:
-                e = est[m]  # the t interval cut at the metric's own range: a rate in [0, 1], a distance >= 0
-                lo, hi = max(e["lo"], 0.0), (min(e["hi"], 1.0) if scale == 100 else e["hi"])
+                e = est[m]
+                lo, hi = cut(e, m)
                 row[f"{m} (kit)"] = f"{scale * e['mean']:.1f} [{scale * lo:.1f}, {scale * hi:.1f}]" \
                     if scale == 100 else f"{e['mean']:.2f} [{lo:.2f}, {hi:.2f}]"
             elif kit:

@@ -211,15 +211,22 @@ def belief_at_blocked(episodes: list[dict], grid_of, step: float) -> dict:
             "the same on free forward moves %": round(100 * float((fc == 0).mean()), 1) if len(fc) else None}
 
 
-def belief_table(results, experiments, grid_of, step: float = 0.25) -> pd.DataFrame:
-    """`belief_at_blocked` per experiment (every seed's traced episodes pooled): why an aux agent pushes into walls
-    that No Both turns from (results/probes/README.md §7)."""
+def belief_table(results, experiments) -> pd.DataFrame:
+    """`belief_at_blocked` per experiment (every seed's traced episodes pooled) on its setting's scenes and forward
+    step, from the shipped mini config the probes ran with: why an aux agent pushes into walls that No Both turns
+    from (results/probes/README.md §7)."""
     import pandas as pd
+
+    from replicate.config import SHIPPED_CONFIGS, load_config
+    from replicate.sim.world import World
 
     rows = []
     for e in experiments:
         eps = traced(results, e, "believed")
         if not eps:
             raise R.Missing(f"missing trajectories with a belief ('believed'): {e} (an aux agent's `eval --trace`)")
-        rows.append({"agent": R.label(e), "episodes": len(eps), **belief_at_blocked(eps, grid_of, step)})
+        cfg = load_config(SHIPPED_CONFIGS / "mini" / e.split("/")[0] / "aux_ib.yaml")
+        world = World(cfg.sim, cfg.data.scenes_dir)
+        rows.append({"agent": R.label(e), "episodes": len(eps),
+                     **belief_at_blocked(eps, lambda sid, w=world: w.get(sid).grid, cfg.sim.forward_step)})
     return pd.DataFrame(rows)
