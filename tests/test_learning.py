@@ -65,3 +65,24 @@ def test_the_flat_point_by_hand():
     assert flat_point(frames, [2 * k for k in range(7)]) is None  # still rising
     assert flat_point(frames, values, budget=900_000) == 500_000  # 500k <= 600k: before the decay's last third
     assert flat_point(frames, values, budget=600_000) is None  # 500k > 400k: the decay flattens it
+
+
+def test_the_curve_table_by_hand(tmp_path):
+    """Two seeds x 4 episodes at 100k-500k frames: Success 0, 25, 50, 50, 75 % on the first snapshot's episodes; the
+    4-snapshot slopes at 400k and 500k are 17.5 and 15 points per 100k (least squares), never under 1: no flat point."""
+    from test_analysis import scores, write_cell
+
+    from replicate.analysis.learning import curve_table
+    from replicate.grid import write_table
+
+    pattern = {100_000: ([0, 0, 0, 0], [0, 0, 0, 0]), 200_000: ([1, 0, 0, 0], [0, 1, 0, 0]),
+               300_000: ([1, 1, 0, 0], [1, 0, 1, 0]), 400_000: ([1, 1, 0, 0], [0, 0, 1, 1]),
+               500_000: ([1, 1, 1, 0], [1, 1, 0, 1])}
+    for frames, (s0, s1) in pattern.items():
+        write_cell(tmp_path, "semi_idealized/aux_ib", 0, frames, scores(s0), final=frames == 500_000)
+        write_cell(tmp_path, "semi_idealized/aux_ib", 1, frames, scores(s1), final=frames == 500_000)
+    write_table(tmp_path)
+    lines = curve_table(tmp_path, "semi_idealized/aux_ib").splitlines()
+    assert lines[2:7] == ["| 100,000 | 0.0 |  |", "| 200,000 | 25.0 |  |", "| 300,000 | 50.0 |  |",
+                          "| 400,000 | 50.0 | +17.50 |", "| 500,000 | 75.0 | +15.00 |"]
+    assert lines[-1] == "flat point: None"

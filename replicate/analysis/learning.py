@@ -61,6 +61,27 @@ def flat_point(frames, values, budget: float | None = None, window: int = FLAT_W
     return None
 
 
+def curve_table(results, experiment: str, budget: float | None = None) -> str:
+    """A cell's val Success curve as Markdown (results/screens/README.md §5): each evaluated frame count's Success on
+    the episodes the first snapshot was scored on (the curve episodes), the slope over the last FLAT_WINDOW, and the
+    flat point (`flat_point`, with `budget` only those up to two thirds of it)."""
+    from replicate.analysis import results as R
+
+    ev = R.load_evals(results)
+    frames = sorted(int(f) for f in set(ev[ev["experiment"] == experiment]["frames"]))
+    if not frames:
+        raise R.Missing(f"missing runs: {experiment} in {results}")
+    at = [R.episode_matrix(results, experiment, "success", ev, f) for f in frames]
+    keys = at[0][2]
+    success = [100 * m[:, [k.index(x) for x in keys if x in k]].mean() for m, _, k in at]
+    rows = ["| frames | val Success % (curve episodes) | slope over the last 4 snapshots, points per 100k |",
+            "|---|---|---|"]
+    for j, (f, s) in enumerate(zip(frames, success)):
+        slope = f"{slope_per_100k(frames[j - 3:j + 1], success[j - 3:j + 1]):+.2f}" if j >= FLAT_WINDOW - 1 else ""
+        rows.append(f"| {f:,} | {s:.1f} | {slope} |")
+    return "\n".join(rows + ["", f"flat point: {flat_point(frames, success, budget)}"])
+
+
 def same_learning(out_dir, seeds, windows: int = 3, metrics=("success", "spl", "softspl")) -> str:
     """A Markdown table: per frame window (equal thirds of the shortest run) and metric, the mean over seeds of
     old-s<seed> and new-s<seed> under out_dir, and the paired difference new - old with its 95 % interval."""
