@@ -350,8 +350,8 @@ def compare(evals: List[Path] = typer.Argument(..., help="A B [A2 B2 ...]: eval 
     console.print(compare_table(result))
     if len(result["pairs"]) > 1:
         s = result["across"]
-        both = f" (95 % [{s['lo']:+.3f}, {s['hi']:+.3f}] on the episodes all pairs share)" if "lo" in s else ""
-        console.print(f"{s['pairs']} pairs: mean A - B {s['mean_diff']:+.3f}{both}, sd across pairs {s['sd']:.3f}, "
+        console.print(f"{s['pairs']} pairs, on the {s['episodes']} episodes all share: mean A - B {s['diff']:+.3f} "
+                      f"(95 % [{s['lo']:+.3f}, {s['hi']:+.3f}]), sd across pairs {s['sd']:.3f}, "
                       f"A ahead in {s['a_ahead']}")
     if as_json:
         print(json.dumps(result))

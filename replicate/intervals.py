@@ -92,3 +92,14 @@ def mde(se: float, df: float) -> float:
     if not (se == se and df == df):
         return float("nan")
     return float((stats.t.ppf(0.5 + LEVEL / 2, df) + stats.t.ppf(POWER, df)) * se)
+
+
+def paired(diff, keys) -> dict:
+    """A - B paired seed with seed and episode with episode: `diff` is the [seeds x episodes] matrix of A - B on the
+    episodes `keys` ((scene_id, episode_id)). The mean difference, its 95 % interval (`interval`: one seed, over the
+    episodes clustered by scene; several, over seeds, scenes and episodes), its minimum detectable effect and each
+    seed's mean. `replicate compare` and the report's tables and claims both read this."""
+    d = np.asarray(diff, dtype=float)
+    est = interval(d, scenes_of(keys))
+    return {"diff": est["mean"], "lo": est["lo"], "hi": est["hi"], "mde": est["mde"], "scenes": est["scenes"],
+            "per_seed": [float(x) for x in d.mean(axis=1)], "episodes": int(d.shape[1])}

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from replicate.analysis.compare import across_seeds, load_records, paired
+from replicate.analysis.compare import compare, load_records, pair
 from replicate.errors import KitError
 
 
@@ -23,13 +23,13 @@ def records(path, successes, scene="val/s.glb", start=0):
 def test_paired_difference_by_hand(tmp_path):
     a = load_records(records(tmp_path / "a" / "eval_val_episodes.jsonl", [1, 0, 1, 1]).parent)  # the folder form
     b = load_records(records(tmp_path / "b.jsonl", [0, 0, 1, 0]))
-    r = paired(a, b)
+    r = pair(a, b)
     # d = (1, 0, 0, 1): mean 0.5, sd = sqrt(4 * 0.25 / 3) = 0.57735; one seed, one scene: the episodes are the
     # clusters, a t interval with 3 degrees of freedom: 3.182446 * 0.57735 / 2 = 0.9187 (the report's interval)
     assert (r["episodes"], r["a"], r["b"], r["diff"]) == (4, 0.75, 0.25, 0.5)
     assert r["half95"] == pytest.approx(3.182446 * math.sqrt(1 / 3) / 2, abs=1e-4)
     assert (r["only_a"], r["only_b"], r["unshared"]) == (2, 0, 0)
-    assert paired(a, b, "spl")["diff"] == 0.25  # spl = success / 2 here
+    assert pair(a, b, "spl")["diff"] == 0.25  # spl = success / 2 here
 
 
 def test_a_grid_cells_gzipped_records_read_as_the_plain_ones(tmp_path):
@@ -51,7 +51,7 @@ def test_episodes_are_matched_by_id_not_by_order(tmp_path):
     b_path = tmp_path / "b.jsonl"
     recs = [json.loads(x) for x in records(b_path, [0, 1, 0, 1], start=1).read_text().splitlines()]  # ids 1..4
     b_path.write_text("\n".join(json.dumps(x) for x in reversed(recs)))
-    r = paired(a, load_records(b_path))
+    r = pair(a, load_records(b_path))
     # shared ids 1, 2: A (1, 0), B (0, 1) -> d = (1, -1), mean 0; unshared: A's 0, B's 3 and 4
     assert (r["episodes"], r["diff"], r["only_a"], r["only_b"], r["unshared"]) == (2, 0.0, 1, 1, 3)
 
@@ -79,12 +79,17 @@ def test_across_pairs_the_interval_is_the_reports_over_seeds_and_scenes(tmp_path
     assert res["across"]["diff"] == pytest.approx(d.mean(), abs=1e-4)
 
 
-def test_across_seeds():
-    s = across_seeds([0.02, 0.07, -0.01])
-    assert s["mean_diff"] == pytest.approx(0.0267, abs=1e-4) and s["a_ahead"] == 2
-    assert s["sd"] == pytest.approx(0.0404, abs=1e-4)  # sd(0.02, 0.07, -0.01), ddof 1
-    # DistanceToGoal: a negative A - B is A ending closer, so A is ahead in the two negative pairs
-    assert across_seeds([0.02, -0.07, -0.01], "distance_to_goal")["a_ahead"] == 2
+def test_across_pairs_sd_and_who_is_ahead_by_hand(tmp_path):
+    """Three pairs whose gaps are 0.25, 0.5 and -0.25 on 4 shared episodes: sd(0.25, 0.5, -0.25) = 0.3819 (ddof 1),
+    A ahead in 2. The records' distance is 1 - success, so its gaps are -0.25, -0.5, +0.25: lower is better, and A
+    is still ahead in 2 (without the sign turned, in 1)."""
+    gaps = ([1, 1, 0, 0], [0, 0, 0, 1]), ([1, 1, 0, 0], [0, 0, 0, 0]), ([0, 0, 0, 0], [1, 0, 0, 0])
+    paths = [records(tmp_path / f"{n}{i}.jsonl", s) for i, g in enumerate(gaps) for n, s in zip("ab", g)]
+    s = compare(paths)["across"]
+    assert (s["pairs"], s["a_ahead"], s["episodes"]) == (3, 2, 4)
+    assert s["per_seed"] == [0.25, 0.5, -0.25] and s["diff"] == pytest.approx(1 / 6)
+    assert s["sd"] == pytest.approx(0.381881, abs=1e-6)
+    assert compare(paths, "distance_to_goal")["across"]["a_ahead"] == 2
 
 
 def test_bad_records_are_one_line_errors(tmp_path):
@@ -97,7 +102,7 @@ def test_bad_records_are_one_line_errors(tmp_path):
     a = load_records(records(tmp_path / "a.jsonl", [1, 0]))
     c = load_records(records(tmp_path / "c.jsonl", [1, 0], scene="val/other.glb"))
     with pytest.raises(KitError, match="share 0 episode"):
-        paired(a, c)
+        pair(a, c)
 
 
 def test_cli_pairs_and_json(tmp_path):
@@ -107,7 +112,7 @@ def test_cli_pairs_and_json(tmp_path):
     out = subprocess.run(cmd, capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert [p["diff"] for p in res["pairs"]] == [0.5, 0.25]
-    assert res["across"]["mean_diff"] == 0.375 and res["across"]["a_ahead"] == 2
+    assert res["across"]["diff"] == 0.375 and res["across"]["a_ahead"] == 2
     odd = subprocess.run(cmd[:-2], capture_output=True, text=True)
     assert odd.returncode == 2 and odd.stderr.strip().splitlines() == [
         "error: compare: give the evals in pairs A B [A2 B2 ...], got 3 path(s)"]

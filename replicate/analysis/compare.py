@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from replicate import intervals
 from replicate.errors import KitError
-from replicate.intervals import interval, scenes_of
 from replicate.task.metrics import EPISODE_KEYS as METRICS
 
 LOWER_IS_BETTER = {"distance_to_goal"}
@@ -50,46 +50,39 @@ def load_records(path: Path, split: str = "val") -> dict[tuple[str, str], dict]:
     return out
 
 
-def paired(a: dict, b: dict, metric: str = "success") -> dict:
-    """Mean of A_i - B_i over the shared episodes, its 95 % half-width (one seed: over the episodes clustered by
-    scene), and the episodes where A_i > B_i or A_i < B_i (for success: the episodes only A or only B solves)."""
+def pair(a: dict, b: dict, metric: str = "success") -> dict:
+    """One pair of evals (one seed): `intervals.paired` of A_i - B_i over the shared episodes (clustered by scene),
+    and the episodes where A_i > B_i or A_i < B_i (for success: the episodes only A or only B solves)."""
     keys = sorted(set(a) & set(b))
     if len(keys) < 2:
         raise KitError(f"the two evals share {len(keys)} episode(s); evaluate both on the same split")
     d = np.array([a[k][metric] - b[k][metric] for k in keys])
-    gap = interval(d[None, :], scenes_of(keys))
+    gap = intervals.paired(d[None, :], keys)
     return {"episodes": len(keys), "unshared": len(set(a) ^ set(b)),
             "a": float(np.mean([a[k][metric] for k in keys])), "b": float(np.mean([b[k][metric] for k in keys])),
-            "diff": gap["mean"], "half95": gap["hi"] - gap["mean"],
+            "diff": gap["diff"], "half95": gap["hi"] - gap["diff"],
             "only_a": int((d > 0).sum()), "only_b": int((d < 0).sum()), "keys": keys}
 
 
-def across_seeds(diffs: list[float], metric: str = "success", matrix=None, keys=None) -> dict:
-    """The pairs' gaps: mean, sd across pairs (training variance), how many favour A (a lower distance is better),
-    and with `matrix` ([pairs x common episodes] of A - B) the interval over seeds, scenes and episodes."""
-    sign = -1 if metric in LOWER_IS_BETTER else 1
-    out = {"pairs": len(diffs), "mean_diff": round(statistics.fmean(diffs), 4),
-           "sd": round(statistics.stdev(diffs), 4) if len(diffs) > 1 else None,
-           "a_ahead": sum(sign * x > 0 for x in diffs)}
-    if matrix is not None and len(diffs) > 1:
-        est = interval(matrix, scenes_of(keys))
-        out.update(diff=round(est["mean"], 4), lo=round(est["lo"], 4), hi=round(est["hi"], 4))
-    return out
-
-
 def compare(evals: list, metric: str = "success", split: str = "val") -> dict:
-    """`replicate compare A B [A2 B2 ...]`: the paired gap of each pair (one per seed) and across the pairs (on the
-    episodes every pair shares)."""
+    """`replicate compare A B [A2 B2 ...]`: the paired gap of each pair (one per seed) and, across the pairs, on the
+    episodes every pair shares, `intervals.paired` of the [pairs x episodes] matrix (the report's interval), the sd
+    of the pairs' gaps (training variance) and how many pairs favour A (a lower distance is better)."""
     if metric not in METRICS:
         raise KitError(f"compare: --metric must be one of {METRICS}, got {metric!r}")
     if len(evals) % 2:
         raise KitError(f"compare: give the evals in pairs A B [A2 B2 ...], got {len(evals)} path(s)")
     loaded = [(a, b, load_records(a, split), load_records(b, split)) for a, b in zip(evals[::2], evals[1::2])]
-    rows = [{"a_path": str(a), "b_path": str(b), **paired(ra, rb, metric)} for a, b, ra, rb in loaded]
+    rows = [{"a_path": str(a), "b_path": str(b), **pair(ra, rb, metric)} for a, b, ra, rb in loaded]
     common = sorted(set.intersection(*[set(r.pop("keys")) for r in rows]))
-    matrix = np.array([[ra[k][metric] - rb[k][metric] for k in common] for _, _, ra, rb in loaded]) if common \
-        else None
-    return {"metric": metric, "pairs": rows, "across": across_seeds([r["diff"] for r in rows], metric, matrix, common)}
+    if len(common) < 2:
+        raise KitError(f"compare: the pairs share {len(common)} episode(s); evaluate every pair on the same split")
+    across = intervals.paired([[ra[k][metric] - rb[k][metric] for k in common] for _, _, ra, rb in loaded], common)
+    sign = -1 if metric in LOWER_IS_BETTER else 1
+    gaps = across["per_seed"]
+    across.update(pairs=len(gaps), sd=statistics.stdev(gaps) if len(gaps) > 1 else None,
+                  a_ahead=sum(sign * x > 0 for x in gaps))
+    return {"metric": metric, "pairs": rows, "across": across}
 
 
 def compare_table(result: dict):

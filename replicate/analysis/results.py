@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from replicate import intervals
 from replicate.analysis.paper_numbers import NAMES
 from replicate.analysis.paper_numbers import load as paper
 from replicate.errors import KitError
@@ -185,13 +186,9 @@ def paired_matrix(results, a: str, b: str, metric: str, frames=None, evals=None,
 
 def paired(results, a: str, b: str, metric: str, frames=None, evals=None) -> dict:
     """A - B on the episodes both were evaluated on (at their final evals, or at `frames`), seed paired with seed
-    (the same seed gives both agents the same first episodes): the mean difference with its 95 % interval
-    (`interval`, docs/grid.md §4), its minimum detectable effect, and each seed's mean."""
+    (the same seed gives both agents the same first episodes): `intervals.paired` of the matrix (docs/grid.md §4)."""
     diff, seeds, keys = paired_matrix(results, a, b, metric, frames, evals)
-    est = interval(diff, scenes_of(keys))
-    return {"a": a, "b": b, "metric": metric, "diff": est["mean"], "lo": est["lo"], "hi": est["hi"],
-            "mde": est["mde"], "scenes": est["scenes"],
-            "per_seed": [float(d) for d in diff.mean(axis=1)], "seeds": seeds, "episodes": int(diff.shape[1])}
+    return {"a": a, "b": b, "metric": metric, **intervals.paired(diff, keys), "seeds": seeds}
 
 
 RATES = ("success", "spl", "softspl")  # in [0, 1]; distance_to_goal is >= 0
