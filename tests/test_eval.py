@@ -157,6 +157,8 @@ def test_eval_of_a_scratch_encoder_checkpoint(kit, tmp_path, monkeypatch):
     recs = records(tmp_path)
     assert summary["episodes"] == len(recs) == VAL
     assert sorted((r["scene_id"], r["episode_id"]) for r in recs) == sorted(split_ids(root))
+    from replicate.train.runs import code_hash  # the summary names the code that evaluated it (docs/grid.md §3)
+    assert json.loads((tmp_path / "eval_val.json").read_text())["code_hash"] == code_hash()
 
 
 @pytest.mark.parametrize("n,num_envs,via", [

@@ -26,6 +26,7 @@ from replicate.task.metrics import EPISODE_KEYS
 from replicate.task.odometry import dead_reckoning
 from replicate.train.recorder import Recorder
 from replicate.train.rollouts import to_torch
+from replicate.train.runs import code_hash
 
 EVAL_SENSORS = ("depth", "pointgoal")  # all the policy sees at eval: no GPS, no compass (paper Sec. 3)
 
@@ -154,7 +155,7 @@ def _summary(cfg, checkpoint, ckpt, split, episodes, rec, trace, out_dir) -> dic
     order = {(e.scene_id, e.episode_id): i for i, e in enumerate(episodes)}
     records.sort(key=lambda r: order[(r["scene_id"], r["episode_id"])])  # the split's order, not finishing order
     summary = {"split": split, "checkpoint": str(checkpoint), "frames": int(ckpt.get("frames", 0)),  # its training
-               "episodes": len(records),
+               "episodes": len(records), "code_hash": code_hash(),  # the code that evaluated it (docs/grid.md §3)
                "setting": {"allow_sliding": cfg.sim.allow_sliding, "actuation": cfg.sim.actuation,
                            "redwood": cfg.sim.redwood},
                "goal_sensor": rec.env.goal_sensor,  # pointgoal_with_gps_compass: a GPS+Compass agent with its sensor
