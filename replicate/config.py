@@ -205,6 +205,7 @@ class AgentConfig:
     #   pointgoal_with_gps, the start frame (the authors' code) | "gps_compass" the agent-frame goal (the paper's text)
     # auxiliary losses and their use (docs/agent.md §4; §11 rows 9, 11-15)
     use_aux: bool = True  # the GPS, compass and delta losses on; false = No AUX Loss (docs/agent.md §4, §8)
+    aux_scale: float = 1.0  # every aux weight times this (a probe, results/screens/README.md §6; 1 = the paper)
     no_aux_goal: str = "subtract_gps"  # use_aux=False: "subtract_gps" pointgoal - GPS_pred (the authors' code) |
     #   "raw" pointgoal
     goal_update: str = "subtract_gps"  # "subtract_gps" pointgoal - GPS_pred (the authors' code) | "gps_and_compass"

@@ -225,6 +225,9 @@ def test_total_loss_composition():
         else:
             assert grads[0] is None and grads[1] is None and grads[2].abs().sum() > 0
             assert not t["gps"].requires_grad  # logged, detached
+    cfg = AgentConfig(aux_reduction="mean", kl_reduction="sum", aux_scale=0.1)  # the probe's knob scales aux only
+    total, t = ib_aux_loss(out, obs, masks, cfg, beta=10.0)
+    assert total.item() == pytest.approx((10.0 * t["information"] + 0.1 * aux).item(), rel=1e-6)
     with pytest.raises(AssertionError):
         ib_aux_loss(out, obs, masks, AgentConfig(), beta=float("nan"))
 

@@ -151,7 +151,7 @@ def ib_aux_loss(out: dict, obs: dict, masks: torch.Tensor, cfg, beta: float, gen
     aux = aux_losses(out, obs, masks, cfg, generator)
     total = beta * info
     if cfg.use_aux:
-        total = total + sum(AUX_WEIGHTS[k] * v for k, v in aux.items() if AUX_WEIGHTS[k])
+        total = total + cfg.aux_scale * sum(AUX_WEIGHTS[k] * v for k, v in aux.items() if AUX_WEIGHTS[k])
     else:
         aux = {k: v.detach() for k, v in aux.items()}
     return total, {"information": info, **aux, "beta": float(beta)}
