@@ -8,17 +8,18 @@ same episodes, so seeds and episodes are crossed. The variance of the grand mean
     Var = var(a) / n  +  [var(g) / S + var(h) / m + var(c) / (n m)]
 
 and each term has an estimate from the matrix:
-  - the seed term: the variance of the seeds' means over n (a t interval over seeds), whose expectation is
-    var(a) / n + var(c) / (n m);
+  - the seed term: the variance of the seeds' means over n, whose expectation is var(a) / n + var(c) / (n m), less
+    the two-way table's residual mean square over n m (an estimate of var(c) / (n m)), cut at 0;
   - the scene term: the cluster (between-scene) variance of the episodes' seed-averaged scores, which holds var(g),
     var(h) and var(c) in exactly the proportions of the bracket.
-var(c) / (n m) is so counted twice, which errs on the wide side by a little; taking it out (the two-way table's
-residual mean square) gave 92-94 % coverage at 3 seeds in the simulation below, this sum 94-96 %. The two terms are
-combined with Satterthwaite's degrees of freedom (n - 1 for the seed term, S - 1 for the scene term), so 3 seeds get
-t quantiles, not normal ones. A single seed has no seed term: its interval is conditional on that seed. A single
-scene has no scene term: its episodes are the clusters, and the interval is conditional on that scene.
+So var(c) / (n m) is counted once, in the scene term. Where the seeds' means spread no more than the eval's own noise
+(the realistic v2 cells: 1.3 points, the binomial noise of 504 episodes), the seed term is 0. Counting var(c) twice,
+as the kit did before grid v3, covered 98.5 % at those spreads. The two terms are combined with Satterthwaite's
+degrees of freedom (n - 1 for the seed term, S - 1 for the scene term), so 3 seeds get t quantiles, not normal ones.
+A single seed has no seed term: its interval is conditional on that seed. A single scene has no scene term: its
+episodes are the clusters, and the interval is conditional on that scene.
 `tests/test_intervals.py` simulates grids at the committed runs' variance and checks that 95 % of the intervals
-cover the true effect, for 3 and 5 seeds.
+cover the true effect, for 3 and 5 seeds, at the v1 grid's spreads and at the v2 grid's committed ones.
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ def components(scores, scenes=None) -> dict:
     scene_mean = np.bincount(group, weights=col, minlength=S) / (w * m)
     scene_var = S / (S - 1) * float(np.sum((w * (scene_mean - grand)) ** 2)) if S > 1 else float("nan")
     seed_var = float(np.var(y.mean(axis=1), ddof=1)) / n if n > 1 else 0.0
+    if n > 1 and m > 1:  # less var(c) / (n m), which the scene term holds (module docstring)
+        resid = y - y.mean(axis=1, keepdims=True) - col + grand
+        seed_var = max(seed_var - float(np.sum(resid ** 2)) / ((n - 1) * (m - 1)) / (n * m), 0.0)
     return {"mean": grand, "seed_var": seed_var, "scene_var": scene_var, "seeds": n, "scenes": n_scenes,
             "clusters": S, "episodes": m}
 
