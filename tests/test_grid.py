@@ -439,3 +439,18 @@ def test_an_experiment_that_is_not_a_mapping_is_one_line(data, tmp_path, entry):
 
     with pytest.raises(KitError, match=r"experiments.a must be a mapping with config"):
         load_grid(write_grid(tmp_path, data[1], {"a": entry}), tmp_path)
+
+
+@pytest.mark.parametrize("path", sorted(p.relative_to(REPO).as_posix() for p in [
+    *(REPO / "paper_configs" / "grids").glob("*.yaml"), *(REPO / "results" / "screens").glob("*.yaml")]))
+def test_every_shipped_grid_file_resolves_each_cells_config(path, monkeypatch):
+    """Each shipped grid file loads and every cell's config resolves (the grid's sets, then the experiment's)."""
+    monkeypatch.chdir(REPO)
+    grid = load_grid(path)
+    for name, seed in grid.cells():
+        cfg = grid.load(name, seed)[2]
+        assert cfg.seed == seed and cfg.train.total_frames > 0
+    if path.endswith("mini_v3.yaml"):  # docs/grid.md §9's budgets
+        frames = {n: grid.load(n, 0)[2].train.total_frames for n in grid.experiments}
+        assert frames["semi_idealized/aux_ib"] == 2867200 and frames["realistic/aux_ib"] == 3072000
+        assert frames["realistic/beta_decay"] == 3072000 and len(grid.cells()) == 56
