@@ -107,7 +107,7 @@ def demo(console, reference=REFERENCE, grid_file=DEMO_GRID, report_out=Path("run
     frames, first, intervals = separation(reference)
     if not own_stop:  # the rule, read from the reference now
         stop = demo_stop(frames, first)
-        grid.sets = [*grid.sets, f"train.stop_frames={stop}"]
+        grid.extra = [*grid.extra, f"train.stop_frames={stop}"]  # extra: it travels to the cells' own processes
         grid.run_root, grid.results = grid.run_root / f"stop_{stop}", grid.run_root / f"stop_{stop}" / "results"
     cfg = grid.load(*grid.cells()[0])[2]
     if not (Path(cfg.data.episodes_dir) / "val").exists():

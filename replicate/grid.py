@@ -436,8 +436,11 @@ def write_table(results: Path) -> Path:
 
 # ---------------------------------------------------------------------------------------------- the scheduler
 def cell_command(grid: Grid, name: str, seed: int, launcher: str = "local") -> list[str]:
+    """The cell's own process. It loads the grid file again, so what the caller changed on `grid` travels as
+    arguments: the run and results folders and the extra overrides (the demo's stop is one)."""
     return [sys.executable, "-m", "replicate.grid", str(grid.path), name, str(seed), "--root", str(grid.root),
-            "--launcher", launcher, *[a for s in grid.extra for a in ("--set", s)]]
+            "--run-root", str(grid.run_root), "--results", str(grid.results), "--launcher", launcher,
+            *[a for s in grid.extra for a in ("--set", s)]]
 
 
 def _state_table(grid: Grid, states: dict, notes: dict):
@@ -545,7 +548,7 @@ def _start(grid: Grid, cell, executor):
     name, seed = cell
     if executor is not None:
         return executor.submit(slurm_cell, str(grid.path.resolve()), str(Path.cwd()), name, seed,
-                               str(grid.root.resolve()), list(grid.extra))
+                               str(grid.root.resolve()), list(grid.extra), str(grid.run_root), str(grid.results))
     out = grid.run_root / name / f"seed{seed}.out"
     out.parent.mkdir(parents=True, exist_ok=True)
     f = open(out, "ab")
@@ -594,11 +597,14 @@ def main(argv=None) -> int:
     p.add_argument("seed", type=int)
     p.add_argument("--root", default=".")
     p.add_argument("--launcher", default="local", choices=("local", "torchrun"))
+    p.add_argument("--run-root", help="the run folder's root, if not the grid file's")
+    p.add_argument("--results", help="the results folder, if not the grid file's")
     p.add_argument("--set", action="append", default=[], dest="sets")
     a = p.parse_args(argv)
     try:
         grid = load_grid(a.grid, Path(a.root))
         grid.extra = a.sets
+        grid.run_root, grid.results = Path(a.run_root or grid.run_root), Path(a.results or grid.results)
         run_cell(grid, a.experiment, a.seed, a.launcher, log=lambda m: print(m, flush=True))
     except (KitError, launch.WorkersFailed) as e:
         print(f"error: {e}", file=sys.stderr, flush=True)
@@ -606,12 +612,14 @@ def main(argv=None) -> int:
     return 0
 
 
-def slurm_cell(grid_path: str, cwd: str, name: str, seed: int, root: str | None = None, extra=()) -> dict:
+def slurm_cell(grid_path: str, cwd: str, name: str, seed: int, root: str | None = None, extra=(),
+               run_root: str | None = None, results: str | None = None) -> dict:
     """A SLURM job's body (pickled by submitit): one cell, DD-PPO under torchrun on the job's node, in the folder
     `ablate` ran in (the configs' data paths are relative to it), the grid's paths relative to `root`."""
     os.chdir(cwd)
     grid = load_grid(grid_path, Path(root or cwd))
     grid.extra = list(extra)
+    grid.run_root, grid.results = Path(run_root or grid.run_root), Path(results or grid.results)
     return run_cell(grid, name, seed, launcher="torchrun")
 
 

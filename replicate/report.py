@@ -170,6 +170,9 @@ def write_report(results: Path, out: Path) -> Path:
             lines += [f"### {title}", "", p.read_text(), ""]
     if (out / "claims.md").is_file():
         lines += ["## Claims", "", (out / "claims.md").read_text(), ""]
+    mechanism = results.parent / "probes" / "mechanism.md"  # the probes beside the grid's results, if any
+    if mechanism.is_file():
+        lines += ["## What the probes say of the realistic reversal", "", mechanism.read_text(), ""]
     from replicate.analysis import results as R
 
     try:

@@ -130,26 +130,33 @@ def test_report_on_the_committed_reference_runs(tmp_path, monkeypatch):
         assert "semi-idealized: missing" not in claims.split("### The auxiliary losses")[0]
 
 
-def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tmp_path, capsys):
+def test_demo_reproduces_the_reference_cells_at_the_same_frames(tiny_results, tmp_path, capsys, monkeypatch):
     """The demo's live pair, same configs, seed and encoder as two reference cells (one CPU process each), stopped
-    at half their budget (train.stop_frames): its val numbers equal the reference's snapshot there, so the stopped
-    run is the reference's prefix; the reference's headline verdict is printed beside."""
+    by the demo's rule at half their budget, the last snapshot that fits (DEMO_FPS set so that 48 frames do): its
+    val numbers equal the reference's snapshot there, so the stopped run is the reference's prefix; the cells' own
+    processes got the stop and the stop's folders; the reference's headline verdict is printed beside."""
     from rich.console import Console
 
+    from replicate import experiments as X
     from replicate.experiments import demo
+
+    monkeypatch.setattr(X, "DEMO_FPS", 48 * 2 / 60 / (X.DEMO_MINUTES - X.DEMO_OVERHEAD_MIN))
 
     root = tiny_results.parent
     sets = (root / "grid.yaml").read_text().split("experiments:")[0].split("sets:")[1]
     (root / "demo.yaml").write_text(
         "run_root: demo_runs\nresults: demo_runs/results\nseeds: [0]\n"
         "eval: {episodes: 2, curve_episodes: 2, trajectories: 0}\n"
-        f"sets:{sets}  - train.stop_frames=32\nexperiments:\n"
+        f"sets:{sets}experiments:\n"
         "  semi_idealized/aux_ib: {config: base.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n"
         "  semi_idealized/no_both: {config: no_both.yaml, encoder: results/pretrain/semi_idealized/seed0/encoder.pt}\n")
     out = demo(Console(file=open(tmp_path / "demo.log", "w")), reference=tiny_results,  # a log file: 80 columns
                grid_file=root / "demo.yaml", report_out=tmp_path / "report")
     assert (tmp_path / "report" / "REPORT.md").is_file()
     assert [r["frames"] for r in out["rows"]] == ["32", "32"]  # stopped at the reference's snapshot, per agent
+    for exp in ("semi_idealized/aux_ib", "semi_idealized/no_both"):  # the stop's folders, the stop in the config
+        assert (root / "demo_runs" / "stop_32" / "results" / exp / "seed0" / "done.json").is_file()
+        assert "stop_frames: 32" in (root / "demo_runs" / "stop_32" / exp / "seed0" / "config.yaml").read_text()
     for r in out["rows"]:
         for m in ("success", "spl", "softspl"):
             assert r[f"{m} (yours)"] == r[f"{m} (reference)"], r
@@ -234,3 +241,5 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours(tmp_path):
     assert m and int(m[1]) == len(done)
     assert float(m[2]) == pytest.approx(sum(d["elapsed_train_s"] for d in done) / 3600, abs=0.005)
     assert float(m[3]) == pytest.approx(sum(d["eval_s"] for d in done) / 3600, abs=0.005)
+    probes = (REFERENCE.parent / "probes" / "mechanism.md").read_text()  # step 3's paragraph, after the claims
+    assert text.index("## Claims") < text.index("## What the probes say of the realistic reversal\n\n" + probes)
