@@ -241,5 +241,5 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours(tmp_path):
     assert m and int(m[1]) == len(done)
     assert float(m[2]) == pytest.approx(sum(d["elapsed_train_s"] for d in done) / 3600, abs=0.005)
     assert float(m[3]) == pytest.approx(sum(d["eval_s"] for d in done) / 3600, abs=0.005)
-    probes = (REFERENCE.parent / "probes" / "mechanism.md").read_text()  # step 3's paragraph, after the claims
-    assert text.index("## Claims") < text.index("## What the probes say of the realistic reversal\n\n" + probes)
+    probes = (REFERENCE.parent / "probes" / "mechanism.md").read_text()  # after the claims, before the runs
+    assert text.index("## What the probes say of the realistic reversal\n\n" + probes) < text.index("## The runs")
