@@ -452,5 +452,5 @@ def test_every_shipped_grid_file_resolves_each_cells_config(path, monkeypatch):
         assert cfg.seed == seed and cfg.train.total_frames > 0
     if path.endswith("mini_v3.yaml"):  # docs/grid.md §9's budgets
         frames = {n: grid.load(n, 0)[2].train.total_frames for n in grid.experiments}
-        assert frames["semi_idealized/aux_ib"] == 2867200 and frames["realistic/aux_ib"] == 3072000
-        assert frames["realistic/beta_decay"] == 3072000 and len(grid.cells()) == 56
+        assert frames["semi_idealized/aux_ib"] == 1638400 and frames["realistic/aux_ib"] == 1638400
+        assert frames["realistic/beta_decay"] == 1638400 and len(grid.cells()) == 56

@@ -1,11 +1,11 @@
 # Grid v3 (issue 37 step 4, docs/grid.md §9): every mini experiment of mini.yaml at the budgets of screen 5
 # (results/screens/README.md §5), at one commit and one code hash. The first ten experiments are the core grid
 # (Table 1 at 5 / 3 seeds); the rest are the extras, as in mini.yaml.
-# - Semi-idealized: 2,867,200 frames (4x v2). AUX+IB has no flat point within the screen's 4x, so its largest budget.
-# - Realistic: 3,072,000 frames (1.07x the semi-idealized budget). The paper gives 2.9x; the whole grid's 42 h at
-#   the screen's 1,014 frames/s allow about this much (docs/grid.md §9). Re-derived from the semi-idealized cells'
-#   own frames/s before the first realistic agent cell runs.
-# - A snapshot every 204,800 frames (v2: 102,400), so the evals of a 4x longer run stay under 5 min a cell.
+# - 1,638,400 frames in both settings (2.3x v2's semi-idealized budget, 2.7x its realistic one). Semi-idealized
+#   AUX+IB has no flat point within the screen's 4x, and at the ~580 frames/s this machine's long runs have measured
+#   (not the screen's 1,014) even equal budgets of 1,843,200 overrun the core grid's 30 h. So both settings get the
+#   largest equal budget that fits, and the report says where the curves stand (docs/grid.md §9).
+# - A snapshot every 204,800 frames (v2: 102,400), so a longer run's evals stay a few minutes a cell.
 # `replicate ablate paper_configs/grids/mini_v3.yaml` from a clean worktree (docs/grid.md §1).
 run_root: runs/grid/mini_v3
 results: results/mini_v3
@@ -18,7 +18,7 @@ experiments:
   pretrain/semi_idealized: {config: paper_configs/mini/pretrain.yaml, kind: pretrain, seeds: [0]}
   pretrain/realistic: {config: paper_configs/mini/pretrain_realistic.yaml, kind: pretrain, seeds: [0]}
   semi_idealized/no_both: {config: paper_configs/mini/semi_idealized/no_both.yaml, encoder: pretrain/semi_idealized,
-                           sets: &semi [train.total_frames=2867200]}
+                           sets: &semi [train.total_frames=1638400]}
   semi_idealized/aux_ib: {config: paper_configs/mini/semi_idealized/aux_ib.yaml, encoder: pretrain/semi_idealized,
                           sets: *semi}
   semi_idealized/no_info_bot: {config: paper_configs/mini/semi_idealized/no_info_bot.yaml,
@@ -26,7 +26,7 @@ experiments:
   semi_idealized/no_aux: {config: paper_configs/mini/semi_idealized/no_aux.yaml, encoder: pretrain/semi_idealized,
                           seeds: [0, 1, 2], sets: *semi}
   realistic/no_both: {config: paper_configs/mini/realistic/no_both.yaml, encoder: pretrain/realistic,
-                      sets: &realistic [train.total_frames=3072000]}
+                      sets: &realistic [train.total_frames=1638400]}
   realistic/aux_ib: {config: paper_configs/mini/realistic/aux_ib.yaml, encoder: pretrain/realistic, sets: *realistic}
   realistic/no_info_bot: {config: paper_configs/mini/realistic/no_info_bot.yaml, encoder: pretrain/realistic,
                           seeds: [0, 1, 2], sets: *realistic}
@@ -45,7 +45,7 @@ experiments:
                     sets: *realistic}
   # beta decays over the same share of the budget as at paper scale (25-50M of 350M frames: 1/14 each)
   realistic/beta_decay: {config: paper_configs/mini/realistic/beta_decay.yaml, encoder: pretrain/realistic,
-                         seeds: [0], sets: [train.total_frames=3072000, agent.beta_unit=budget,
+                         seeds: [0], sets: [train.total_frames=1638400, agent.beta_unit=budget,
                                             agent.beta_decay_start=0.0714286, agent.beta_decay_steps=0.0714286]}
   semi_idealized/aux_ib_scratch: {config: paper_configs/mini/semi_idealized/aux_ib_scratch.yaml, seeds: [0, 1, 2],
                                   sets: *semi}
