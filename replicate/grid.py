@@ -283,7 +283,7 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     _evaluate(grid, name, seed, cfg, run_dir, _checkpoints(run_dir), log)
     eval_s = time.time() - t1
     _copy_run_files(res, run_dir)
-    atomic_write_bytes(res / "log.jsonl.gz", gzip.compress((run_dir / "log.jsonl").read_bytes(), mtime=0))
+    atomic_write_bytes(res / "log.jsonl.gz", thin_log((run_dir / "log.jsonl").read_text()))
     if exp.kind == "pretrain":
         atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())
         atomic_write_bytes(res / POLICY, _policy_only(ckpt))
@@ -325,6 +325,27 @@ def _tb_eval(run_dir: Path, summary: dict) -> None:
     with SummaryWriter(str(run_dir / "tb")) as writer:
         for k in ("success", "spl", "softspl", "distance_to_goal"):
             writer.add_scalar(f"eval/{k}", summary[k]["mean"], summary["frames"])
+
+
+# The results' copy of a training log keeps what the analysis reads, 4 significant digits a float; the run directory
+# keeps the whole log (docs/grid.md §3).
+LOG_DROPPED = ("update", "lr", "fps", "elapsed_s", "episodes")  # the index, the schedule, the clock, a count
+LOG_DROPPED_PREFIXES = ("time_", "train_")  # the time split; each update's own training episodes (window_* stay)
+LOG_DIGITS = 4
+
+
+def thin_log(text: str) -> bytes:
+    """A log.jsonl's text as the results folder keeps it: gzipped, without the LOG_DROPPED keys, floats rounded to
+    LOG_DIGITS significant digits. Thinning a thinned log changes nothing."""
+    def keep(key: str) -> bool:
+        return key not in LOG_DROPPED and not key.startswith(LOG_DROPPED_PREFIXES)
+
+    def rounded(v):
+        return float(f"{v:.{LOG_DIGITS}g}") if isinstance(v, float) else v
+
+    lines = [json.dumps({k: rounded(v) for k, v in json.loads(line).items() if keep(k)}) + "\n"
+             for line in text.splitlines() if line.strip()]
+    return gzip.compress("".join(lines).encode(), mtime=0)
 
 
 def _copy_run_files(res: Path, run_dir: Path) -> None:
