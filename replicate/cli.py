@@ -236,13 +236,36 @@ def probe_walls(run: Path = typer.Argument(..., help="a run folder of `replicate
                 episodes_n: int = typer.Option(50, "--episodes", help="val episodes, round-robin over the scenes")):
     """The wall probe (results/probes/README.md §6): each step of the run's eval, its action probabilities on its own
     frame and on walls at 0.2, 0.5, 1 and 2 m, the goal mirrored, and how far each moves its belief."""
+    from replicate.analysis import snapshots as S
     from replicate.analysis import wall_probe as W
     from replicate.train.runs import resolve_run, run_meta
 
     cfg, ckpt = resolve_run(run, config, sets or [])
+    ckpt, tmp = S.loadable(ckpt)  # noqa: F841 (tmp: a kept snapshot's expanded copy, kept until the return)
     path = W.write(_folder(out, "OUT"), W.wall_response(cfg, ckpt, episodes_n), {"run": str(run),
                                                                                 **run_meta(cfg, "wall_probe")})
-    console.print(f"probe walls: {path}", markup=False, highlight=False)
+    console.print(f"probe walls: {path}", markup=False, highlight=False, soft_wrap=True)
+
+
+@probe_app.command("keep")
+def probe_keep(snapshots: List[Path] = typer.Argument(..., help="RUN/snapshots/frames_N.pt files of one run"),
+               out: Path = typer.Argument(..., help="the kept run folder (gets config.yaml and snapshots/)")):
+    """Keep training snapshots in the repository for the probes (results/probes/README.md §8): each without the
+    frozen backbone, in float16 (0.85 MB instead of 2.4), with its run's config.yaml; `probe walls` reads them."""
+    from replicate.analysis import snapshots as S
+    from replicate.io import atomic_write_bytes
+
+    runs = {p.parent.parent for p in snapshots}
+    if len(runs) != 1 or any(p.parent.name != "snapshots" or not p.is_file() for p in snapshots):
+        raise KitError("probe keep: pass existing RUN/snapshots/frames_N.pt files of one run")
+    own = runs.pop() / "config.yaml"
+    if not own.is_file():
+        raise KitError(f"probe keep: {own} not found (the snapshots' run folder has no config.yaml)")
+    (out / "snapshots").mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / "config.yaml", own.read_bytes())
+    for p in snapshots:
+        kept = S.keep(p, out / "snapshots" / p.name)
+        console.print(f"probe keep: {kept}", markup=False, highlight=False, soft_wrap=True)
 
 
 @probe_app.command("table")

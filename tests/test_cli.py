@@ -433,6 +433,10 @@ def test_the_probe_tables_rebuild_the_probes_readme_from_its_committed_files(tmp
     assert r.returncode == 0, r.stderr
     row = [c.strip() for c in r.stdout.splitlines()[2].split("|")[1:-1]]
     assert row[:5] == ["semi_idealized/aux_ib", "2", "4375", "50", "43.2"] and row[8] == "5.2", row
+    r = run("probe", "table", "walls", str(root / "walls_training"), "semi_idealized/aux_ib/frames_0000409600",
+            "semi_idealized/aux_ib/frames_0002867200", tmp_path=tmp_path)  # §8: along training
+    rows = [[c.strip() for c in line.split("|")[1:-1]] for line in r.stdout.splitlines()[2:4]]
+    assert [row[2] for row in rows] == ["3493", "1670"] and [row[8] for row in rows] == ["1.9", "19.9"], rows
     r = run("probe", "table", "actions", str(root / "actions"), "realistic/aux_ib", tmp_path=tmp_path)
     row = [c.strip() for c in r.stdout.splitlines()[2].split("|")[1:-1]]
     assert row[:3] == ["AUX+IB (realistic)", "100", "6224"] and row[5] == "79.6", row
