@@ -329,8 +329,8 @@ def _tb_eval(run_dir: Path, summary: dict) -> None:
 
 # The results' copy of a training log keeps what the analysis reads, 4 significant digits a float; the run directory
 # keeps the whole log (docs/grid.md §3).
-LOG_DROPPED = ("update", "lr", "fps", "elapsed_s", "episodes")  # the index, the schedule, the clock, a count
-LOG_DROPPED_PREFIXES = ("time_", "train_")  # the time split; each update's own training episodes (window_* stay)
+LOG_DROPPED = ("lr", "episodes")  # the schedule (a function of frames) and a count; the clock stays (results/README.md)
+LOG_DROPPED_PREFIXES = ("train_",)  # each update's own training episodes (their window_* means stay)
 LOG_DIGITS = 4
 
 

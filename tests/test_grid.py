@@ -109,7 +109,7 @@ def test_cells_list_pretraining_first_then_seed_by_seed(data, tmp_path):
     assert grid.cells() == [("p", 0), ("q", 1), ("q", 0), ("a", 0), ("b", 0), ("a", 1), ("a", 2), ("b", 2)]
 
 
-def test_the_results_log_drops_the_clock_and_rounds_to_four_digits_keeping_what_the_report_reads():
+def test_the_results_log_drops_the_lr_and_training_episodes_and_rounds_to_four_digits():
     """thin_log (docs/grid.md §3): hand-made records in, the kept keys at 4 significant digits out; every key the
     report's figures and claims read from a log stays; thinning twice changes nothing."""
     from replicate.analysis.plots import GROUPS
@@ -120,12 +120,14 @@ def test_the_results_log_drops_the_clock_and_rounds_to_four_digits_keeping_what_
            "window_success": 0.123456789, "gps": 0.16549, "grad_aux": 2.71828, "information": 1 / 3 * 1e-7}
     lines = json.dumps(rec) + "\n\n" + json.dumps({**rec, "update": 4, "frames": 2048}) + "\n"
     out = [json.loads(line) for line in gzip.decompress(thin_log(lines)).splitlines()]
-    assert out[0] == {"frames": 1536, "window_success": 0.1235, "gps": 0.1655, "grad_aux": 2.718,
+    assert out[0] == {"update": 3, "frames": 1536, "fps": 812.3, "elapsed_s": 9.5, "time_sim": 0.18,
+                      "time_comm": 0.04, "window_success": 0.1235, "gps": 0.1655, "grad_aux": 2.718,
                       "information": 3.333e-08}
     assert out[1]["frames"] == 2048 and len(out) == 2
     assert thin_log(gzip.decompress(thin_log(lines)).decode()) == thin_log(lines)
-    read = {"frames", "information", "clip_coef", *AUX_TERMS, *(f"grad_{g}" for g in GROUPS),
-            *(f"share_lstm_{g}" for g in GROUPS), "window_success", "window_spl", "window_softspl"}
+    read = {"update", "frames", "fps", "time_update", "information", "clip_coef", *AUX_TERMS,
+            *(f"grad_{g}" for g in GROUPS), *(f"share_lstm_{g}" for g in GROUPS), "window_success", "window_spl",
+            "window_softspl"}
     kept = json.loads(gzip.decompress(thin_log(json.dumps({k: 0.5 for k in read}))))
     assert set(kept) == read
 
@@ -148,7 +150,7 @@ def test_a_grid_writes_every_cell_its_results(finished, data):
         kept = [json.loads(line) for line in gzip.decompress((cell / "log.jsonl.gz").read_bytes()).splitlines()]
         full = read_log(run)
         assert [r["frames"] for r in kept] == [r["frames"] for r in full] and "window_success" in kept[-1]
-        assert "fps" in full[-1] and "fps" not in kept[-1]
+        assert "train_success" in full[-1] and "train_success" not in kept[-1] and "fps" in kept[-1]
         assert sorted(p.name for p in (cell / "eval").iterdir()) == [
             "frames_0000000032.json", "frames_0000000032_episodes.jsonl.gz",
             "frames_0000000064.json", "frames_0000000064_episodes.jsonl.gz"]

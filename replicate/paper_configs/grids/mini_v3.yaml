@@ -2,8 +2,8 @@
 # (results/screens/README.md §5), at one commit and one code hash. The first ten experiments are the core grid
 # (Table 1 at 5 / 3 seeds); the rest are the extras, as in mini.yaml.
 # - 1,638,400 frames in both settings (2.3x v2's semi-idealized budget, 2.7x its realistic one). Semi-idealized
-#   AUX+IB has no flat point within the screen's 4x, and at the ~580 frames/s this machine's long runs have measured
-#   (not the screen's 1,014) even equal budgets of 1,843,200 overrun the core grid's 30 h. So both settings get the
+#   AUX+IB has no flat point within the screen's 4x, and at the speeds grid v2's cells measured (605 / 511 frames/s,
+#   not the screen's 1,014) even equal budgets of 1,843,200 overrun the core grid's 30 h. So both settings get the
 #   largest equal budget that fits, and the report says where the curves stand (docs/grid.md §9).
 # - A snapshot every 204,800 frames (v2: 102,400), so a longer run's evals stay a few minutes a cell.
 # `replicate ablate paper_configs/grids/mini_v3.yaml` from a clean worktree (docs/grid.md §1).
