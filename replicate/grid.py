@@ -52,6 +52,7 @@ class Experiment:
     # for kind odometry: the pretrain experiment whose policy.pt (seed 0) it drives, or such a file
     seeds: list[int] = field(default_factory=list)
     sets: list[str] = field(default_factory=list)
+    keep_snapshots: list[int] = field(default_factory=list)  # seed 0's snapshots (frames) kept for the probes
 
 
 @dataclass
@@ -114,6 +115,8 @@ class ExperimentSpec:
     encoder: str = ""  # a pretrain experiment of the grid, or a .pt file
     seeds: list[int] = field(default_factory=list)  # the grid's seeds when empty
     sets: list[str] = field(default_factory=list)  # its own overrides, after the grid's
+    keep_snapshots: list[int] = field(default_factory=list)  # frames: seed 0's snapshots kept in its results, compact
+    # (results/probes/README.md §8), for the probes to read
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -180,8 +183,11 @@ def load_grid(path, root: Path | None = None) -> Grid:
         cfg_path = resolve_config_path(e.config) or resolve_config_path(root / e.config)
         if cfg_path is None:
             raise KitError(f"{_where(path, f'experiments.{name}.config')}: file {e.config} not found")
+        if e.keep_snapshots and e.kind != "train":
+            raise KitError(f"{_where(path, f'experiments.{name}.keep_snapshots')}: only an agent (kind train) with "
+                           f"a frozen encoder keeps snapshots for the probes")
         exps[name] = Experiment(name=str(name), config=str(cfg_path), kind=e.kind, encoder=e.encoder,
-                                seeds=list(e.seeds), sets=list(e.sets))
+                                seeds=list(e.seeds), sets=list(e.sets), keep_snapshots=list(e.keep_snapshots))
     seeds, sets, ev = spec.seeds, spec.sets, spec.eval
     if not exps:
         raise KitError(f"{path}: no experiments")
@@ -284,6 +290,7 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     eval_s = time.time() - t1
     _copy_run_files(res, run_dir)
     atomic_write_bytes(res / "log.jsonl.gz", thin_log((run_dir / "log.jsonl").read_text()))
+    _keep_snapshots(exp, seed, res, run_dir)
     if exp.kind == "pretrain":
         atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())
         atomic_write_bytes(res / POLICY, _policy_only(ckpt))
@@ -346,6 +353,22 @@ def thin_log(text: str) -> bytes:
     lines = [json.dumps({k: rounded(v) for k, v in json.loads(line).items() if keep(k)}) + "\n"
              for line in text.splitlines() if line.strip()]
     return gzip.compress("".join(lines).encode(), mtime=0)
+
+
+def _keep_snapshots(exp: Experiment, seed: int, res: Path, run_dir: Path) -> None:
+    """RESULTS/snapshots/frames_N.pt: seed 0's snapshots at the experiment's keep_snapshots frames, compact
+    (replicate.analysis.snapshots; `replicate probe walls RESULTS/snapshots/frames_N.pt` reads them with the cell's
+    config.yaml). KitError, before the cell is done, if the run has no snapshot at one of them."""
+    if seed != 0 or not exp.keep_snapshots:
+        return
+    from replicate.analysis.snapshots import keep
+
+    for frames in exp.keep_snapshots:
+        snap = run_dir / SNAPSHOTS / f"frames_{frames:010d}.pt"
+        if not snap.is_file():
+            raise KitError(f"cell {exp.name} seed 0: no snapshot at {frames:,} frames in {run_dir / SNAPSHOTS} to "
+                           f"keep (keep_snapshots must be multiples of train.snapshot_every within the budget)")
+        keep(snap, res / SNAPSHOTS / snap.name)
 
 
 def _copy_run_files(res: Path, run_dir: Path) -> None:

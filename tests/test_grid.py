@@ -12,10 +12,12 @@ import shutil
 from pathlib import Path
 
 import pytest
+import torch
 from cli_proc import cli
 from test_train import TINY
 
 from replicate.config import load_config
+from replicate.errors import KitError
 from replicate.grid import load_grid, run_cell, run_grid, thin_log
 from replicate.train.runs import read_log
 
@@ -93,7 +95,8 @@ def metrics(done: dict) -> dict:
 def finished(data, tmp_path_factory):
     """A pretrain and two train experiments on its encoder, one seed, run to the end with --jobs 1."""
     folder = tmp_path_factory.mktemp("finished")
-    states, out = run_here(write_grid(folder, data[1], THREE))
+    exps = {**THREE, "aux_ib": {**THREE["aux_ib"], "keep_snapshots": [32, 64]}}  # results/probes/README.md §8
+    states, out = run_here(write_grid(folder, data[1], exps))
     return folder, states, out
 
 
@@ -163,6 +166,36 @@ def test_a_grid_writes_every_cell_its_results(finished, data):
         assert (done["experiment"], done["seed"], done["frames"]) == (name, 0, 64)
         assert {k: done[k] for k in ("success", "spl", "softspl")} == {k: final[k]["mean"] for k in
                                                                        ("success", "spl", "softspl")}
+
+
+def test_a_cell_keeps_the_snapshots_its_grid_names_compact_for_the_probes(finished, data):
+    """keep_snapshots: [32, 64] on aux_ib: RESULTS/snapshots/ holds both, kept (no backbone, float16), and they read
+    back with the cell's config.yaml as the run's own snapshots within float16; no_both keeps none."""
+    from replicate.analysis import snapshots as S
+    from replicate.io import load_checkpoint
+    from replicate.train.runs import resolve_run
+
+    folder = finished[0]
+    cell, run = folder / "results" / "aux_ib" / "seed0", folder / "runs" / "aux_ib" / "seed0"
+    assert sorted(p.name for p in (cell / "snapshots").iterdir()) == ["frames_0000000032.pt", "frames_0000000064.pt"]
+    assert not (folder / "results" / "no_both" / "seed0" / "snapshots").exists()
+    for name in ("frames_0000000032.pt", "frames_0000000064.pt"):
+        kept = cell / "snapshots" / name
+        cfg, ckpt = resolve_run(kept)
+        assert S.is_kept(kept) and cfg.train.total_frames == 64 and cfg.agent.encoder == "pretrained"
+        whole = load_checkpoint(S.expand(kept, folder))["policy"]
+        own = load_checkpoint(run / "snapshots" / name)["policy"]
+        assert all(torch.allclose(whole[k], v, rtol=1e-3, atol=1e-4) for k, v in own.items() if v.is_floating_point())
+
+
+def test_keep_snapshots_is_refused_where_no_frozen_encoder_is_kept_and_at_a_frame_with_no_snapshot(data, tmp_path):
+    with pytest.raises(KitError, match="keep_snapshots: only an agent"):
+        load_grid(write_grid(tmp_path / "a", data[1], {"pre": {**THREE["pre"], "keep_snapshots": [32]}}),
+                  tmp_path / "a")
+    exps = {"pre": THREE["pre"], "b": {**THREE["no_both"], "keep_snapshots": [48]}}
+    states, out = run_here(write_grid(tmp_path / "b", data[1], exps))
+    assert states[("b", 0)] == "failed" and "no snapshot at 48 frames" in out, out
+    assert not (tmp_path / "b" / "results" / "b" / "seed0" / "done.json").exists()
 
 
 def test_snapshots_are_evaluated_on_the_curve_episodes_and_the_end_on_the_whole_split(finished, data):
@@ -481,3 +514,6 @@ def test_every_shipped_grid_file_resolves_each_cells_config(path, monkeypatch):
         frames = {n: grid.load(n, 0)[2].train.total_frames for n in grid.experiments}
         assert frames["semi_idealized/aux_ib"] == 1638400 and frames["realistic/aux_ib"] == 1638400
         assert frames["realistic/beta_decay"] == 1638400 and len(grid.cells()) == 56
+    for name, e in grid.experiments.items():  # a kept snapshot is one the run writes
+        cfg = grid.load(name, 0)[2]
+        assert all(f % cfg.train.snapshot_every == 0 and f <= cfg.train.total_frames for f in e.keep_snapshots), name

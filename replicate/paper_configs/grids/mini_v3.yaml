@@ -25,9 +25,11 @@ experiments:
                                encoder: pretrain/semi_idealized, seeds: [0, 1, 2], sets: *semi}
   semi_idealized/no_aux: {config: paper_configs/mini/semi_idealized/no_aux.yaml, encoder: pretrain/semi_idealized,
                           seeds: [0, 1, 2], sets: *semi}
+  # seed 0 of the realistic pair keeps three snapshots for the wall probe along training (results/probes/README.md §8)
   realistic/no_both: {config: paper_configs/mini/realistic/no_both.yaml, encoder: pretrain/realistic,
-                      sets: &realistic [train.total_frames=1638400]}
-  realistic/aux_ib: {config: paper_configs/mini/realistic/aux_ib.yaml, encoder: pretrain/realistic, sets: *realistic}
+                      sets: &realistic [train.total_frames=1638400], keep_snapshots: &keep [409600, 1024000, 1638400]}
+  realistic/aux_ib: {config: paper_configs/mini/realistic/aux_ib.yaml, encoder: pretrain/realistic, sets: *realistic,
+                     keep_snapshots: *keep}
   realistic/no_info_bot: {config: paper_configs/mini/realistic/no_info_bot.yaml, encoder: pretrain/realistic,
                           seeds: [0, 1, 2], sets: *realistic}
   realistic/no_aux: {config: paper_configs/mini/realistic/no_aux.yaml, encoder: pretrain/realistic, seeds: [0, 1, 2],
