@@ -28,6 +28,7 @@ from pathlib import Path
 
 import yaml
 
+from replicate.analysis import logs
 from replicate.config import dump_config, from_dict, load_config, resolve_config_path
 from replicate.errors import KitError
 from replicate.io import atomic_write_bytes, atomic_write_json, atomic_write_text
@@ -289,7 +290,8 @@ def run_cell(grid: Grid, name: str, seed: int, launcher: str = "local", log=prin
     _evaluate(grid, name, seed, cfg, run_dir, _checkpoints(run_dir), log)
     eval_s = time.time() - t1
     _copy_run_files(res, run_dir)
-    atomic_write_bytes(res / "log.jsonl.gz", thin_log((run_dir / "log.jsonl").read_text()))
+    atomic_write_bytes(res / logs.FILE, logs.encode(logs.lines((run_dir / "log.jsonl").read_text())))
+    (res / logs.OLD_FILE).unlink(missing_ok=True)  # a cell finished again by this kit: one log, the new format
     _keep_snapshots(exp, seed, res, run_dir)
     if exp.kind == "pretrain":
         atomic_write_bytes(res / "encoder.pt", (run_dir / "encoder.pt").read_bytes())
@@ -332,27 +334,6 @@ def _tb_eval(run_dir: Path, summary: dict) -> None:
     with SummaryWriter(str(run_dir / "tb")) as writer:
         for k in ("success", "spl", "softspl", "distance_to_goal"):
             writer.add_scalar(f"eval/{k}", summary[k]["mean"], summary["frames"])
-
-
-# The results' copy of a training log keeps what the analysis reads, 4 significant digits a float; the run directory
-# keeps the whole log (docs/grid.md §3).
-LOG_DROPPED = ("lr", "episodes")  # the schedule (a function of frames) and a count; the clock stays (results/README.md)
-LOG_DROPPED_PREFIXES = ("train_",)  # each update's own training episodes (their window_* means stay)
-LOG_DIGITS = 4
-
-
-def thin_log(text: str) -> bytes:
-    """A log.jsonl's text as the results folder keeps it: gzipped, without the LOG_DROPPED keys, floats rounded to
-    LOG_DIGITS significant digits. Thinning a thinned log changes nothing."""
-    def keep(key: str) -> bool:
-        return key not in LOG_DROPPED and not key.startswith(LOG_DROPPED_PREFIXES)
-
-    def rounded(v):
-        return float(f"{v:.{LOG_DIGITS}g}") if isinstance(v, float) else v
-
-    lines = [json.dumps({k: rounded(v) for k, v in json.loads(line).items() if keep(k)}) + "\n"
-             for line in text.splitlines() if line.strip()]
-    return gzip.compress("".join(lines).encode(), mtime=0)
 
 
 def _keep_snapshots(exp: Experiment, seed: int, res: Path, run_dir: Path) -> None:

@@ -16,9 +16,10 @@ import torch
 from cli_proc import cli
 from test_train import TINY
 
+from replicate.analysis import logs
 from replicate.config import load_config
 from replicate.errors import KitError
-from replicate.grid import load_grid, run_cell, run_grid, thin_log
+from replicate.grid import load_grid, run_cell, run_grid
 from replicate.train.runs import read_log
 
 REPO = Path(__file__).resolve().parents[1]
@@ -112,32 +113,36 @@ def test_cells_list_pretraining_first_then_seed_by_seed(data, tmp_path):
     assert grid.cells() == [("p", 0), ("q", 1), ("q", 0), ("a", 0), ("b", 0), ("a", 1), ("a", 2), ("b", 2)]
 
 
-def test_the_results_log_drops_the_lr_and_training_episodes_and_rounds_to_four_digits():
-    """thin_log (docs/grid.md §3): hand-made records in, the kept keys at 4 significant digits out; every key the
-    report's figures and claims read from a log stays; thinning twice changes nothing."""
+def test_the_results_log_drops_the_lr_and_training_episodes_and_rounds_to_four_digits(tmp_path):
+    """replicate.analysis.logs (docs/grid.md §3): hand-made records in, the kept keys at 4 significant digits out,
+    a key an update did not log stays absent from it; every key the report's figures and claims read stays; a
+    results cell reads the new file, else the old gzipped lines."""
+    from replicate.analysis import logs
     from replicate.analysis.plots import GROUPS
     from replicate.analysis.results import AUX_TERMS
 
     rec = {"update": 3, "frames": 1536, "fps": 812.3, "elapsed_s": 9.5, "lr": 2.5e-4, "episodes": 4,
            "time_sim": 0.18, "time_comm": 0.04, "train_success": 0.5, "train_spl": 0.4,
-           "window_success": 0.123456789, "gps": 0.16549, "grad_aux": 2.71828, "information": 1 / 3 * 1e-7}
-    lines = json.dumps(rec) + "\n\n" + json.dumps({**rec, "update": 4, "frames": 2048}) + "\n"
-    out = [json.loads(line) for line in gzip.decompress(thin_log(lines)).splitlines()]
+           "window_success": 0.123456789, "gps": 0.16549, "information": 1 / 3 * 1e-7}
+    text = json.dumps(rec) + "\n\n" + json.dumps({**rec, "update": 4, "frames": 2048, "grad_aux": 2.71828}) + "\n"
+    out = logs.decode(logs.encode(logs.lines(text)))
     assert out[0] == {"update": 3, "frames": 1536, "fps": 812.3, "elapsed_s": 9.5, "time_sim": 0.18,
-                      "time_comm": 0.04, "window_success": 0.1235, "gps": 0.1655, "grad_aux": 2.718,
-                      "information": 3.333e-08}
-    assert out[1]["frames"] == 2048 and len(out) == 2
-    assert thin_log(gzip.decompress(thin_log(lines)).decode()) == thin_log(lines)
+                      "time_comm": 0.04, "window_success": 0.1235, "gps": 0.1655, "information": 3.333e-08}
+    assert out[1]["frames"] == 2048 and out[1]["grad_aux"] == 2.718 and len(out) == 2
+    assert logs.encode(out) == logs.encode(logs.lines(text))  # thinning a thinned log changes nothing
     read = {"update", "frames", "fps", "time_update", "information", "clip_coef", *AUX_TERMS,
             *(f"grad_{g}" for g in GROUPS), *(f"share_lstm_{g}" for g in GROUPS), "window_success", "window_spl",
             "window_softspl"}
-    kept = json.loads(gzip.decompress(thin_log(json.dumps({k: 0.5 for k in read}))))
-    assert set(kept) == read
+    assert set(logs.decode(logs.encode([{k: 0.5 for k in read}]))[0]) == read
+    (tmp_path / logs.OLD_FILE).write_bytes(gzip.compress(text.encode()))
+    assert logs.read(tmp_path) == logs.lines(text)  # a folder made before: its lines as they are
+    (tmp_path / logs.FILE).write_bytes(logs.encode(logs.lines(text)))
+    assert logs.read(tmp_path) == out
 
 
 def test_a_grid_writes_every_cell_its_results(finished, data):
     """Each cell: done.json, config.yaml, meta.json (a train cell's names the pretrain cell's encoder by its
-    SHA-256), log.jsonl.gz = the run's log thinned, and an eval at the snapshot (32 frames) and at the end (64)."""
+    SHA-256), its log = the run's log thinned, and an eval at the snapshot (32 frames) and at the end (64)."""
     folder, states, _ = finished
     assert states == {("pre", 0): "done", ("no_both", 0): "done", ("aux_ib", 0): "done"}
     encoder = folder / "results" / "pre" / "seed0" / "encoder.pt"
@@ -150,7 +155,8 @@ def test_a_grid_writes_every_cell_its_results(finished, data):
         assert meta["seed"] == 0 and meta["command"] == ("pretrain" if name == "pre" else "train")
         if name != "pre":
             assert meta["encoder_sha256"] == hashlib.sha256(encoder.read_bytes()).hexdigest()
-        kept = [json.loads(line) for line in gzip.decompress((cell / "log.jsonl.gz").read_bytes()).splitlines()]
+        kept = logs.read(cell)
+        assert not (cell / logs.OLD_FILE).exists()
         full = read_log(run)
         assert [r["frames"] for r in kept] == [r["frames"] for r in full] and "window_success" in kept[-1]
         assert "train_success" in full[-1] and "train_success" not in kept[-1] and "fps" in kept[-1]

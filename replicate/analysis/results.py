@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from replicate import intervals
+from replicate.analysis import logs
 from replicate.analysis.paper_numbers import NAMES
 from replicate.analysis.paper_numbers import load as paper
 from replicate.errors import KitError
@@ -120,10 +121,10 @@ def episode_matrix(results, experiment: str, metric: str, evals: pd.DataFrame | 
 
 def log(results, experiment: str, seed: int) -> list[dict]:
     """A cell's training log (one record per PPO update)."""
-    path = Path(results) / experiment / f"seed{seed}" / "log.jsonl.gz"
-    if not path.is_file():
+    cell = Path(results) / experiment / f"seed{seed}"
+    if not (cell / logs.FILE).is_file() and not (cell / logs.OLD_FILE).is_file():
         raise Missing(f"missing runs: {experiment} seed {seed} ({GRID_HINT})")
-    return _read_records(path)
+    return logs.read(cell)
 
 
 def done_records(results) -> list[dict]:
