@@ -25,7 +25,8 @@ from replicate.errors import KitError
 from replicate.intervals import interval, scenes_of  # noqa: F401  (scenes_of: read through R too)
 
 METRICS = ("success", "spl", "softspl")
-GRID_HINT = "replicate ablate paper_configs/grids/mini.yaml"  # what makes every experiment the notebooks read
+GRID_HINT = "replicate ablate paper_configs/grids/mini.yaml; mini_v3.yaml for results/mini_v3"  # what makes every
+# experiment the notebooks read
 # the paper's table rows and the kit's experiment that fills each (None: the kit has no such agent)
 TABLE_EXPERIMENTS = {
     "table1": {a: f"semi_idealized/{a}" for a in ("no_both", "no_info_bot", "no_aux", "aux_ib")},
