@@ -215,7 +215,23 @@ def load_grid(path, root: Path | None = None) -> Grid:
             grid.load(name, seed)
         except KitError as e:
             raise KitError(f"{_where(path, f'experiments.{name}')}: {e}") from None
+    for exp in exps.values():  # kept snapshots (results/probes/README.md §8): checked before hours are spent
+        if exp.keep_snapshots:
+            _check_keep(grid, exp, _where(path, f"experiments.{exp.name}.keep_snapshots"))
     return grid
+
+
+def _check_keep(grid: Grid, exp: Experiment, where: str) -> None:
+    if 0 not in (exp.seeds or grid.seeds):
+        raise KitError(f"{where}: the experiment has no seed 0, whose snapshots are the ones kept")
+    train = grid.load(exp.name, 0)[2].train
+    if grid.load(exp.name, 0)[2].agent.encoder == "scratch":
+        raise KitError(f"{where}: only an agent with a frozen encoder keeps snapshots (this one trains its own)")
+    bad = [f for f in exp.keep_snapshots if not train.snapshot_every or f % train.snapshot_every
+           or not 0 < f <= train.total_frames]
+    if bad:
+        raise KitError(f"{where}: {bad[0]:,} is not a snapshot of the run (multiples of train.snapshot_every="
+                       f"{train.snapshot_every:,} up to train.total_frames={train.total_frames:,})")
 
 
 # ---------------------------------------------------------------------------------------------- one cell

@@ -195,13 +195,18 @@ def test_a_cell_keeps_the_snapshots_its_grid_names_compact_for_the_probes(finish
 
 
 def test_keep_snapshots_is_refused_where_no_frozen_encoder_is_kept_and_at_a_frame_with_no_snapshot(data, tmp_path):
+    """At load time: a pretrain experiment, a frame no snapshot has, no seed 0, a scratch encoder."""
     with pytest.raises(KitError, match="keep_snapshots: only an agent"):
         load_grid(write_grid(tmp_path / "a", data[1], {"pre": {**THREE["pre"], "keep_snapshots": [32]}}),
                   tmp_path / "a")
-    exps = {"pre": THREE["pre"], "b": {**THREE["no_both"], "keep_snapshots": [48]}}
-    states, out = run_here(write_grid(tmp_path / "b", data[1], exps))
-    assert states[("b", 0)] == "failed" and "no snapshot at 48 frames" in out, out
-    assert not (tmp_path / "b" / "results" / "b" / "seed0" / "done.json").exists()
+    for i, (entry, needle) in enumerate([({"keep_snapshots": [48]}, "48 is not a snapshot of the run"),
+                                         ({"keep_snapshots": [96]}, "96 is not a snapshot"),
+                                         ({"keep_snapshots": [32], "seeds": [1]}, "has no seed 0"),
+                                         ({"keep_snapshots": [32], "config": "scratch.yaml", "encoder": ""},
+                                          "this one trains its own")]):
+        exps = {"pre": THREE["pre"], "b": {**THREE["no_both"], **entry}}
+        with pytest.raises(KitError, match=needle):
+            load_grid(write_grid(tmp_path / f"b{i}", data[1], exps), tmp_path / f"b{i}")
 
 
 def test_snapshots_are_evaluated_on_the_curve_episodes_and_the_end_on_the_whole_split(finished, data):
@@ -518,8 +523,8 @@ def test_every_shipped_grid_file_resolves_each_cells_config(path, monkeypatch):
         assert cfg.seed == seed and cfg.train.total_frames > 0
     if path.endswith("mini_v3.yaml"):  # docs/grid.md §9's budgets
         frames = {n: grid.load(n, 0)[2].train.total_frames for n in grid.experiments}
-        assert frames["semi_idealized/aux_ib"] == 1638400 and frames["realistic/aux_ib"] == 1638400
-        assert frames["realistic/beta_decay"] == 1638400 and len(grid.cells()) == 56
+        assert frames["semi_idealized/aux_ib"] == 1536000 and frames["realistic/aux_ib"] == 1536000
+        assert frames["realistic/beta_decay"] == 1536000 and len(grid.cells()) == 56
     for name, e in grid.experiments.items():  # a kept snapshot is one the run writes
         cfg = grid.load(name, 0)[2]
         assert all(f % cfg.train.snapshot_every == 0 and f <= cfg.train.total_frames for f in e.keep_snapshots), name
