@@ -258,7 +258,11 @@ def probe_keep(snapshots: List[Path] = typer.Argument(..., help="RUN/snapshots/f
     runs = {p.parent.parent for p in snapshots}
     if len(runs) != 1 or any(p.parent.name != "snapshots" or not p.is_file() for p in snapshots):
         raise KitError("probe keep: pass existing RUN/snapshots/frames_N.pt files of one run")
-    own = runs.pop() / "config.yaml"
+    run = runs.pop()
+    if out.resolve() == run.resolve():
+        raise KitError(f"probe keep: OUT is the snapshots' own run folder {run}; the kept copies would replace them "
+                       f"(give another folder, e.g. results/probes/snapshots/SETTING/AGENT/seed0)")
+    own = run / "config.yaml"
     if not own.is_file():
         raise KitError(f"probe keep: {own} not found (the snapshots' run folder has no config.yaml)")
     (out / "snapshots").mkdir(parents=True, exist_ok=True)

@@ -29,6 +29,7 @@ def frozen(tiny, tmp_path_factory):  # noqa: F811
     policy.load_state_dict(ckpt["policy"])
     torch.save({"backbone": policy.backbone_state_dict(), "agent": dataclasses.asdict(cfg.agent), "frames": 0},
                out / "encoder.pt")
+    ckpt["policy"]["actor.weight"] *= 3000  # the actor's init (gain 0.01) answers everything near-uniformly
     ckpt["config"]["agent"]["encoder"] = "pretrained"
     ckpt["config"]["train"]["encoder_path"] = str(out / "encoder.pt")
     torch.save(ckpt, out / "frames_0000000016.pt")
@@ -63,6 +64,7 @@ def test_the_wall_probe_plays_the_same_steps_on_the_kept_copy(frozen, tmp_path):
     theirs = W.wall_response(cfg, out / "frames_0000000016.pt", num_episodes=2)
     assert [s["action"] for s in mine] == [s["action"] for s in theirs]
     assert max(abs(a - b) for s, t in zip(mine, theirs) for a, b in zip(s["p"], t["p"])) < 2e-3
+    assert max(max(s["p"]) for s in theirs) > 0.5  # a policy that chooses: the same steps are not a given
 
 
 def test_a_kept_snapshot_refuses_another_backbone_and_a_trained_one(frozen, tiny, tmp_path):  # noqa: F811
@@ -73,5 +75,10 @@ def test_a_kept_snapshot_refuses_another_backbone_and_a_trained_one(frozen, tiny
     torch.save(state, tmp_path / "other.pt")
     with pytest.raises(KitError, match="is another file"):
         S.expand(tmp_path / "other.pt", tmp_path)
+    state["encoder_sha256"], state["policy"]["nope.weight"] = S.load_checkpoint(kept)["encoder_sha256"], \
+        torch.zeros(1)
+    torch.save(state, tmp_path / "foreign.pt")
+    with pytest.raises(KitError, match="an unknown nope.weight"):
+        S.expand(tmp_path / "foreign.pt", tmp_path)
     with pytest.raises(KitError, match="only a frozen one can be dropped"):
         S.keep(tiny[0] / "run" / "checkpoint.pt", tmp_path / "scratch.pt")

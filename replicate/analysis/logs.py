@@ -5,7 +5,9 @@ The run folder's log.jsonl has a line per PPO update with every key the trainer 
 significant digits, stored as one list per key (None where an update did not log it: the gradient groups are
 measured every 10th update) and compressed with xz. By column, a key's similar values sit together, so a v3 cell's
 log takes about a third of the gzipped lines' bytes. `read` gives back the thinned records, line by line; it also
-reads `log.jsonl.gz`, the format of results folders made before."""
+reads `log.jsonl.gz`, the format of results folders made before. Two things do not come back as they were: a key
+logged as null is absent, and each record's keys come in the file's first-seen order. The clock is kept at 4
+digits too: elapsed_s to the second up to 2.8 h of training."""
 
 from __future__ import annotations
 

@@ -27,17 +27,27 @@ def keep(checkpoint, out) -> Path:
     frames and the backbone's encoder.pt SHA-256. Refused for a policy that trained its backbone (scratch)."""
     state = load_checkpoint(checkpoint)
     cfg = from_dict(Config, state["config"])
-    if cfg.agent.encoder != "pretrained":
-        raise KitError(f"{checkpoint}: its backbone was trained (agent.encoder={cfg.agent.encoder}); only a frozen "
-                       f"one can be dropped from a kept snapshot")
+    if cfg.agent.encoder == "scratch":
+        raise KitError(f"{checkpoint}: its backbone was trained (agent.encoder=scratch); only a frozen one can be "
+                       f"dropped from a kept snapshot")
+    path = _backbone_file(cfg)
+    if not path.is_file():
+        raise KitError(f"{checkpoint}: its frozen backbone {path} is not here (run from the folder the training ran "
+                       f"in, where its encoder path resolves)")
     policy = {k: v.to(torch.float16) if v.is_floating_point() else v for k, v in state["policy"].items()
               if not k.startswith(BACKBONE)}
     kept = {"policy": policy, "config": state["config"], "frames": state["frames"],
-            "encoder_sha256": file_sha256(cfg.train.encoder_path), KEPT: "backbone dropped, float16"}
+            "encoder_sha256": file_sha256(path), KEPT: "backbone dropped, float16"}
     buf = io.BytesIO()
     torch.save(kept, buf)
     atomic_write_bytes(Path(out), buf.getvalue())
     return Path(out)
+
+
+def _backbone_file(cfg) -> Path:
+    """The encoder.pt a frozen-backbone config loads (agent.encoder=file:PATH, else train.encoder_path)."""
+    enc = cfg.agent.encoder
+    return Path(enc[len("file:"):] if enc.startswith("file:") else cfg.train.encoder_path)
 
 
 def is_kept(checkpoint) -> bool:
@@ -51,14 +61,16 @@ def expand(checkpoint, out_dir) -> Path:
 
     state = load_checkpoint(checkpoint)
     cfg = from_dict(Config, state["config"])
-    path = Path(cfg.train.encoder_path)
+    path = _backbone_file(cfg)
     if not path.is_file() or file_sha256(path) != state["encoder_sha256"]:
         raise KitError(f"{checkpoint}: its backbone {path} is {'missing' if not path.is_file() else 'another file'}"
                        f" (run from the repository root of a clone that has it)")
     whole = build_policy(cfg).state_dict()
     missing = [k for k in whole if not k.startswith(BACKBONE) and k not in state["policy"]]
-    if missing:
-        raise KitError(f"{checkpoint}: not a kept snapshot of this policy (no {missing[0]})")
+    foreign = [k for k in state["policy"] if k not in whole]
+    if missing or foreign:
+        raise KitError(f"{checkpoint}: not a kept snapshot of its config's policy "
+                       f"({f'no {missing[0]}' if missing else f'an unknown {foreign[0]}'})")
     whole.update({k: v.to(whole[k].dtype) for k, v in state["policy"].items()})
     out = Path(out_dir) / f"frames_{state['frames']:010d}.pt"
     torch.save({"policy": whole, "config": state["config"], "frames": state["frames"], "command": "train"}, out)
