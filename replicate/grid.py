@@ -224,8 +224,9 @@ def load_grid(path, root: Path | None = None) -> Grid:
 def _check_keep(grid: Grid, exp: Experiment, where: str) -> None:
     if 0 not in (exp.seeds or grid.seeds):
         raise KitError(f"{where}: the experiment has no seed 0, whose snapshots are the ones kept")
-    train = grid.load(exp.name, 0)[2].train
-    if grid.load(exp.name, 0)[2].agent.encoder == "scratch":
+    cfg = grid.load(exp.name, 0)[2]
+    train = cfg.train
+    if cfg.agent.encoder == "scratch":
         raise KitError(f"{where}: only an agent with a frozen encoder keeps snapshots (this one trains its own)")
     bad = [f for f in exp.keep_snapshots if not train.snapshot_every or f % train.snapshot_every
            or not 0 < f <= train.total_frames]

@@ -5,7 +5,6 @@
 Each FOLDER/**/log.jsonl.gz becomes log.columns.json.xz beside it (written atomically, then the old file removed):
 the same updates without the keys the analysis never reads, floats at 4 significant digits, by column, xz
 (replicate/analysis/logs.py). A log already in the new form is left as it is. Prints the bytes before and after."""
-import gzip
 import sys
 from pathlib import Path
 
@@ -20,7 +19,7 @@ for folder in sys.argv[1:]:
         if (old.parent / logs.FILE).exists():
             print(f"thin_logs: {old.parent} holds both forms; left as it is (which is the cell's log?)")
             continue
-        data = logs.encode(logs.lines(gzip.decompress(old.read_bytes()).decode()))
+        data = logs.encode(logs.read(old.parent))  # the old file: the new one is not there
         before, after = before + old.stat().st_size, after + len(data)
         atomic_write_bytes(old.parent / logs.FILE, data)
         old.unlink()

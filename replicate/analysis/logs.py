@@ -52,8 +52,7 @@ def read(cell) -> list[dict]:
     cell = Path(cell)
     if (cell / FILE).is_file():
         return decode((cell / FILE).read_bytes())
-    text = gzip.decompress((cell / OLD_FILE).read_bytes()).decode()
-    return [json.loads(line) for line in text.splitlines() if line.strip()]
+    return lines(gzip.decompress((cell / OLD_FILE).read_bytes()).decode())
 
 
 def lines(text: str) -> list[dict]:
