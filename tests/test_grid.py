@@ -504,6 +504,23 @@ def test_a_running_cell_shows_its_progress_as_train_prints_it(data, tmp_path):
     assert lines[-1].split("running - update ")[1].split("/")[1].startswith("16,")  # 256 frames / 16 per update
 
 
+def test_grid_v3s_core_file_holds_its_first_ten_experiments(monkeypatch):
+    """docs/grid.md §9: mini_core_v3.yaml runs grid v3's core first. Its cells must be mini_v3.yaml's own cells (the
+    same results folder, encoder, kept snapshots and resolved config), or the two files would train different agents
+    under one name."""
+    import dataclasses
+
+    monkeypatch.chdir(REPO)
+    core, whole = load_grid("paper_configs/grids/mini_core_v3.yaml"), load_grid("paper_configs/grids/mini_v3.yaml")
+    assert list(core.experiments) == list(whole.experiments)[:10]
+    assert (core.results, core.run_root) == (whole.results, whole.run_root)
+    assert set(core.cells()) < set(whole.cells()) and len(core.cells()) == 34  # docs/grid.md §9's core
+    for name, seed in core.cells():
+        assert core.experiments[name] == whole.experiments[name], name
+        assert core.encoder_of(name) == whole.encoder_of(name)
+        assert dataclasses.asdict(core.load(name, seed)[2]) == dataclasses.asdict(whole.load(name, seed)[2])
+
+
 @pytest.mark.parametrize("entry", [None, "aux_ib.yaml", ["aux_ib.yaml"]])
 def test_an_experiment_that_is_not_a_mapping_is_one_line(data, tmp_path, entry):
     from replicate.errors import KitError

@@ -7,7 +7,8 @@
 #   its 42 h. So both settings get the largest equal budget that fits, and the report says where the curves stand.
 # - Agents: a snapshot every 192,000 frames (8 a run; v2: 102,400), each on the 168 curve episodes. The pretrainings
 #   keep the 204,800 they ran with.
-# `replicate ablate paper_configs/grids/mini_v3.yaml` from a clean worktree (docs/grid.md §1).
+# `replicate ablate paper_configs/grids/mini_v3.yaml` from a clean worktree (docs/grid.md §1). `mini_core_v3.yaml` holds
+# the first ten experiments line for line and runs them first; this file then runs the extras.
 run_root: runs/grid/mini_v3
 results: results/mini_v3
 seeds: [0, 1, 2, 3, 4]
