@@ -66,7 +66,9 @@ def test_bench_sim_prints_json_last_line(tmp_path):
 
 def test_bench_sim_times_agree_with_a_timing_made_here(tmp_path, monkeypatch):
     """bench sim's env_fps and raycast_fps against the same work timed here (frames = envs x steps, one
-    cast_rays per step on the env's own rays): equal up to timing noise, so a factor 0.3-3 each way."""
+    cast_rays per step on the env's own rays), timed before and after the bench so that a busy moment of the machine
+    (a training beside the suite) lands on both sides: the bench is at most 3x the fastest step timed here and at least
+    0.3x the slower side's median step. A per-env mis-scaling would be 8x."""
     import dataclasses
     import time
 
@@ -82,30 +84,37 @@ def test_bench_sim_times_agree_with_a_timing_made_here(tmp_path, monkeypatch):
     monkeypatch.setenv("REPLICATE_CACHE", str(tmp_path / "cache"))
     cfg = load_config(None, [])
     envs, size, steps = 8, 32, 40  # 8 envs: a per-env mis-scaling is 8x
-    res = bench_sim(cfg, envs=envs, height=size, width=size, steps=steps, scenes=1, noise=False)
-
     sim = dataclasses.replace(cfg.sim, width=size, height=size, actuation="none", redwood="off")
     world = World(sim)
     loaded = world.add_mesh("bench_mini_0", generate_apartment(0, "mini"))  # the bench's scene 0 (seed 0)
     eps = generate_episodes(loaded.grid, "bench_mini_0", 25, np.random.default_rng(0), cfg.episodes.generator)
-    env = VectorPointNavEnv(dataclasses.replace(cfg, sim=sim), eps, envs, 1, world)
-    env.reset()
-    rng = np.random.default_rng(1)
-    for _ in range(3):  # warm-up
-        env.step(rng.integers(1, 4, envs))
-    env_s = ray_s = 0.0
-    for _ in range(steps):
-        a = rng.integers(1, 4, envs)
-        t0 = time.perf_counter()
-        env.step(a)
-        env_s += time.perf_counter() - t0
-        rays = env.camera.last_rays.copy()
-        t0 = time.perf_counter()
-        world.rays.cast_tensor(rays)["t_hit"].numpy()
-        ray_s += time.perf_counter() - t0
-    own_env, own_ray = envs * steps / env_s, envs * steps / ray_s
-    assert 0.3 * own_env <= res["env_fps"] <= 3.0 * own_env, (res["env_fps"], own_env)
-    assert 0.3 * own_ray <= res["raycast_fps"] <= 3.0 * own_ray, (res["raycast_fps"], own_ray)
+
+    def own() -> tuple[np.ndarray, np.ndarray]:  # seconds per step: the env's, and a bare cast of its rays
+        env = VectorPointNavEnv(dataclasses.replace(cfg, sim=sim), eps, envs, 1, world)
+        env.reset()
+        rng = np.random.default_rng(1)
+        for _ in range(3):  # warm-up
+            env.step(rng.integers(1, 4, envs))
+        env_s, ray_s = [], []
+        for _ in range(steps):
+            a = rng.integers(1, 4, envs)
+            t0 = time.perf_counter()
+            env.step(a)
+            env_s.append(time.perf_counter() - t0)
+            rays = env.camera.last_rays.copy()
+            t0 = time.perf_counter()
+            world.rays.cast_tensor(rays)["t_hit"].numpy()
+            ray_s.append(time.perf_counter() - t0)
+        return np.array(env_s), np.array(ray_s)
+
+    before = own()
+    res = bench_sim(cfg, envs=envs, height=size, width=size, steps=steps, scenes=1, noise=False)
+    after = own()
+    for key, k in (("env_fps", 0), ("raycast_fps", 1)):
+        fastest = envs / min(before[k].min(), after[k].min())
+        slower = envs / max(np.median(before[k]), np.median(after[k]))
+        assert 0.3 * slower <= res[key] <= 3.0 * fastest, (key, res[key], slower, fastest)
+
 
 @pytest.mark.parametrize("args,needle", [
     (["scenes", "--set", "sim.widht=3"], "unknown key 'sim.widht'"),
