@@ -68,7 +68,7 @@ def test_bench_sim_times_agree_with_a_timing_made_here(tmp_path, monkeypatch):
     """bench sim's env_fps and raycast_fps against the same work timed here (frames = envs x steps, one
     cast_rays per step on the env's own rays), timed before and after the bench so that a busy moment of the machine
     (a training beside the suite) lands on both sides: the bench is at most 3x the fastest step timed here and at least
-    0.3x the slower side's median step. A per-env mis-scaling would be 8x."""
+    0.3x the slower side's median step, in one of three tries. A per-env mis-scaling would be 8x, in every try."""
     import dataclasses
     import time
 
@@ -107,13 +107,19 @@ def test_bench_sim_times_agree_with_a_timing_made_here(tmp_path, monkeypatch):
             ray_s.append(time.perf_counter() - t0)
         return np.array(env_s), np.array(ray_s)
 
-    before = own()
-    res = bench_sim(cfg, envs=envs, height=size, width=size, steps=steps, scenes=1, noise=False)
-    after = own()
-    for key, k in (("env_fps", 0), ("raycast_fps", 1)):
-        fastest = envs / min(before[k].min(), after[k].min())
-        slower = envs / max(np.median(before[k]), np.median(after[k]))
-        assert 0.3 * slower <= res[key] <= 3.0 * fastest, (key, res[key], slower, fastest)
+    tries = []
+    for _ in range(3):  # a burst of load on the bench alone (a cell's eval starting) misses one try, not three
+        before = own()
+        res = bench_sim(cfg, envs=envs, height=size, width=size, steps=steps, scenes=1, noise=False)
+        after = own()
+        bounds = {key: (0.3 * envs / max(np.median(before[k]), np.median(after[k])), res[key],
+                        3.0 * envs / min(before[k].min(), after[k].min()))
+                  for key, k in (("env_fps", 0), ("raycast_fps", 1))}
+        tries.append(bounds)
+        if all(lo <= x <= hi for lo, x, hi in bounds.values()):
+            break
+    else:
+        raise AssertionError(f"bench sim's frames/s outside (0.3x median, 3x fastest) in 3 tries: {tries}")
 
 
 @pytest.mark.parametrize("args,needle", [
