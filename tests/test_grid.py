@@ -532,8 +532,15 @@ def test_an_experiment_that_is_not_a_mapping_is_one_line(data, tmp_path, entry):
 @pytest.mark.parametrize("path", sorted(p.relative_to(REPO).as_posix() for p in [
     *(REPO / "paper_configs" / "grids").glob("*.yaml"), *(REPO / "results" / "screens").glob("*.yaml")]))
 def test_every_shipped_grid_file_resolves_each_cells_config(path, monkeypatch):
-    """Each shipped grid file loads and every cell's config resolves (the grid's sets, then the experiment's)."""
+    """Each shipped grid file loads and every cell's config resolves (the grid's sets, then the experiment's). Screen
+    3's file drives v2's GPS+Compass policies, which left the tree (docs/grid.md §9): it refuses in one line."""
+    from replicate.errors import KitError
+
     monkeypatch.chdir(REPO)
+    if path == "results/screens/odometry.yaml":
+        with pytest.raises(KitError, match=r"encoder: file results/mini/pretrain/realistic/seed0/policy.pt not found"):
+            load_grid(path)
+        return
     grid = load_grid(path)
     for name, seed in grid.cells():
         cfg = grid.load(name, seed)[2]

@@ -4,6 +4,8 @@
 # evaluated on all 504 val episodes with the integrated VO estimate for its sensor, 20 of them traced for the drift.
 # Its two cells moved to results/mini/*/odometry/seed0 (the grid v2's seed-0 odometry cells).
 # `replicate ablate results/screens/odometry.yaml` from a clean worktree (with the v2 data made as in the README).
+# The two policy.pt it drives left the tree after 28359da (docs/grid.md §9): put them back first, e.g.
+# `git show 28359da:results/mini/pretrain/realistic/seed0/policy.pt > results/mini/pretrain/realistic/seed0/policy.pt`.
 run_root: runs/grid/screen_odometry
 results: results/screens/odometry
 seeds: [0]
