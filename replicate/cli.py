@@ -394,6 +394,8 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
            cpus: int = typer.Option(8, help="slurm: CPUs per cell"),
            hours: float = typer.Option(24.0, help="slurm: time limit per cell"),
            cluster: Optional[str] = typer.Option(None, hidden=True, help="submitit cluster (local: for testing)"),
+           only: Optional[List[str]] = typer.Option(None, "--only", metavar="EXPERIMENT",
+                                                    help="run only this experiment's cells (repeatable)"),
            track: bool = TrackOpt, sets: Optional[List[str]] = SetOpt,
            as_json: bool = typer.Option(False, "--json", help="print {cell: state} as one JSON line, last")):
     """Run a grid of experiments x seeds: train, then evaluate each cell on the val split at its snapshots and its
@@ -404,6 +406,8 @@ def ablate(grid_file: Path = typer.Argument(..., metavar="GRID.yaml", help="a gr
     if backend not in ("local", "slurm"):
         raise KitError(f"--backend must be local or slurm, got {backend!r}")
     grid = load_grid(grid_file)
+    if only:
+        grid.only(only)
     grid.extra += list(sets or []) + ["train.track=true"] * track  # every cell, after the grid file's own
     for cell in grid.cells():  # the overrides fit every cell before the first one starts
         grid.load(*cell)

@@ -273,6 +273,29 @@ def test_a_cell_whose_results_were_deleted_is_evaluated_again_not_retrained(fini
     assert out.count("training in") == 1 and "resuming" not in out  # the first run's training only
 
 
+def test_only_runs_the_named_experiments_cells_and_leaves_the_others_as_they_are(finished, tmp_path):
+    """`ablate --only aux_ib`: of two train cells whose results were deleted, only aux_ib's is evaluated again; its
+    encoder's cell (left out, but done) is read, not rerun; no_both's results stay absent."""
+    folder = tmp_path / "copy"
+    shutil.copytree(finished[0], folder)
+    for name in ("no_both", "aux_ib"):
+        shutil.rmtree(folder / "results" / name / "seed0")
+    r = ablate(folder, "--only", "aux_ib")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1]) == {"aux_ib/seed0": "done"}
+    assert (folder / "results" / "aux_ib" / "seed0" / "done.json").is_file()
+    assert not (folder / "results" / "no_both" / "seed0").exists()
+
+
+def test_only_an_experiment_the_grid_lacks_is_one_line(data, tmp_path):
+    write_grid(tmp_path, data[1], THREE)
+    r = ablate(tmp_path, "--only", "aux_ib", "--only", "aux")
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines() == ["error: --only aux: no such experiment in grid.yaml; its experiments: "
+                                             "pre, no_both, aux_ib"], r.stderr
+    assert not (tmp_path / "runs").exists()
+
+
 def test_an_interrupted_cell_resumes_from_its_checkpoint(data, tmp_path):
     """A cell whose run stopped at 32 of its 64 frames: the grid resumes it; its log goes on from the checkpoint
     (updates 1-4, no gap, no duplicate, the first two records as they were) and both checkpoints are evaluated."""
