@@ -457,6 +457,16 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     assert semi["verdict"] == "untestable at this scale"
     assert semi["why"].startswith("the bottleneck's channel is shut: AUX+IB (semi-idealized)'s KL per element is "
                                   "2.5e-05 at 5-15 % of training, below 0.001, so there is no privileged information")
+    for seed in (0, 1):  # still shut, and now AUX+IB solves all 4 where No Info Bot solves none: +100 [+100, +100]
+        log = [{"frames": 10 * k, "information": 1e-5 * k} for k in range(1, 21)]
+        write_cell(tmp_path, "semi_idealized/aux_ib", seed, 200, scores([1, 1, 1, 1]), log=log)
+        write_cell(tmp_path, "semi_idealized/no_info_bot", seed, 200, scores([0, 0, 0, 0]), log=log)
+    write_table(tmp_path)
+    semi = C.check(tmp_path, claim)[0]
+    assert semi["verdict"] == "supported" and semi["shut"]
+    assert semi["why"].endswith("; the gap is measured, but not the paper's mechanism, privileged information "
+                                "through the bottleneck")
+    assert "semi-idealized supported (its bottleneck's channel shut)." in C.summary([{**claim, "settings": [semi]}])
 
 
 def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(results):

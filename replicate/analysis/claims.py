@@ -372,14 +372,20 @@ def check(results, claim: dict) -> list[dict]:
             except R.Missing:
                 pass
         early = kl[claim["needs_open"]][EARLY] if kl and claim["needs_open"] else None
-        if v in ("inconclusive", "untestable at this scale") and early is not None and early < KL_SHUT:
-            v = "untestable at this scale"
-            why = (f"the bottleneck's channel is shut: {R.label(s + '/' + claim['needs_open'])}'s KL per element is "
-                   f"{early:.3g} at 5-15 % of training, below {KL_SHUT:g}, so there is no privileged information "
-                   f"for it to use; results/screens/README.md §2 has the settings tried to keep it open and what "
-                   f"they measured"
-                   + (f"; also {why}" if why else ""))
-        row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {})}
+        shut = early is not None and early < KL_SHUT and v != "missing"
+        if shut:
+            said = (f"the bottleneck's channel is shut: {R.label(s + '/' + claim['needs_open'])}'s KL per element is "
+                    f"{early:.3g} at 5-15 % of training, below {KL_SHUT:g}, so there is no privileged information "
+                    f"for it to use")
+            if v in ("inconclusive", "untestable at this scale"):
+                v = "untestable at this scale"
+                said += "; results/screens/README.md §2 has the settings tried to keep it open and what they measured"
+            else:  # a gap that is measured all the same: the words say it is not the bottleneck's information
+                said += ("; the gap is measured, but not the paper's mechanism, privileged information through the "
+                         "bottleneck")
+            why = said + (f"; also {why}" if why else "")
+        row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {}),
+               **({"shut": True} if shut else {})}
         sized = [k for k in comps if k.get("scaled")]
         if sized and v not in ("missing", "premise not met"):
             row["size"] = size(sized[0])
@@ -463,7 +469,8 @@ def summary(checked: list[dict]) -> str:
     for c in checked:
         name = c.get("short", c.get("claim", "?"))
         said = [f"{s['setting'].replace('_', '-')} {s['verdict']}" + (f", {s['size']}" if "size" in s else "")
-                for s in c["settings"]]
+                + (" (its bottleneck's channel shut)" if s.get("shut") and s["verdict"] != "untestable at this scale"
+                   else "") for s in c["settings"]]
         parts.append(f"{name}: {'; '.join(said)}.")
     return ("Each claim of the paper is checked in each setting it is made in, by paired differences on the same val "
             "episodes with 95 % intervals over seeds, val scenes and episodes (docs/grid.md §4, §6). A verdict "
