@@ -106,11 +106,11 @@ class Grid:
     def only(self, names) -> None:
         """Keep these experiments' cells, the others untouched (`ablate --only`, docs/grid.md §2). A kept cell whose
         encoder's cell is left out waits for nothing: it runs if that encoder is done, else it is skipped."""
-        unknown = [n for n in names if n not in self.experiments]
-        if unknown:
-            raise KitError(f"--only {unknown[0]}: no such experiment in {self.path}; its experiments: "
-                           f"{', '.join(self.experiments)}")
-        self.experiments = {n: e for n, e in self.experiments.items() if n in set(names)}
+        for n in names:
+            if n not in self.experiments:
+                raise KitError(f"--only {n}: no such experiment in {self.path}; its experiments: "
+                               f"{', '.join(self.experiments)}")
+        self.experiments = {n: e for n, e in self.experiments.items() if n in names}
 
 
 def _where(path, key) -> str:
