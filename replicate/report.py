@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import time
+from collections import Counter
 from pathlib import Path
 
 from replicate.errors import KitError
@@ -143,12 +144,16 @@ def grid_hours(results: Path, done: list[dict]) -> list[str]:
 
 def write_report(results: Path, out: Path) -> Path:
     """OUT/REPORT.md: where the runs come from, the tables, the claims, the figures."""
-    commits = sorted({json.loads(p.read_text()).get("git_commit", "?")[:10] for p in results.glob("**/meta.json")})
+    metas = [json.loads(p.read_text()) for p in results.glob("**/meta.json")]
+    commits = sorted({m.get("git_commit", "?")[:10] for m in metas})
+    hashes = Counter(m["code_hash"][:8] for m in metas if "code_hash" in m)  # what the cells ran (docs/grid.md §9)
     from replicate.train.runs import git_commit
 
     head = git_commit()[:10]
     code = (", ".join(f"{c} (HEAD)" if c == head else c for c in commits) or "?") + \
-        ("" if head in commits or head == "unknown" else f"; none of them is HEAD, {head}")
+        ("" if head in commits or head == "unknown" else f"; none of them is HEAD, {head}, where it was written") + \
+        ("; code hash " + ", ".join(f"{h} in {n} of {len(metas)} cells" for h, n in hashes.most_common())
+         if hashes else "; no code hash recorded")
     shown = results.relative_to(Path.cwd()) if results.is_relative_to(Path.cwd()) else results  # no machine path
     lines = ["# Report: the paper's tables, figures and claims from logged runs", "",
              f"Results: `{shown}` ({len(list(results.glob('**/done.json')))} finished cells; code "

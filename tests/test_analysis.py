@@ -244,9 +244,15 @@ def test_a_single_seed_never_supports_a_claim():
     row = C.check(None, claim)[0]
     assert row["verdict"] == "inconclusive" and row["why"].startswith("one seed so far")
     assert row["why"].endswith("it would read supported")
+    comps.append({"a": "semi_idealized/aux_ib", "b": "semi_idealized/no_aux", "lo": 0.1, "hi": 0.3, "diff": 0.2,
+                  "mde": 0.05, "scaled": None, "seeds": 1})
     comps[0]["seeds"] = 3
+    row = C.check(None, claim)[0]  # one comparison on one seed beside one on three: the reason names the one
+    assert row["verdict"] == "inconclusive" and row["why"].startswith(
+        "one seed so far (AUX+IB (semi-idealized) − No AUX Loss (semi-idealized)), and one seed's interval")
+    comps[1]["seeds"] = 3
     row = C.check(None, claim)[0]
-    assert row["verdict"] == "supported" and "why" not in row
+    assert row["verdict"] == "supported" and "why" not in row and row["seeds"] == 3
 
 
 def test_a_single_seed_is_said_beside_an_inconclusive_or_untestable_verdict_too():
@@ -425,6 +431,9 @@ def test_an_open_comparison_gets_its_slope_along_the_curve_and_the_budget_it_hea
     assert C.trend(tmp_path, "realistic/aux_ib", "realistic/no_both", "success", -0.6)["reach"] is None  # away
     text = C.trend_text(t)
     assert "+20.8 [+2.9, +38.8] per 100k frames over 3 seeds" in text and "0.39M frames (1.3x this budget)" in text
+    past = C.trend(tmp_path, "realistic/aux_ib", "realistic/no_both", "success", 0.3)  # the line is at .40 by 300k
+    assert past["reach"] == 300_000 and C.trend_text(past).endswith(
+        "; the straight line is past the minimum detectable effect by this budget")
     # the claim: open at the end (one val scene, 3 seeds), so each end comparison carries its trend
     real = C.check(tmp_path, C.CLAIMS[0])[1]
     assert real["verdict"] == "inconclusive"
@@ -466,7 +475,9 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     assert semi["verdict"] == "supported" and semi["shut"]
     assert semi["why"].endswith("; the gap is measured, but not the paper's mechanism, privileged information "
                                 "through the bottleneck")
-    assert "semi-idealized supported (its bottleneck's channel shut)." in C.summary([{**claim, "settings": [semi]}])
+    said = C.summary([{**claim, "settings": [semi]}])
+    assert ("semi-idealized supported over 2 seeds (the gap only: its bottleneck's channel shut, so not the paper's "
+            "mechanism).") in said and "A verdict over 2 seeds rests on an interval that covers" in said
 
 
 def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(results):
@@ -564,9 +575,12 @@ def test_a_supported_verdict_says_its_size_and_the_summary_says_every_verdict():
     assert C.check(None, claim)[0]["size"].endswith("(the paper's size within the interval)")
     checked = [{"short": c["short"], "settings": [dict(row, setting="semi_idealized")]} for c in C.CLAIMS]
     text = C.summary(checked)
-    assert "AUX+IB beats No Both: semi-idealized supported, at 25 %" in text  # each claim by its own short name
-    assert text.count("semi-idealized supported, at 25 %") == len(C.CLAIMS) and "minimum detectable effect (" in text
-    assert "\n" not in text  # one paragraph
+    assert "AUX+IB beats No Both: semi-idealized supported over 5 seeds, at 25 %" in text  # each by its short name
+    assert text.count("semi-idealized supported over 5 seeds, at 25 %") == len(C.CLAIMS)
+    assert "minimum detectable effect (" in text and "\n" not in text  # defined where first used; one paragraph
+    assert "over 2 seeds rests on" not in text  # the caveat of docs/grid.md §4 only where 2 seeds carry a verdict
+    two = C.summary([{**checked[0], "settings": [dict(checked[0]["settings"][0], seeds=2)]}])
+    assert "supported over 2 seeds, at 25 %" in two and "3 seeds bring it to 95 %" in two
 
 
 def test_late_slope_is_the_seed_mean_success_slope_over_the_last_four_snapshots(tmp_path):

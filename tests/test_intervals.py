@@ -101,8 +101,10 @@ def test_the_v2_model_gives_the_committed_moments(setting):
 
 
 @pytest.mark.parametrize("grid,setting", sorted(SETTINGS))
-@pytest.mark.parametrize("seeds", [3, 5])
+@pytest.mark.parametrize("seeds", [2, 3, 5])
 def test_paired_interval_covers_the_true_effect_95_percent_of_the_time(grid, setting, seeds):
+    """93-97 % at 3 and 5 seeds; at 2 the seed term rests on one degree of freedom and the interval covers 88-95 %
+    (docs/grid.md §4), which the report says beside a verdict over 2 seeds."""
     mus, sd = SETTINGS[grid, setting]
     effect = _true_mean(mus[0], sd, 0) - _true_mean(mus[1], sd, 1)
     rng = np.random.default_rng(seeds)
@@ -112,7 +114,7 @@ def test_paired_interval_covers_the_true_effect_95_percent_of_the_time(grid, set
         iv = interval(a - b, scene)
         covered += iv["lo"] <= effect <= iv["hi"]
         spread.append(b.mean(axis=1).std(ddof=1))
-    assert 0.93 <= covered / trials <= 0.97, covered / trials
+    assert (0.87 if seeds == 2 else 0.93) <= covered / trials <= 0.97, covered / trials
     if grid == "v1":
         assert 0.02 < np.mean(spread) < 0.045  # the seed means spread as the v1 cells' do
 

@@ -3,6 +3,7 @@ on the committed reference runs and on a tiny grid made here."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -20,7 +21,6 @@ REFERENCE = REPO / "results" / "mini"
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebooks_are_stored_without_outputs_and_take_parameters(name):
-    import json
 
     raw = json.loads((NOTEBOOK_DIR / f"{name}.ipynb").read_text())  # as stored: nbformat.read fills missing ids
     ids = [c.get("id") for c in raw["cells"]]
@@ -84,6 +84,8 @@ def test_report_on_tiny_runs_writes_what_the_runs_feed_and_names_what_is_missing
     assert (out / "figA8_trajectories.png").is_file() and (out / "figA8_trajectories.pdf").is_file()
     assert not (out / "fig3_ablation_semi_idealized.png").exists()  # No Info Bot and No AUX were not run
     assert "missing runs: realistic/aux_ib" in claims and "over 2 seed(s)" in claims
+    metas = [json.loads(p.read_text()) for p in tiny_results.glob("**/meta.json")]  # 5 cells, one code
+    assert len(metas) == 5 and f"; code hash {metas[0]['code_hash'][:8]} in 5 of 5 cells)" in text.splitlines()[2]
     table1 = (out / "tables" / "table1.md").read_text()
     assert "| No Info Bot |  | missing |" in table1 and "| AUX+IB | 2 |" in table1
 
@@ -215,7 +217,6 @@ def test_notebooks_opened_in_jupyter_read_the_reference_runs_from_the_clone_root
 def test_the_runs_section_counts_each_grid_files_cells_and_hours(tmp_path):
     """On the committed runs: a line per grid file writing to results/mini, its finished cells out of the cells its
     experiments' seeds make (counted here from the YAML) and their hours (summed here from the done.json files)."""
-    import json
 
     import yaml
 

@@ -336,10 +336,14 @@ def check(results, claim: dict) -> list[dict]:
                     f"{R.label(e)} has fewer than 4 snapshots to tell" if x is None else
                     f"{R.label(e)} {x:+.1f} points of val Success per 100k frames over its last 4 snapshots"
                     for e, x in rising.items()) + f" (flat: under {FLAT_SLOPE:g})"
+        seeds = min((k["seeds"] for k in comps if "seeds" in k), default=None)
         one = min(k.get("seeds", 2) for k in comps) < 2
         if one:  # docs/grid.md §4: said beside whatever verdict it gets
-            why = "one seed so far, and one seed's interval leaves the seed-to-seed spread out" + \
-                (f"; {why}" if why else "")
+            few = sorted({f"{R.label(k['a'])} − {R.label(k['b'])}" for k in comps
+                          if k.get("seeds", 2) < 2 and "a" in k and "b" in k})
+            why = "one seed so far" + (f" ({', '.join(few)})" if few and any(k.get("seeds", 2) > 1 for k in comps)
+                                       else "") + \
+                ", and one seed's interval leaves the seed-to-seed spread out" + (f"; {why}" if why else "")
         if one and v in ("supported", "contradicted", "reversed at this budget, still learning"):
             why, v = f"{why}; it would read {v}", "inconclusive"
         small = [k for k in comps if k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
@@ -385,7 +389,7 @@ def check(results, claim: dict) -> list[dict]:
                          "bottleneck")
             why = said + (f"; also {why}" if why else "")
         row = {"setting": s, "verdict": v, "comparisons": comps, **({"why": why} if why else {}),
-               **({"shut": True} if shut else {})}
+               **({"shut": True} if shut else {}), **({"seeds": seeds} if seeds and v != "missing" else {})}
         sized = [k for k in comps if k.get("scaled")]
         if sized and v not in ("missing", "premise not met"):
             row["size"] = size(sized[0])
@@ -458,6 +462,8 @@ def trend_text(t: dict) -> str:
            f"over {t['seeds']} seeds")
     if t["reach"] is None:
         return out + "; at that slope it does not head for the minimum detectable effect"
+    if t["reach"] <= t["frames"]:  # the line is past it already: no budget to project
+        return out + "; the straight line is past the minimum detectable effect by this budget"
     return out + (f"; a straight line reaches the minimum detectable effect at {t['reach'] / 1e6:.2f}M frames "
                   f"({t['reach'] / t['frames']:.1f}x this budget)")
 
@@ -468,13 +474,20 @@ def summary(checked: list[dict]) -> str:
     parts = []
     for c in checked:
         name = c.get("short", c.get("claim", "?"))
-        said = [f"{s['setting'].replace('_', '-')} {s['verdict']}" + (f", {s['size']}" if "size" in s else "")
-                + (" (its bottleneck's channel shut)" if s.get("shut") and s["verdict"] != "untestable at this scale"
-                   else "") for s in c["settings"]]
+        said = [f"{s['setting'].replace('_', '-')} {s['verdict']}"
+                + (f" over {s['seeds']} seed{'s' * (s['seeds'] > 1)}" if "seeds" in s else "")
+                + (f", {s['size']}" if "size" in s else "")
+                + (" (the gap only: its bottleneck's channel shut, so not the paper's mechanism)"
+                   if s.get("shut") and s["verdict"] != "untestable at this scale" else "") for s in c["settings"]]
         parts.append(f"{name}: {'; '.join(said)}.")
+    two = any(s.get("seeds") == 2 and s["verdict"] != "untestable at this scale"
+              for c in checked for s in c["settings"])
     return ("Each claim of the paper is checked in each setting it is made in, by paired differences on the same val "
             "episodes with 95 % intervals over seeds, val scenes and episodes (docs/grid.md §4, §6). A verdict "
             "\"untestable at this scale\" means the comparison's minimum detectable effect (the smallest true "
             "difference its interval would tell from 0 four times in five) is larger than the paper's effect scaled to "
-            "the kit. The size is the difference as a share of the paper's effect scaled to the kit's GPS+Compass "
-            "ceiling. " + " ".join(parts))
+            "the kit, or, for a claim about the information bottleneck, that its channel is shut (the KL per element "
+            f"under {KL_SHUT:g} early in training: no privileged information passes it). The size is the difference "
+            "as a share of the paper's effect scaled to the kit's GPS+Compass ceiling. "
+            + ("A verdict over 2 seeds rests on an interval that covers the true effect less often than 95 % in the "
+               "simulations of docs/grid.md §4; 3 seeds bring it to 95 %. " if two else "") + " ".join(parts))
