@@ -476,8 +476,8 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     assert semi["why"].endswith("; the gap is measured, but not the paper's mechanism, privileged information "
                                 "through the bottleneck")
     said = C.summary([{**claim, "settings": [semi]}])
-    assert ("semi-idealized supported over 2 seeds (the gap only: its bottleneck's channel shut, so not the paper's "
-            "mechanism).") in said and "A verdict over 2 seeds rests on an interval that covers" in said
+    assert ("semi-idealized (2 seeds) supported (the gap only: its bottleneck's channel shut, so not the paper's "
+            "mechanism).") in said and "A verdict on 2 seeds rests on an interval that covers" in said
 
 
 def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(results):
@@ -575,12 +575,12 @@ def test_a_supported_verdict_says_its_size_and_the_summary_says_every_verdict():
     assert C.check(None, claim)[0]["size"].endswith("(the paper's size within the interval)")
     checked = [{"short": c["short"], "settings": [dict(row, setting="semi_idealized")]} for c in C.CLAIMS]
     text = C.summary(checked)
-    assert "AUX+IB beats No Both: semi-idealized supported over 5 seeds, at 25 %" in text  # each by its short name
-    assert text.count("semi-idealized supported over 5 seeds, at 25 %") == len(C.CLAIMS)
+    assert "AUX+IB beats No Both: semi-idealized (5 seeds) supported, at 25 %" in text  # each by its short name
+    assert text.count("semi-idealized (5 seeds) supported, at 25 %") == len(C.CLAIMS)
     assert "minimum detectable effect (" in text and "\n" not in text  # defined where first used; one paragraph
-    assert "over 2 seeds rests on" not in text  # the caveat of docs/grid.md §4 only where 2 seeds carry a verdict
+    assert "on 2 seeds rests on" not in text  # the caveat of docs/grid.md §4 only where 2 seeds carry a verdict
     two = C.summary([{**checked[0], "settings": [dict(checked[0]["settings"][0], seeds=2)]}])
-    assert "supported over 2 seeds, at 25 %" in two and "3 seeds bring it to 95 %" in two
+    assert "(2 seeds) supported, at 25 %" in two and "3 or more seeds bring it within 93-97 %" in two
 
 
 def test_late_slope_is_the_seed_mean_success_slope_over_the_last_four_snapshots(tmp_path):

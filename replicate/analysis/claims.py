@@ -474,8 +474,8 @@ def summary(checked: list[dict]) -> str:
     parts = []
     for c in checked:
         name = c.get("short", c.get("claim", "?"))
-        said = [f"{s['setting'].replace('_', '-')} {s['verdict']}"
-                + (f" over {s['seeds']} seed{'s' * (s['seeds'] > 1)}" if "seeds" in s else "")
+        said = [s["setting"].replace("_", "-") + (f" ({s['seeds']} seed{'s' * (s['seeds'] > 1)})" if "seeds" in s
+                                                   else "") + f" {s['verdict']}"
                 + (f", {s['size']}" if "size" in s else "")
                 + (" (the gap only: its bottleneck's channel shut, so not the paper's mechanism)"
                    if s.get("shut") and s["verdict"] != "untestable at this scale" else "") for s in c["settings"]]
@@ -489,5 +489,6 @@ def summary(checked: list[dict]) -> str:
             "the kit, or, for a claim about the information bottleneck, that its channel is shut (the KL per element "
             f"under {KL_SHUT:g} early in training: no privileged information passes it). The size is the difference "
             "as a share of the paper's effect scaled to the kit's GPS+Compass ceiling. "
-            + ("A verdict over 2 seeds rests on an interval that covers the true effect less often than 95 % in the "
-               "simulations of docs/grid.md §4; 3 seeds bring it to 95 %. " if two else "") + " ".join(parts))
+            + ("A verdict on 2 seeds rests on an interval that covers the true effect less often than 95 % in the "
+               "simulations of docs/grid.md §4; 3 or more seeds bring it within 93-97 %. " if two else "")
+            + " ".join(parts))
