@@ -21,7 +21,6 @@ REFERENCE = REPO / "results" / "mini"
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebooks_are_stored_without_outputs_and_take_parameters(name):
-
     raw = json.loads((NOTEBOOK_DIR / f"{name}.ipynb").read_text())  # as stored: nbformat.read fills missing ids
     ids = [c.get("id") for c in raw["cells"]]
     assert all(ids) and len(set(ids)) == len(ids), f"{name}.ipynb: cells without a unique id (nbformat 4.5)"

@@ -341,9 +341,9 @@ def check(results, claim: dict) -> list[dict]:
         if one:  # docs/grid.md §4: said beside whatever verdict it gets
             few = sorted({f"{R.label(k['a'])} − {R.label(k['b'])}" for k in comps
                           if k.get("seeds", 2) < 2 and "a" in k and "b" in k})
-            why = "one seed so far" + (f" ({', '.join(few)})" if few and any(k.get("seeds", 2) > 1 for k in comps)
-                                       else "") + \
-                ", and one seed's interval leaves the seed-to-seed spread out" + (f"; {why}" if why else "")
+            named = f" ({', '.join(few)})" if few and any(k.get("seeds", 2) > 1 for k in comps) else ""
+            why = f"one seed so far{named}, and one seed's interval leaves the seed-to-seed spread out" + \
+                (f"; {why}" if why else "")
         if one and v in ("supported", "contradicted", "reversed at this budget, still learning"):
             why, v = f"{why}; it would read {v}", "inconclusive"
         small = [k for k in comps if k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
