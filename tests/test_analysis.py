@@ -228,6 +228,22 @@ def test_an_inconclusive_claim_whose_scaled_paper_effect_is_below_the_mde_is_unt
     assert C.check(None, claim)[0]["verdict"] == expected
 
 
+def test_a_comparison_that_rules_out_the_papers_effect_keeps_the_claim_testable():
+    """Grid v3's realistic AUX+IB - No Both at 2 seeds: Success -2.2 [-14.3, +10.0] (MDE 15.3) ends short of the
+    scaled +17.2, while SPL -1.5 [-10.9, +7.8] (MDE 11.7) could not have seen its scaled +7.1. The Success line
+    would have shown the paper's effect, so the claim is inconclusive and says so, not untestable."""
+    comps = [{"metric": "success", "lo": -0.143, "hi": 0.100, "diff": -0.022, "mde": 0.153, "scaled": 0.172,
+              "seeds": 2, "curve": True},
+             {"metric": "spl", "lo": -0.109, "hi": 0.078, "diff": -0.015, "mde": 0.117, "scaled": 0.071,
+              "seeds": 2, "curve": True}]
+    claim = dict(C.CLAIMS[0], build=lambda r, s: comps if s == "realistic" else [])
+    row = C.check(None, claim)[0]
+    assert row["setting"] == "realistic" and row["verdict"] == "inconclusive" and row["why"].startswith(
+        "success: the interval's upper end, +10.0, falls short of the paper's effect scaled to the kit, +17.2")
+    comps[0]["hi"] = 0.20  # Success now holds +17.2 too: neither rules it out, and SPL could not see it
+    assert C.check(None, claim)[0]["verdict"] == "untestable at this scale"
+
+
 def test_paper_effect_is_scaled_to_the_kits_gps_compass_ceiling(results):
     """The pretrain cell's Success is 0.5 (episodes 1, 0, 1, 0): Table 1's AUX+IB - No Both Success
     +55.73 points times 0.5 / 1.0 (PAPER_CEILING) is +27.865."""

@@ -349,11 +349,12 @@ def check(results, claim: dict) -> list[dict]:
         small = [k for k in comps if k.get("scaled") is not None and abs(k["scaled"]) < k["mde"]
                  and k["lo"] <= 0 <= k["hi"]  # could not have seen it, nor ruled it out (one seed rules nothing out)
                  and (k["lo"] <= k["scaled"] <= k["hi"] or k.get("seeds", 2) < 2)]
-        if v == "inconclusive" and small:  # a comparison that could not have seen the paper's effect, and did not
-            v, k = "untestable at this scale", small[0]
+        sign = claim["sign"]
+        ruled = sign and any(_falls_short(k, sign) for k in comps)  # one comparison that could see it, and did not
+        if v == "inconclusive" and small and not ruled:  # one that could not have seen the paper's effect, nor ruled
+            v, k = "untestable at this scale", small[0]  # it out, and no other that rules it out
             why = (f"{k['metric']}: the paper's effect scaled to the kit, {100 * k['scaled']:+.1f}, is below the "
                    f"minimum detectable effect {100 * k['mde']:.1f}" + (f"; also {why}" if why else ""))
-        sign = claim["sign"]
         short = [k for k in comps if v == "inconclusive" and sign and _falls_short(k, sign)]
         if short:  # open at 0, but closed on the paper's side: an effect of the paper's size would have shown
             ends = [f"{k['metric']}: the interval's {'upper' if sign > 0 else 'lower'} end, "
