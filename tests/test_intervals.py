@@ -114,6 +114,7 @@ def test_paired_interval_covers_the_true_effect_95_percent_of_the_time(grid, set
         iv = interval(a - b, scene)
         covered += iv["lo"] <= effect <= iv["hi"]
         spread.append(b.mean(axis=1).std(ddof=1))
+    print(f"{grid} {setting}, {seeds} seeds: covers {100 * covered / trials:.2f} %")  # docs/grid.md §4 (-s)
     assert (0.87 if seeds == 2 else 0.93) <= covered / trials <= 0.97, covered / trials
     if grid == "v1":
         assert 0.02 < np.mean(spread) < 0.045  # the seed means spread as the v1 cells' do

@@ -337,7 +337,7 @@ def check(results, claim: dict) -> list[dict]:
                     f"{R.label(e)} {x:+.1f} points of val Success per 100k frames over its last 4 snapshots"
                     for e, x in rising.items()) + f" (flat: under {FLAT_SLOPE:g})"
         seeds = min((k["seeds"] for k in comps if "seeds" in k), default=None)
-        one = min(k.get("seeds", 2) for k in comps) < 2
+        one = seeds is not None and seeds < 2
         if one:  # docs/grid.md §4: said beside whatever verdict it gets
             few = sorted({f"{R.label(k['a'])} − {R.label(k['b'])}" for k in comps
                           if k.get("seeds", 2) < 2 and "a" in k and "b" in k})
@@ -350,13 +350,12 @@ def check(results, claim: dict) -> list[dict]:
                  and k["lo"] <= 0 <= k["hi"]  # could not have seen it, nor ruled it out (one seed rules nothing out)
                  and (k["lo"] <= k["scaled"] <= k["hi"] or k.get("seeds", 2) < 2)]
         sign = claim["sign"]
-        ruled = sign and any(_falls_short(k, sign) for k in comps)  # one comparison that could see it, and did not
-        if v == "inconclusive" and small and not ruled:  # one that could not have seen the paper's effect, nor ruled
-            v, k = "untestable at this scale", small[0]  # it out, and no other that rules it out
+        short = [k for k in comps if sign and _falls_short(k, sign)]  # could have seen the paper's effect, did not
+        if v == "inconclusive" and small and not short:  # one that could not have seen it, and none that rules it out
+            v, k = "untestable at this scale", small[0]
             why = (f"{k['metric']}: the paper's effect scaled to the kit, {100 * k['scaled']:+.1f}, is below the "
                    f"minimum detectable effect {100 * k['mde']:.1f}" + (f"; also {why}" if why else ""))
-        short = [k for k in comps if v == "inconclusive" and sign and _falls_short(k, sign)]
-        if short:  # open at 0, but closed on the paper's side: an effect of the paper's size would have shown
+        if v == "inconclusive" and short:  # open at 0, but closed on the paper's side: its effect would have shown
             ends = [f"{k['metric']}: the interval's {'upper' if sign > 0 else 'lower'} end, "
                     f"{100 * (k['hi'] if sign > 0 else k['lo']):+.1f}, falls short of the paper's effect scaled to "
                     f"the kit, {100 * k['scaled']:+.1f}" for k in short]
@@ -469,18 +468,22 @@ def trend_text(t: dict) -> str:
                   f"({t['reach'] / t['frames']:.1f}x this budget)")
 
 
+def _said(s: dict) -> str:
+    """One setting's verdict in the summary: "semi-idealized (2 seeds) supported, at 81 % of …"."""
+    seeds = f" ({s['seeds']} seed{'s' * (s['seeds'] > 1)})" if "seeds" in s else ""
+    size = f", {s['size']}" if "size" in s else ""
+    shut = (" (the gap only: its bottleneck's channel shut, so not the paper's mechanism)"
+            if s.get("shut") and s["verdict"] != "untestable at this scale" else "")
+    return f"{s['setting'].replace('_', '-')}{seeds} {s['verdict']}{size}{shut}"
+
+
 def summary(checked: list[dict]) -> str:
     """One paragraph, REPORT.md's first: every claim's verdict in every setting, with its size, and the minimum
     detectable effect defined where it is first used."""
     parts = []
     for c in checked:
         name = c.get("short", c.get("claim", "?"))
-        said = [s["setting"].replace("_", "-") + (f" ({s['seeds']} seed{'s' * (s['seeds'] > 1)})" if "seeds" in s
-                                                   else "") + f" {s['verdict']}"
-                + (f", {s['size']}" if "size" in s else "")
-                + (" (the gap only: its bottleneck's channel shut, so not the paper's mechanism)"
-                   if s.get("shut") and s["verdict"] != "untestable at this scale" else "") for s in c["settings"]]
-        parts.append(f"{name}: {'; '.join(said)}.")
+        parts.append(f"{name}: {'; '.join(_said(s) for s in c['settings'])}.")
     two = any(s.get("seeds") == 2 and s["verdict"] != "untestable at this scale"
               for c in checked for s in c["settings"])
     return ("Each claim of the paper is checked in each setting it is made in, by paired differences on the same val "
