@@ -159,14 +159,20 @@ def test_workers_are_started_as_torchrun_standalone_starts_them(tmp_path, monkey
 
 
 # both ranks fail on the same input: rank 0 prints its line (as replicate.cli does) and is slow to exit, rank 1
-# exits first, so the launcher stops rank 0 after its line was printed
+# exits first, so the launcher stops rank 0 after its line was printed. Rank 1 waits for rank 0's mark first: under
+# load rank 0's imports can take longer than rank 1's whole run, and a rank 0 stopped before its line is the other
+# case (the launcher then says rank 1's line, as it should)
 BOTH_FAIL = textwrap.dedent("""
     import os, sys, time
-    from replicate.train.launch import mark_error_said
+    from replicate.train.launch import SAID, mark_error_said
     if os.environ["RANK"] == "0":
         mark_error_said()
         print("error: no train episodes", file=sys.stderr, flush=True)
         time.sleep(30)
+    deadline = time.time() + 60
+    while not os.path.exists(os.environ[SAID]) and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)  # rank 0 prints right after its mark
     print("error: no train episodes", file=sys.stderr)
     sys.exit(2)
 """)
