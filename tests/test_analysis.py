@@ -101,6 +101,22 @@ def test_a_log_curves_band_is_a_t_interval_over_the_seeds(tmp_path):
     assert one["lo"].tolist() == one["hi"].tolist() == [1.0] * 3
 
 
+@pytest.mark.parametrize("kl, scale", [(0.0, "linear"), (1e-4, "log")])
+def test_a_log_scaled_panel_of_only_zeros_stays_linear(tmp_path, monkeypatch, kl, scale):
+    """A run of a few updates can log a KL of exactly 0 throughout; its log-scaled panel then draws on a linear axis
+    (a log axis of no positive value stopped the report's figures notebook), and a positive KL keeps the log axis."""
+    from replicate.analysis import plots
+
+    write_cell(tmp_path, "realistic/aux_ib", 0, 64, scores([1, 0, 0, 0]),
+               log=[{"update": u, "frames": 16 * u, "information": kl} for u in range(1, 5)])
+    write_table(tmp_path)
+    seen = []
+    monkeypatch.setattr(plots, "save", lambda fig, out: seen.append([ax.get_yscale() for ax in fig.axes]))
+    plots.log_curves(tmp_path, [("realistic", ["realistic/aux_ib"])], "information", tmp_path / "kl", window=2,
+                     logy=True)
+    assert seen == [[scale]]
+
+
 def test_log_curve_aux_loss_is_the_sum_of_the_four_terms(tmp_path):
     log = [{"frames": 10 * (k + 1), "gps": 1.0 * k, "compass": 2.0, "delta_gps": 0.5, "delta_compass": 0.25}
            for k in range(4)]

@@ -31,8 +31,8 @@ def _panel(ax, title: str, xlabel: str | None, ylabel: str, logy: bool = False) 
     if xlabel is not None:
         ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    if logy:
-        ax.set_yscale("log")
+    if logy and any(np.any(np.asarray(line.get_ydata(), float) > 0) for line in ax.get_lines()):
+        ax.set_yscale("log")  # a log axis needs a positive value (a run of a few updates may log only zeros)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
 
