@@ -243,3 +243,33 @@ def test_the_runs_section_counts_each_grid_files_cells_and_hours(tmp_path):
     assert float(m[3]) == pytest.approx(sum(d["eval_s"] for d in done) / 3600, abs=0.005)
     probes = (REFERENCE.parent / "probes" / "mechanism.md").read_text()  # after the claims, before the runs
     assert text.index("## What the probes say of the realistic reversal\n\n" + probes) < text.index("## The runs")
+
+
+def _minus(text: str) -> str:
+    return text.replace("\u2212", "-")
+
+
+def test_the_readmes_verdict_table_says_what_the_reference_report_says():
+    """README's verdict table, row by row in the claims' order and column by column (semi-idealized, realistic):
+    each cell begins with the verdict and size of that claim and setting in the reference report's claims.md
+    (figures/ of the reference runs), a blank cell where the claim is not made in that setting; each interval a cell
+    quotes is one of that claim's lines."""
+    claims = (REPO / "figures" / REFERENCE.name / "claims.md").read_text()
+    report = []  # per claim: {setting: "verdict, at X % of the paper's scaled effect (...)"}
+    for section in re.split(r"^### ", claims, flags=re.M)[1:]:
+        lines = re.findall(r"^- \*\*(semi-idealized|realistic): ([^*]+)\*\*((?:, at -?\d+ % of the paper's scaled "
+                           r"effect \(the paper's size [a-z ]+\))?)", section, flags=re.M)
+        report.append(({setting: verdict + size for setting, verdict, size in lines}, section))
+    readme = (REPO / "README.md").read_text()
+    table = readme[readme.index("| claim | semi-idealized | realistic |"):].split("\n\n")[0].splitlines()[2:]
+    rows = [[c.strip() for c in row.strip("|").split("|")] for row in table]
+    assert len(rows) == len(report) == len(CLAIMS), (len(rows), len(report))
+    for (name, semi, real), (said, section) in zip(rows, report):
+        for setting, cell in (("semi-idealized", semi), ("realistic", real)):
+            if setting not in said:
+                assert cell == "", f"README, {name}, {setting}: the report makes no such claim"
+            else:
+                assert re.match(re.escape(said[setting]) + r"($|[:;,] )", _minus(cell)), \
+                    f"README, {name}, {setting}: {cell!r} against the report's {said[setting]!r}"
+                for interval in re.findall(r"[-+]\d+\.\d \[[-+]\d+\.\d, [-+]\d+\.\d\]", _minus(cell)):
+                    assert interval in section, f"README, {name}, {setting}: {interval} is not in the report's lines"
