@@ -86,3 +86,30 @@ def test_the_curve_table_by_hand(tmp_path):
     assert lines[2:7] == ["| 100,000 | 0.0 |  |", "| 200,000 | 25.0 |  |", "| 300,000 | 50.0 |  |",
                           "| 400,000 | 50.0 | +17.50 |", "| 500,000 | 75.0 | +15.00 |"]
     assert lines[-1] == "flat point: None"
+
+
+def test_the_curve_table_of_one_seed_and_of_the_seeds_mean(tmp_path):
+    """Seed 0 solves 0, 1, 2, 3 of its 4 episodes at 100k-400k frames, seed 1 one of 4 each time: seed 0's curve is
+    0, 25, 50, 75 % (slope +25 per 100k), seed 1's stays at 25 % (slope 0, flat at 400k), and without a seed the
+    table gives their mean, 12.5, 25, 37.5, 50 % (slope +12.5), and says so."""
+    from test_analysis import scores, write_cell
+
+    from replicate.analysis.learning import curve_table
+    from replicate.analysis.results import Missing
+    from replicate.grid import write_table
+
+    for j, frames in enumerate((100_000, 200_000, 300_000, 400_000)):
+        write_cell(tmp_path, "realistic/no_both", 0, frames, scores([1] * j + [0] * (4 - j)), final=j == 3)
+        write_cell(tmp_path, "realistic/no_both", 1, frames, scores([0, 0, 1, 0]), final=j == 3)
+    write_table(tmp_path)
+    one = curve_table(tmp_path, "realistic/no_both", seed=0).splitlines()
+    assert "seed 0" in one[0] and one[2:6] == ["| 100,000 | 0.0 |  |", "| 200,000 | 25.0 |  |",
+                                                "| 300,000 | 50.0 |  |", "| 400,000 | 75.0 | +25.00 |"]
+    assert one[-1] == "flat point: None"
+    other = curve_table(tmp_path, "realistic/no_both", seed=1).splitlines()
+    assert other[5] == "| 400,000 | 25.0 | +0.00 |" and other[-1] == "flat point: 400000"
+    both = curve_table(tmp_path, "realistic/no_both").splitlines()
+    assert "mean of seeds 0, 1" in both[0] and both[2:6] == [
+        "| 100,000 | 12.5 |  |", "| 200,000 | 25.0 |  |", "| 300,000 | 37.5 |  |", "| 400,000 | 50.0 | +12.50 |"]
+    with pytest.raises(Missing, match="realistic/no_both seed 2"):
+        curve_table(tmp_path, "realistic/no_both", seed=2)

@@ -61,20 +61,25 @@ def flat_point(frames, values, budget: float | None = None, window: int = FLAT_W
     return None
 
 
-def curve_table(results, experiment: str, budget: float | None = None) -> str:
-    """A cell's val Success curve as Markdown (results/screens/README.md §5): each evaluated frame count's Success on
-    the episodes the first snapshot was scored on (the curve episodes), the slope over the last FLAT_WINDOW, and the
-    flat point (`flat_point`, with `budget` only those up to two thirds of it)."""
+def curve_table(results, experiment: str, budget: float | None = None, seed: int | None = None) -> str:
+    """An experiment's val Success curve as Markdown (results/screens/README.md §5): each evaluated frame count's
+    Success on the episodes the first snapshot was scored on (the curve episodes), the slope over the last
+    FLAT_WINDOW, and the flat point (`flat_point`, with `budget` only those up to two thirds of it). With `seed`, that
+    one cell's curve; without, the mean over the experiment's seeds (a screen has one)."""
     from replicate.analysis import results as R
 
     ev = R.load_evals(results)
-    frames = sorted(int(f) for f in set(ev[ev["experiment"] == experiment]["frames"]))
+    ev = ev[ev["experiment"] == experiment]
+    if seed is not None:
+        ev = ev[ev["seed"] == seed]
+    frames = sorted(int(f) for f in set(ev["frames"]))
     if not frames:
-        raise R.Missing(f"missing runs: {experiment} in {results}")
+        raise R.Missing(f"missing runs: {experiment}{'' if seed is None else f' seed {seed}'} in {results}")
     at = [R.episode_matrix(results, experiment, "success", ev, f) for f in frames]
     keys = at[0][2]
     success = [100 * m[:, [k.index(x) for x in keys if x in k]].mean() for m, _, k in at]
-    rows = ["| frames | val Success % (curve episodes) | slope over the last 4 snapshots, points per 100k |",
+    whose = f"seed {seed}" if seed is not None else "mean of seeds " + ", ".join(str(s) for s in at[-1][1])
+    rows = [f"| frames | val Success % (curve episodes, {whose}) | slope over the last 4 snapshots, points per 100k |",
             "|---|---|---|"]
     for j, (f, s) in enumerate(zip(frames, success)):
         slope = f"{slope_per_100k(frames[j - 3:j + 1], success[j - 3:j + 1]):+.2f}" if j >= FLAT_WINDOW - 1 else ""
