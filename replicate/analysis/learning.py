@@ -79,10 +79,11 @@ def curve_table(results, experiment: str, budget: float | None = None, seed: int
     keys = at[0][2]
     success = [100 * m[:, [k.index(x) for x in keys if x in k]].mean() for m, _, k in at]
     whose = f"seed {seed}" if seed is not None else "mean of seeds " + ", ".join(str(s) for s in at[-1][1])
-    rows = [f"| frames | val Success % (curve episodes, {whose}) | slope over the last 4 snapshots, points per 100k |",
-            "|---|---|---|"]
+    rows = [f"| frames | val Success % (curve episodes, {whose}) | slope over the last {FLAT_WINDOW} snapshots, "
+            "points per 100k |", "|---|---|---|"]
     for j, (f, s) in enumerate(zip(frames, success)):
-        slope = f"{slope_per_100k(frames[j - 3:j + 1], success[j - 3:j + 1]):+.2f}" if j >= FLAT_WINDOW - 1 else ""
+        w = slice(j - FLAT_WINDOW + 1, j + 1)
+        slope = f"{slope_per_100k(frames[w], success[w]):+.2f}" if j >= FLAT_WINDOW - 1 else ""
         rows.append(f"| {f:,} | {s:.1f} | {slope} |")
     return "\n".join(rows + ["", f"flat point: {flat_point(frames, success, budget)}"])
 
