@@ -510,6 +510,9 @@ def test_the_ib_claim_shows_aux_ibs_kl_early_and_over_the_last_half(tmp_path):
     said = C.summary([{**claim, "settings": [semi]}])
     assert ("semi-idealized (2 seeds) supported (the gap only: its bottleneck's channel shut, so not the paper's "
             "mechanism).") in said and "A verdict on 2 seeds rests on an interval that covers" in said
+    assert ("that its interval holds 0 while its channel is shut (the KL per element under 0.001 early in training: no "
+            "privileged information passes it; a gap whose interval excludes 0 keeps its verdict, marked \"the gap "
+            "only\")") in said  # the summary's definition of "untestable" says which shut-channel verdicts it covers
 
 
 def test_success_ratio_is_aux_ib_over_no_both_on_shared_seeds_beside_the_papers(results):

@@ -490,8 +490,9 @@ def summary(checked: list[dict]) -> str:
             "episodes with 95 % intervals over seeds, val scenes and episodes (docs/grid.md §4, §6). A verdict "
             "\"untestable at this scale\" means the comparison's minimum detectable effect (the smallest true "
             "difference its interval would tell from 0 four times in five) is larger than the paper's effect scaled to "
-            "the kit, or, for a claim about the information bottleneck, that its channel is shut (the KL per element "
-            f"under {KL_SHUT:g} early in training: no privileged information passes it). The size is the difference "
+            "the kit, or, for a claim about the information bottleneck, that its interval holds 0 while its channel is "
+            f"shut (the KL per element under {KL_SHUT:g} early in training: no privileged information passes it; a "
+            "gap whose interval excludes 0 keeps its verdict, marked \"the gap only\"). The size is the difference "
             "as a share of the paper's effect scaled to the kit's GPS+Compass ceiling. "
             + ("A verdict on 2 seeds rests on an interval that covers the true effect less often than 95 % in the "
                "simulations of docs/grid.md §4; 3 or more seeds bring it within 93-97 %. " if two else "")
